@@ -1,0 +1,329 @@
+//! The process plumbing on top of iceoryx2: one node per process with the run's prefix,
+//! streams (publish-subscribe + wake-up event), in-place sending, and bounded event waits.
+
+use crate::messages::ZeroValid;
+use crate::services::StreamSpec;
+use crate::signals;
+use core::fmt::Debug;
+use core::time::Duration;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+
+/// The iceoryx2 service flavour used everywhere (inter-process, single-threaded ports).
+pub type Svc = ipc::Service;
+
+/// Longest single wait: every loop re-checks the termination flag at least this often, so a
+/// process ends within 100 ms of SIGINT/SIGTERM.
+pub const MAX_WAIT: Duration = Duration::from_millis(50);
+
+/// An error of the IPC layer with a message that names the service.
+#[derive(Debug)]
+pub struct IpcError(pub String);
+
+impl core::fmt::Display for IpcError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+fn err(context: impl core::fmt::Display, e: impl Debug) -> IpcError {
+    IpcError(format!("{context}: {e:?}"))
+}
+
+/// The iceoryx2 configuration of a run: the default with our own prefix, so that parallel
+/// runs and tests never see each other's services.
+pub fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
+    let mut config = Config::default();
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| err(format!("iceoryx2 prefix {prefix:?}"), e))?;
+    Ok(config)
+}
+
+/// One process's iceoryx2 node.
+pub struct Ipc {
+    node: Node<Svc>,
+}
+
+impl Ipc {
+    /// Creates the node (which removes the resources of dead nodes of this prefix first).
+    pub fn open(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
+        let config = config_for_prefix(prefix)?;
+        let name = NodeName::new(node_name).map_err(|e| err(format!("node name {node_name:?}"), e))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(|e| err(format!("creating iceoryx2 node {node_name:?}"), e))?;
+        Ok(Self { node })
+    }
+
+    /// The node.
+    pub fn node(&self) -> &Node<Svc> {
+        &self.node
+    }
+
+    fn pubsub<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        spec: &StreamSpec,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
+        let name = ServiceName::new(spec.name).map_err(|e| err(spec.name, e))?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(spec.history)
+            .subscriber_max_buffer_size(spec.buffer)
+            .subscriber_max_borrowed_samples(spec.borrowed)
+            .max_subscribers(spec.max_subscribers)
+            .max_publishers(spec.max_publishers)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| {
+                err(
+                    format!(
+                        "opening service {} for {} (a process of another build, or QoS differs)",
+                        spec.name,
+                        core::any::type_name::<T>()
+                    ),
+                    e,
+                )
+            })
+    }
+
+    fn event(&self, spec: &StreamSpec) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+        let name = ServiceName::new(spec.name).map_err(|e| err(spec.name, e))?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(spec.max_publishers + 2)
+            .max_listeners(spec.max_subscribers + 2)
+            .open_or_create()
+            .map_err(|e| err(format!("opening event service {}", spec.name), e))
+    }
+
+    /// Creates the publishing end of a stream.
+    pub fn outbox<T: Debug + ZeroCopySend + ZeroValid + 'static>(&self, spec: &StreamSpec) -> Result<Outbox<T>, IpcError> {
+        let publisher = self
+            .pubsub::<T>(spec)?
+            .publisher_builder()
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| err(format!("publisher of {}", spec.name), e))?;
+        let notifier = self
+            .event(spec)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(format!("notifier of {}", spec.name), e))?;
+        Ok(Outbox {
+            publisher,
+            notifier,
+            sent: 0,
+            name: spec.name,
+        })
+    }
+
+    /// Creates the receiving end of a stream.
+    pub fn inbox<T: Debug + ZeroCopySend + 'static>(&self, spec: &StreamSpec) -> Result<Inbox<T>, IpcError> {
+        let subscriber = self
+            .pubsub::<T>(spec)?
+            .subscriber_builder()
+            .buffer_size(spec.buffer)
+            .create()
+            .map_err(|e| err(format!("subscriber of {}", spec.name), e))?;
+        let listener = self
+            .event(spec)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(format!("listener of {}", spec.name), e))?;
+        Ok(Inbox {
+            subscriber,
+            listener,
+            received: 0,
+            name: spec.name,
+        })
+    }
+}
+
+/// The publishing end of a stream: a publisher and the notifier that wakes its consumers.
+pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<Svc, T, ()>,
+    notifier: Notifier<Svc>,
+    sent: u64,
+    name: &'static str,
+}
+
+impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
+    /// Loans a sample, zeroes it in place, lets `fill` write it, sends it and wakes consumers.
+    /// The value is never built on the stack, so multi-megabyte messages are safe.
+    pub fn send_with(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err(format!("loan on {}", self.name), e))?;
+        let ptr = sample.payload_mut().as_mut_ptr();
+        // SAFETY: T is ZeroValid, so the zeroed memory is a valid T; we own the loan.
+        let sample = unsafe {
+            core::ptr::write_bytes(ptr, 0, 1);
+            fill(&mut *ptr);
+            sample.assume_init()
+        };
+        sample.send().map_err(|e| err(format!("send on {}", self.name), e))?;
+        self.sent += 1;
+        // A failed wake-up is not fatal: consumers also wake on their wait timeout.
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
+    /// Samples sent so far.
+    pub fn sent(&self) -> u64 {
+        self.sent
+    }
+}
+
+/// The receiving end of a stream: a subscriber and the listener its publisher notifies.
+pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<Svc, T, ()>,
+    listener: Listener<Svc>,
+    received: u64,
+    name: &'static str,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
+    /// Takes the oldest queued sample, if any, without blocking.
+    pub fn receive(&mut self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
+        let s = self
+            .subscriber
+            .receive()
+            .map_err(|e| err(format!("receive on {}", self.name), e))?;
+        if s.is_some() {
+            self.received += 1;
+        }
+        Ok(s)
+    }
+
+    /// Takes every queued sample and returns only the newest.
+    pub fn receive_newest(&mut self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
+        let mut newest = None;
+        while let Some(s) = self.receive()? {
+            newest = Some(s);
+        }
+        Ok(newest)
+    }
+
+    /// The listener, to attach to a [`WaitSet`].
+    pub fn listener(&self) -> &Listener<Svc> {
+        &self.listener
+    }
+
+    /// Consumes pending wake-ups.
+    pub fn drain_events(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+
+    /// Blocks until the publisher notifies or `timeout` passes (at most [`MAX_WAIT`]).
+    pub fn wait(&self, timeout: Duration) {
+        let _ = self.listener.timed_wait(|_| {}, timeout.min(MAX_WAIT));
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received
+    }
+}
+
+/// Creates the wait set a process blocks on (signal handling is ours, see [`signals`]).
+pub fn waitset() -> Result<WaitSet<Svc>, IpcError> {
+    WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Svc>()
+        .map_err(|e| err("creating wait set", e))
+}
+
+/// What a bounded wait ended with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// An event arrived or the timeout passed: look at the inboxes.
+    Check,
+    /// SIGINT/SIGTERM arrived: end the process.
+    Terminate,
+}
+
+/// Waits on `ws` for at most `timeout` (capped at [`MAX_WAIT`]), then drains the listeners so the
+/// wait set does not spin.
+pub fn wait_any(ws: &WaitSet<Svc>, listeners: &[&Listener<Svc>], timeout: Duration) -> Wake {
+    if signals::termination_requested() {
+        return Wake::Terminate;
+    }
+    let _ = ws.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout.min(MAX_WAIT));
+    for l in listeners {
+        let _ = l.try_wait(|_| {});
+    }
+    if signals::termination_requested() {
+        Wake::Terminate
+    } else {
+        Wake::Check
+    }
+}
+
+/// Removes the resources of every dead node of `prefix`; returns (removed, failed).
+pub fn remove_dead_nodes(prefix: &str) -> Result<(u64, u64), IpcError> {
+    let config = config_for_prefix(prefix)?;
+    let mut removed = 0;
+    let mut failed = 0;
+    Node::<Svc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            match view.try_remove_stale_resources() {
+                Ok(()) => removed += 1,
+                Err(_) => failed += 1,
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err(format!("listing nodes of prefix {prefix}"), e))?;
+    Ok((removed, failed))
+}
+
+/// Counts the nodes of `prefix` that are still alive.
+pub fn alive_nodes(prefix: &str) -> Result<usize, IpcError> {
+    let config = config_for_prefix(prefix)?;
+    let mut alive = 0;
+    Node::<Svc>::list(&config, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| err(format!("listing nodes of prefix {prefix}"), e))?;
+    Ok(alive)
+}
+
+/// Files of `prefix` left in `/dev/shm` and under iceoryx2's root path (for leak checks; never
+/// delete them by hand, see [`remove_dead_nodes`]).
+pub fn leftover_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    let mut found = Vec::new();
+    let mut scan = |dir: &std::path::Path, depth: usize| {
+        let mut stack = vec![(dir.to_path_buf(), depth)];
+        while let Some((d, left)) = stack.pop() {
+            let Ok(entries) = std::fs::read_dir(&d) else { continue };
+            for e in entries.flatten() {
+                let p = e.path();
+                if e.file_name().to_string_lossy().starts_with(prefix) {
+                    found.push(p.clone());
+                }
+                if left > 0 && p.is_dir() {
+                    stack.push((p, left - 1));
+                }
+            }
+        }
+    };
+    scan(std::path::Path::new("/dev/shm"), 0);
+    let root = Config::default().global.root_path().as_string().to_string();
+    scan(std::path::Path::new(&root), 3);
+    found
+}

@@ -1,0 +1,98 @@
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Why an input was rejected; each kind has its own counter in [`Rejections`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
+pub enum RejectKind {
+    /// A frame whose width/height differ from the configured camera or exceed the capacity.
+    FrameSize = 0,
+    /// A frame with non-finite or non-positive intrinsics.
+    FrameIntrinsics = 1,
+    /// A non-finite or non-rigid pose.
+    NonFinitePose = 2,
+    /// A sequence number not greater than the last one accepted (stale or repeated).
+    StaleSequence = 3,
+    /// A message from another episode than the current one.
+    WrongEpisode = 4,
+    /// A command with a non-finite value.
+    NonFiniteCommand = 5,
+    /// A message whose declared counts exceed the capacity.
+    BadCount = 6,
+}
+
+impl RejectKind {
+    /// Every kind, in counter order.
+    pub const ALL: [RejectKind; 7] = [
+        RejectKind::FrameSize,
+        RejectKind::FrameIntrinsics,
+        RejectKind::NonFinitePose,
+        RejectKind::StaleSequence,
+        RejectKind::WrongEpisode,
+        RejectKind::NonFiniteCommand,
+        RejectKind::BadCount,
+    ];
+
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            RejectKind::FrameSize => "frame_size",
+            RejectKind::FrameIntrinsics => "frame_intrinsics",
+            RejectKind::NonFinitePose => "non_finite_pose",
+            RejectKind::StaleSequence => "stale_sequence",
+            RejectKind::WrongEpisode => "wrong_episode",
+            RejectKind::NonFiniteCommand => "non_finite_command",
+            RejectKind::BadCount => "bad_count",
+        }
+    }
+}
+
+/// Number of reject kinds (the length of [`Rejections::counts`]).
+pub const REJECT_KINDS: usize = 8;
+
+/// Counters of rejected inputs of one process within the current episode. Every message a
+/// stage publishes carries its counters, so that the launcher can report them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+pub struct Rejections {
+    /// Rejected messages by [`RejectKind`] index (one spare slot).
+    pub counts: [u64; REJECT_KINDS],
+    /// Depth pixels skipped as "no measurement" (NaN, ±inf, zero, negative) in accepted frames.
+    pub invalid_pixels: u64,
+    /// Commands clamped to a velocity, acceleration or workspace limit.
+    pub clamps: u64,
+    /// Safety stops (stale inputs) entered.
+    pub stops: u64,
+    /// Lockstep waits that timed out (a stage did not answer in time).
+    pub timeouts: u64,
+}
+
+impl Rejections {
+    /// Counts one rejection.
+    pub fn reject(&mut self, kind: RejectKind) {
+        self.counts[kind as usize] += 1;
+    }
+
+    /// The count of one kind.
+    pub fn count(&self, kind: RejectKind) -> u64 {
+        self.counts[kind as usize]
+    }
+
+    /// Total rejected messages.
+    pub fn total_rejected(&self) -> u64 {
+        self.counts.iter().sum()
+    }
+
+    /// Adds another process's counters.
+    pub fn add(&mut self, other: &Rejections) {
+        for (a, b) in self.counts.iter_mut().zip(other.counts) {
+            *a += b;
+        }
+        self.invalid_pixels += other.invalid_pixels;
+        self.clamps += other.clamps;
+        self.stops += other.stops;
+        self.timeouts += other.timeouts;
+    }
+}
+
+// SAFETY: plain integers.
+unsafe impl super::ZeroValid for Rejections {}

@@ -1,0 +1,329 @@
+use super::{Header, Rejections, ZeroValid};
+use crate::Pose;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Which of the paper's setups an episode runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Setup {
+    /// Four upright boxes or cylinders; the target is the most occluded visible one.
+    Clutter = 0,
+    /// One object.
+    Single = 1,
+}
+
+impl Setup {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Setup::Clutter),
+            1 => Some(Setup::Single),
+            _ => None,
+        }
+    }
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Setup::Clutter => "clutter",
+            Setup::Single => "single",
+        }
+    }
+}
+
+/// What the launcher asks of the processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum EpisodeAction {
+    /// Start a new episode with `setup` and `seed`.
+    Reset = 1,
+    /// End the current episode now (reported as aborted).
+    Stop = 2,
+}
+
+/// A command from the launcher (`pcag`) to the sim.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("pcag.EpisodeCmd.v1")]
+#[repr(C)]
+pub struct EpisodeCmd {
+    /// `episode` = the episode to start or stop; `seq` = command count.
+    pub header: Header,
+    /// [`EpisodeAction`] as u32.
+    pub action: u32,
+    /// [`Setup`] as u32.
+    pub setup: u32,
+    /// Scene and noise seed.
+    pub seed: u64,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for EpisodeCmd {}
+
+/// Published by the sim when an episode starts (history 1, so that a restarted process learns
+/// the current episode at once): the target box and the start pose.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("pcag.EpisodeStart.v1")]
+#[repr(C)]
+pub struct EpisodeStart {
+    /// `episode` = the new episode; world time 0.
+    pub header: Header,
+    /// [`Setup`] as u32.
+    pub setup: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+    /// Seed of the episode.
+    pub seed: u64,
+    /// Target box minimum corner, world, metres.
+    pub target_min: [f64; 3],
+    /// Target box maximum corner, world, metres.
+    pub target_max: [f64; 3],
+    /// Camera pose at the start.
+    pub camera_pose: Pose,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for EpisodeStart {}
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Outcome {
+    /// The target was lifted and held.
+    Success = 0,
+    /// A grasp was executed and did not hold the target.
+    Failure = 1,
+    /// No grasp was executed.
+    Aborted = 2,
+}
+
+impl Outcome {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Outcome::Success),
+            1 => Some(Outcome::Failure),
+            2 => Some(Outcome::Aborted),
+            _ => None,
+        }
+    }
+
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Failure => "failure",
+            Outcome::Aborted => "aborted",
+        }
+    }
+}
+
+/// Why an episode ended as it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum OutcomeReason {
+    /// Success: lifted and held.
+    Held = 0,
+    /// Exploration reached the maximum number of views without a grasp.
+    MaxViews = 1,
+    /// World-time limit of the episode reached.
+    TimeLimit = 2,
+    /// The launcher stopped the episode.
+    Stopped = 3,
+    /// A stage stopped answering in lockstep for longer than the stall limit.
+    StageTimeout = 4,
+    /// Fingers closed without touching anything.
+    NoContact = 5,
+    /// The object slipped out while lifting.
+    Slipped = 6,
+    /// The hand collided on the approach.
+    CollisionOnApproach = 7,
+    /// Another object than the target was lifted.
+    WrongObject = 8,
+}
+
+impl OutcomeReason {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        use OutcomeReason::*;
+        [Held, MaxViews, TimeLimit, Stopped, StageTimeout, NoContact, Slipped, CollisionOnApproach, WrongObject]
+            .into_iter()
+            .find(|r| *r as u32 == v)
+    }
+
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutcomeReason::Held => "held",
+            OutcomeReason::MaxViews => "max_views",
+            OutcomeReason::TimeLimit => "time_limit",
+            OutcomeReason::Stopped => "stopped",
+            OutcomeReason::StageTimeout => "stage_timeout",
+            OutcomeReason::NoContact => "no_contact",
+            OutcomeReason::Slipped => "slipped",
+            OutcomeReason::CollisionOnApproach => "collision_on_approach",
+            OutcomeReason::WrongObject => "wrong_object",
+        }
+    }
+}
+
+/// Largest number of objects in a scene record.
+pub const MAX_SCENE_OBJECTS: usize = 16;
+/// Capacity of a mesh path in an [`ObjectRecord`], bytes.
+pub const MESH_PATH_BYTES: usize = 192;
+
+/// Shape kinds of scene objects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ShapeKind {
+    /// A box; `size` = full extents (x, y, z).
+    Box = 0,
+    /// An upright cylinder; `size` = (diameter, diameter, height).
+    Cylinder = 1,
+    /// A mesh from `mesh_path`, scaled by `scale`; `size` = scaled extents.
+    Mesh = 2,
+}
+
+impl ShapeKind {
+    /// Decodes the wire value.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(ShapeKind::Box),
+            1 => Some(ShapeKind::Cylinder),
+            2 => Some(ShapeKind::Mesh),
+            _ => None,
+        }
+    }
+
+    /// The name used in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShapeKind::Box => "box",
+            ShapeKind::Cylinder => "cylinder",
+            ShapeKind::Mesh => "mesh",
+        }
+    }
+}
+
+/// Everything needed to rebuild one scene object elsewhere.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+pub struct ObjectRecord {
+    /// [`ShapeKind`] as u32.
+    pub kind: u32,
+    /// 1 for the target object.
+    pub is_target: u32,
+    /// Extents, metres (see [`ShapeKind`]).
+    pub size: [f64; 3],
+    /// Mesh scale (1 for primitives).
+    pub scale: f64,
+    /// Pose of the object's centre in the world.
+    pub pose: Pose,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Friction coefficient of the surface.
+    pub friction: f64,
+    /// Extra surface noise σ_m (the τ of eq. 1), metres.
+    pub surface_noise: f64,
+    /// Mesh path (UTF-8, zero-terminated) for meshes; empty otherwise.
+    pub mesh_path: [u8; MESH_PATH_BYTES],
+}
+
+impl Default for ObjectRecord {
+    fn default() -> Self {
+        Self {
+            kind: 0,
+            is_target: 0,
+            size: [0.0; 3],
+            scale: 1.0,
+            pose: Pose::IDENTITY,
+            mass: 0.0,
+            friction: 0.0,
+            surface_noise: 0.0,
+            mesh_path: [0; MESH_PATH_BYTES],
+        }
+    }
+}
+
+/// The executed grasp, in the world.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct ExecutedGrasp {
+    /// 1 when a grasp was executed.
+    pub executed: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+    /// Hand pose at closing.
+    pub hand_pose: Pose,
+    /// Opening before closing, metres.
+    pub opening: f64,
+    /// Squeezing force per finger, newtons.
+    pub force: f64,
+    /// The grasper's probability for it.
+    pub probability: f64,
+}
+
+/// The end of an episode, published by the sim.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("pcag.EpisodeResult.v1")]
+#[repr(C)]
+pub struct EpisodeResult {
+    /// `episode` = the finished episode; world time at the end.
+    pub header: Header,
+    /// [`Outcome`] as u32.
+    pub outcome: u32,
+    /// [`OutcomeReason`] as u32.
+    pub reason: u32,
+    /// [`Setup`] as u32.
+    pub setup: u32,
+    /// Views (policy updates) the controller saw.
+    pub views: u32,
+    /// Seed of the episode.
+    pub seed: u64,
+    /// World time from the first frame to the grasp decision (or the abort), seconds.
+    pub search_time_s: f64,
+    /// Path length of the camera until then, metres.
+    pub distance_m: f64,
+    /// Best grasp probability the controller saw.
+    pub grasp_probability: f64,
+    /// The executed grasp.
+    pub grasp: ExecutedGrasp,
+    /// Number of valid entries in `objects`.
+    pub object_count: u32,
+    /// Index of the target in `objects`.
+    pub target_index: u32,
+    /// The scene.
+    pub objects: [ObjectRecord; MAX_SCENE_OBJECTS],
+    /// Depth frames published.
+    pub frames: u64,
+    /// Control steps simulated.
+    pub control_steps: u64,
+    /// The sim's counters (rejected commands, lockstep timeouts).
+    pub sim_rejections: Rejections,
+    /// The controller's counters, as of its last command.
+    pub controller_rejections: Rejections,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for EpisodeResult {}
+
+/// Heartbeat and readiness of a stage process; see [`crate::services::STAGE_STATUS`].
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("pcag.StageStatus.v1")]
+#[repr(C)]
+pub struct StageStatus {
+    /// `seq` = heartbeat count.
+    pub header: Header,
+    /// Stage index (see `services::Stage`).
+    pub stage: u32,
+    /// 1 once every port is created.
+    pub ready: u32,
+    /// Process id.
+    pub pid: u64,
+    /// Messages received by this process in total.
+    pub received: u64,
+    /// Messages published by this process in total.
+    pub published: u64,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for StageStatus {}

@@ -1,0 +1,37 @@
+use super::{Header, Rejections, ZeroValid};
+use crate::Pose;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// The best grasp found in one map, published by the grasper once per map.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("pcag.GraspPlan.v1")]
+#[repr(C)]
+pub struct GraspPlan {
+    /// Episode; `seq` = the map's frame sequence; world time of that frame.
+    pub header: Header,
+    /// Sequence of the newest frame in the map this plan was computed from.
+    pub map_frame_seq: u64,
+    /// 1 when `pose` holds a collision-free grasp, else 0.
+    pub found: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+    /// Hand pose (grasp frame: z approach, y closing, origin between the pads) in the world.
+    pub pose: Pose,
+    /// Distance between the two contacts, metres.
+    pub width: f64,
+    /// Success probability P = P₁·P₂ of the best grasp (0 when none).
+    pub probability: f64,
+    /// Surface points extracted from the map inside the target box.
+    pub surface_points: u32,
+    /// Antipodal pairs formed.
+    pub pairs: u32,
+    /// Pairs passing the probability threshold (eq. 20).
+    pub passing: u32,
+    /// Pairs with a collision-free pose.
+    pub collision_free: u32,
+    /// The grasper's counters for this episode.
+    pub rejections: Rejections,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for GraspPlan {}
