@@ -1,1 +1,16 @@
-//! placeholder
+//! The controller (paper §V, "Cartesian velocity controller") and its process.
+//!
+//! - [`gate`]: holds plans until lockstep allows their use, so episodes stay deterministic.
+//! - [`motion`]: the exploration velocity law and the velocity/acceleration/workspace limits.
+//! - [`episode`]: the per-episode state machine (explore, stop on stale plans, abort after the
+//!   maximum number of views) producing one command per control step.
+//! - [`process`]: the thin shell (lockstep: one reply per RobotState; real time: own timer).
+//!
+//! Grasp execution (pre-grasp, approach, close, lift) is not built yet.
+
+pub mod episode;
+pub mod gate;
+pub mod motion;
+pub mod process;
+
+pub use episode::{Command, Controller};

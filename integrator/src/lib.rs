@@ -1,1 +1,16 @@
-//! placeholder
+//! Probabilistic TSDF fusion (paper §IV, eqs. 1–6) and the integrator process.
+//!
+//! [`TsdfVolume`] owns the map: a cube of voxels in 8³ blocks placed on the target box at each
+//! reset. [`TsdfVolume::integrate`] fuses one depth frame in a single pass over the blocks in the
+//! camera frustum; [`fusion`] holds the per-voxel update and the choices the paper leaves open.
+//! [`process`] is the thin shell that receives frames, rejects malformed ones and publishes the
+//! map in place at the policy rate.
+
+pub mod frame;
+pub mod fusion;
+pub mod process;
+pub mod volume;
+
+pub use frame::{FrameCheck, FrameView};
+pub use fusion::FusionParams;
+pub use volume::{IntegrationStats, TsdfVolume};

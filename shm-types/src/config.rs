@@ -415,7 +415,8 @@ impl Config {
 
     /// Reads and validates a TOML file.
     pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| bad("", format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| bad("", format!("{}: {e}", path.display())))?;
         Self::from_toml_str(&text).map_err(|mut e| {
             e.message = format!("{} ({})", e.message, path.display());
             e
@@ -427,29 +428,70 @@ impl Config {
         let c = &self.clock;
         check_range("clock.control_rate_hz", c.control_rate_hz, 10.0, 1000.0)?;
         check_range("clock.policy_rate_hz", c.policy_rate_hz, 0.5, 30.0)?;
-        check_range("clock.camera_rate_hz", c.camera_rate_hz, c.policy_rate_hz, 90.0)?;
+        check_range(
+            "clock.camera_rate_hz",
+            c.camera_rate_hz,
+            c.policy_rate_hz,
+            90.0,
+        )?;
         let ratio = c.camera_rate_hz / c.policy_rate_hz;
         if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() > 6.0 {
             return Err(bad(
                 "clock.camera_rate_hz",
-                format!("must be 1 to 6 times clock.policy_rate_hz ({}), is {ratio:.3} times", c.policy_rate_hz),
+                format!(
+                    "must be 1 to 6 times clock.policy_rate_hz ({}), is {ratio:.3} times",
+                    c.policy_rate_hz
+                ),
             ));
         }
         let control_per_frame = c.control_rate_hz / c.camera_rate_hz;
         if (control_per_frame - control_per_frame.round()).abs() > 1e-9 {
             return Err(bad(
                 "clock.camera_rate_hz",
-                format!("must divide clock.control_rate_hz ({}) evenly", c.control_rate_hz),
+                format!(
+                    "must divide clock.control_rate_hz ({}) evenly",
+                    c.control_rate_hz
+                ),
             ));
         }
-        check_range("clock.lockstep_policy_budget_s", c.lockstep_policy_budget_s, 0.0, 1.0 / c.policy_rate_hz)?;
-        check_range("clock.lockstep_reply_timeout_s", c.lockstep_reply_timeout_s, 0.005, 10.0)?;
-        check_range("clock.stall_limit_s", c.stall_limit_s, c.lockstep_reply_timeout_s, 600.0)?;
-        check_range("clock.max_episode_time_s", c.max_episode_time_s, 0.1, 3600.0)?;
+        check_range(
+            "clock.lockstep_policy_budget_s",
+            c.lockstep_policy_budget_s,
+            0.0,
+            1.0 / c.policy_rate_hz,
+        )?;
+        check_range(
+            "clock.lockstep_reply_timeout_s",
+            c.lockstep_reply_timeout_s,
+            0.005,
+            10.0,
+        )?;
+        check_range(
+            "clock.stall_limit_s",
+            c.stall_limit_s,
+            c.lockstep_reply_timeout_s,
+            600.0,
+        )?;
+        check_range(
+            "clock.max_episode_time_s",
+            c.max_episode_time_s,
+            0.1,
+            3600.0,
+        )?;
 
         let cam = &self.camera;
-        check_range("camera.width", cam.width as f64, 16.0, crate::DEPTH_MAX_WIDTH as f64)?;
-        check_range("camera.height", cam.height as f64, 16.0, crate::DEPTH_MAX_HEIGHT as f64)?;
+        check_range(
+            "camera.width",
+            cam.width as f64,
+            16.0,
+            crate::DEPTH_MAX_WIDTH as f64,
+        )?;
+        check_range(
+            "camera.height",
+            cam.height as f64,
+            16.0,
+            crate::DEPTH_MAX_HEIGHT as f64,
+        )?;
         check_range("camera.vertical_fov_deg", cam.vertical_fov_deg, 10.0, 120.0)?;
         check_range("camera.min_range_m", cam.min_range_m, 0.01, 5.0)?;
         check_range("camera.max_range_m", cam.max_range_m, cam.min_range_m, 20.0)?;
@@ -457,10 +499,30 @@ impl Config {
         let s = &self.sim;
         check_range("sim.clutter_objects", s.clutter_objects as f64, 1.0, 8.0)?;
         check_range("sim.workspace_side_m", s.workspace_side_m, 0.1, 1.0)?;
-        check_range("sim.arm_max_linear_speed_m_s", s.arm_max_linear_speed_m_s, 0.01, 1.7)?;
-        check_range("sim.arm_max_angular_speed_rad_s", s.arm_max_angular_speed_rad_s, 0.01, 10.0)?;
-        check_range("sim.arm_max_linear_accel_m_s2", s.arm_max_linear_accel_m_s2, 0.01, 13.0)?;
-        check_range("sim.arm_max_angular_accel_rad_s2", s.arm_max_angular_accel_rad_s2, 0.01, 100.0)?;
+        check_range(
+            "sim.arm_max_linear_speed_m_s",
+            s.arm_max_linear_speed_m_s,
+            0.01,
+            1.7,
+        )?;
+        check_range(
+            "sim.arm_max_angular_speed_rad_s",
+            s.arm_max_angular_speed_rad_s,
+            0.01,
+            10.0,
+        )?;
+        check_range(
+            "sim.arm_max_linear_accel_m_s2",
+            s.arm_max_linear_accel_m_s2,
+            0.01,
+            13.0,
+        )?;
+        check_range(
+            "sim.arm_max_angular_accel_rad_s2",
+            s.arm_max_angular_accel_rad_s2,
+            0.01,
+            100.0,
+        )?;
         check_range("sim.start_perturbation_m", s.start_perturbation_m, 0.0, 0.1)?;
 
         let i = &self.integrator;
@@ -468,11 +530,25 @@ impl Config {
         if crate::grid::GridLayout::new(i.resolution as usize).is_none() {
             return Err(bad(
                 "integrator.resolution",
-                format!("{} is not a multiple of 8 in 8..={}", i.resolution, crate::grid::MAX_GRID_SIDE),
+                format!(
+                    "{} is not a multiple of 8 in 8..={}",
+                    i.resolution,
+                    crate::grid::MAX_GRID_SIDE
+                ),
             ));
         }
-        check_range("integrator.truncation_voxels", i.truncation_voxels, 1.0, 16.0)?;
-        check_range("integrator.below_base_m", i.below_base_m, 0.0, i.volume_side_m)?;
+        check_range(
+            "integrator.truncation_voxels",
+            i.truncation_voxels,
+            1.0,
+            16.0,
+        )?;
+        check_range(
+            "integrator.below_base_m",
+            i.below_base_m,
+            0.0,
+            i.volume_side_m,
+        )?;
         check_range("integrator.tau0", i.tau0, 0.0, 1e6)?;
         check_range("integrator.v0", i.v0, 1e-12, 1e12)?;
         check_range("integrator.noise_unit_m", i.noise_unit_m, 1e-6, 1.0)?;
@@ -488,36 +564,92 @@ impl Config {
         if p.azimuth_count == 0 || count > crate::MAX_VIEW_CANDIDATES {
             return Err(bad(
                 "planner.azimuth_count",
-                format!("{count} candidates; 1..={} fit in a ViewPlan", crate::MAX_VIEW_CANDIDATES),
+                format!(
+                    "{count} candidates; 1..={} fit in a ViewPlan",
+                    crate::MAX_VIEW_CANDIDATES
+                ),
             ));
         }
         check_range("planner.radius_margin_m", p.radius_margin_m, 0.05, 2.0)?;
         check_range("planner.gamma", p.gamma, 0.0, 1.0)?;
-        check_range("planner.reached_tolerance_m", p.reached_tolerance_m, 0.001, 0.2)?;
+        check_range(
+            "planner.reached_tolerance_m",
+            p.reached_tolerance_m,
+            0.001,
+            0.2,
+        )?;
 
         let g = &self.grasper;
-        check_range("grasper.probability_threshold", g.probability_threshold, 0.0, 1.0)?;
+        check_range(
+            "grasper.probability_threshold",
+            g.probability_threshold,
+            0.0,
+            1.0,
+        )?;
         check_range("grasper.max_opening_m", g.max_opening_m, 0.01, 0.3)?;
         check_range("grasper.friction_cone_deg", g.friction_cone_deg, 0.0, 89.0)?;
 
         let k = &self.controller;
-        check_range("controller.max_linear_speed_m_s", k.max_linear_speed_m_s, 0.001, 1.7)?;
-        check_range("controller.max_angular_speed_rad_s", k.max_angular_speed_rad_s, 0.01, 5.0)?;
-        check_range("controller.max_linear_accel_m_s2", k.max_linear_accel_m_s2, 0.01, 13.0)?;
-        check_range("controller.max_angular_accel_rad_s2", k.max_angular_accel_rad_s2, 0.01, 50.0)?;
-        check_range("controller.position_gain_per_s", k.position_gain_per_s, 0.01, 100.0)?;
-        check_range("controller.orientation_gain_per_s", k.orientation_gain_per_s, 0.01, 100.0)?;
-        check_range("controller.plan_timeout_periods", k.plan_timeout_periods, 1.0, 100.0)?;
+        check_range(
+            "controller.max_linear_speed_m_s",
+            k.max_linear_speed_m_s,
+            0.001,
+            1.7,
+        )?;
+        check_range(
+            "controller.max_angular_speed_rad_s",
+            k.max_angular_speed_rad_s,
+            0.01,
+            5.0,
+        )?;
+        check_range(
+            "controller.max_linear_accel_m_s2",
+            k.max_linear_accel_m_s2,
+            0.01,
+            13.0,
+        )?;
+        check_range(
+            "controller.max_angular_accel_rad_s2",
+            k.max_angular_accel_rad_s2,
+            0.01,
+            50.0,
+        )?;
+        check_range(
+            "controller.position_gain_per_s",
+            k.position_gain_per_s,
+            0.01,
+            100.0,
+        )?;
+        check_range(
+            "controller.orientation_gain_per_s",
+            k.orientation_gain_per_s,
+            0.01,
+            100.0,
+        )?;
+        check_range(
+            "controller.plan_timeout_periods",
+            k.plan_timeout_periods,
+            1.0,
+            100.0,
+        )?;
         check_range("controller.max_views", k.max_views as f64, 1.0, 10_000.0)?;
         for axis in 0..3 {
             if !(k.workspace_min_m[axis].is_finite()
                 && k.workspace_max_m[axis].is_finite()
                 && k.workspace_min_m[axis] < k.workspace_max_m[axis])
             {
-                return Err(bad("controller.workspace_max_m", "must exceed controller.workspace_min_m in every axis"));
+                return Err(bad(
+                    "controller.workspace_max_m",
+                    "must exceed controller.workspace_min_m in every axis",
+                ));
             }
         }
-        check_range("controller.sched_fifo_priority", k.sched_fifo_priority as f64, 0.0, 99.0)?;
+        check_range(
+            "controller.sched_fifo_priority",
+            k.sched_fifo_priority as f64,
+            0.0,
+            99.0,
+        )?;
         check_range("controller.cpu", k.cpu as f64, -1.0, 1023.0)?;
         Ok(())
     }
@@ -531,10 +663,16 @@ impl Config {
         );
         for (section, value) in &table {
             out.push_str(&format!("\n[{section}]\n"));
-            let Some(keys) = value.as_table() else { continue };
+            let Some(keys) = value.as_table() else {
+                continue;
+            };
             for (key, v) in keys {
                 let full = format!("{section}.{key}");
-                let doc = KEY_DOCS.iter().find(|(k, _)| *k == full).map(|(_, d)| *d).unwrap_or("");
+                let doc = KEY_DOCS
+                    .iter()
+                    .find(|(k, _)| *k == full)
+                    .map(|(_, d)| *d)
+                    .unwrap_or("");
                 out.push_str(&format!("# {doc}\n{key} = {v}\n"));
             }
         }
@@ -579,10 +717,16 @@ mod tests {
         c.validate().unwrap();
         let keys = c.keys();
         for k in &keys {
-            assert!(KEY_DOCS.iter().any(|(d, _)| d == k), "key {k} has no documentation");
+            assert!(
+                KEY_DOCS.iter().any(|(d, _)| d == k),
+                "key {k} has no documentation"
+            );
         }
         for (d, _) in KEY_DOCS {
-            assert!(keys.iter().any(|k| k == d), "documented key {d} does not exist");
+            assert!(
+                keys.iter().any(|k| k == d),
+                "documented key {d} does not exist"
+            );
         }
     }
 

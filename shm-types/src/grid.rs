@@ -68,7 +68,7 @@ impl GridLayout {
     /// A layout of `side³` voxels; `side` must be a positive multiple of 8, at most
     /// [`MAX_GRID_SIDE`].
     pub fn new(side: usize) -> Option<Self> {
-        (side > 0 && side % BLOCK_SIDE == 0 && side <= MAX_GRID_SIDE).then_some(Self {
+        (side > 0 && side.is_multiple_of(BLOCK_SIDE) && side <= MAX_GRID_SIDE).then_some(Self {
             side,
             blocks_per_side: side / BLOCK_SIDE,
         })
@@ -118,21 +118,36 @@ impl GridLayout {
         let inner = flat % BLOCK_VOXELS;
         let b = self.blocks_per_side;
         let (bx, by, bz) = (block % b, (block / b) % b, block / (b * b));
-        let (ix, iy, iz) = (inner % BLOCK_SIDE, (inner / BLOCK_SIDE) % BLOCK_SIDE, inner / (BLOCK_SIDE * BLOCK_SIDE));
-        (bx * BLOCK_SIDE + ix, by * BLOCK_SIDE + iy, bz * BLOCK_SIDE + iz)
+        let (ix, iy, iz) = (
+            inner % BLOCK_SIDE,
+            (inner / BLOCK_SIDE) % BLOCK_SIDE,
+            inner / (BLOCK_SIDE * BLOCK_SIDE),
+        );
+        (
+            bx * BLOCK_SIDE + ix,
+            by * BLOCK_SIDE + iy,
+            bz * BLOCK_SIDE + iz,
+        )
     }
 }
 
 /// Views a slice of blocks as a flat slice of voxels.
 pub fn blocks_as_voxels(blocks: &[VoxelBlock]) -> &[Voxel] {
     // SAFETY: VoxelBlock is repr(C) and exactly BLOCK_VOXELS voxels with no padding.
-    unsafe { core::slice::from_raw_parts(blocks.as_ptr().cast::<Voxel>(), blocks.len() * BLOCK_VOXELS) }
+    unsafe {
+        core::slice::from_raw_parts(blocks.as_ptr().cast::<Voxel>(), blocks.len() * BLOCK_VOXELS)
+    }
 }
 
 /// Views a mutable slice of blocks as a flat slice of voxels.
 pub fn blocks_as_voxels_mut(blocks: &mut [VoxelBlock]) -> &mut [Voxel] {
     // SAFETY: as in `blocks_as_voxels`; the borrow is exclusive.
-    unsafe { core::slice::from_raw_parts_mut(blocks.as_mut_ptr().cast::<Voxel>(), blocks.len() * BLOCK_VOXELS) }
+    unsafe {
+        core::slice::from_raw_parts_mut(
+            blocks.as_mut_ptr().cast::<Voxel>(),
+            blocks.len() * BLOCK_VOXELS,
+        )
+    }
 }
 
 #[cfg(test)]

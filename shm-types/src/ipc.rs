@@ -40,8 +40,8 @@ fn err(context: impl core::fmt::Display, e: impl Debug) -> IpcError {
 /// runs and tests never see each other's services.
 pub fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
     let mut config = Config::default();
-    config.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(|e| err(format!("iceoryx2 prefix {prefix:?}"), e))?;
+    config.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| err(format!("iceoryx2 prefix {prefix:?}"), e))?;
     Ok(config)
 }
 
@@ -54,7 +54,8 @@ impl Ipc {
     /// Creates the node (which removes the resources of dead nodes of this prefix first).
     pub fn open(prefix: &str, node_name: &str) -> Result<Self, IpcError> {
         let config = config_for_prefix(prefix)?;
-        let name = NodeName::new(node_name).map_err(|e| err(format!("node name {node_name:?}"), e))?;
+        let name =
+            NodeName::new(node_name).map_err(|e| err(format!("node name {node_name:?}"), e))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
@@ -72,7 +73,8 @@ impl Ipc {
     fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         spec: &StreamSpec,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError> {
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>, IpcError>
+    {
         let name = ServiceName::new(spec.name).map_err(|e| err(spec.name, e))?;
         self.node
             .service_builder(&name)
@@ -96,7 +98,10 @@ impl Ipc {
             })
     }
 
-    fn event(&self, spec: &StreamSpec) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+    fn event(
+        &self,
+        spec: &StreamSpec,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
         let name = ServiceName::new(spec.name).map_err(|e| err(spec.name, e))?;
         self.node
             .service_builder(&name)
@@ -108,7 +113,10 @@ impl Ipc {
     }
 
     /// Creates the publishing end of a stream.
-    pub fn outbox<T: Debug + ZeroCopySend + ZeroValid + 'static>(&self, spec: &StreamSpec) -> Result<Outbox<T>, IpcError> {
+    pub fn outbox<T: Debug + ZeroCopySend + ZeroValid + 'static>(
+        &self,
+        spec: &StreamSpec,
+    ) -> Result<Outbox<T>, IpcError> {
         let publisher = self
             .pubsub::<T>(spec)?
             .publisher_builder()
@@ -123,13 +131,16 @@ impl Ipc {
         Ok(Outbox {
             publisher,
             notifier,
-            sent: 0,
+            sent: core::cell::Cell::new(0),
             name: spec.name,
         })
     }
 
     /// Creates the receiving end of a stream.
-    pub fn inbox<T: Debug + ZeroCopySend + 'static>(&self, spec: &StreamSpec) -> Result<Inbox<T>, IpcError> {
+    pub fn inbox<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        spec: &StreamSpec,
+    ) -> Result<Inbox<T>, IpcError> {
         let subscriber = self
             .pubsub::<T>(spec)?
             .subscriber_builder()
@@ -144,7 +155,7 @@ impl Ipc {
         Ok(Inbox {
             subscriber,
             listener,
-            received: 0,
+            received: core::cell::Cell::new(0),
             name: spec.name,
         })
     }
@@ -154,14 +165,14 @@ impl Ipc {
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     publisher: Publisher<Svc, T, ()>,
     notifier: Notifier<Svc>,
-    sent: u64,
+    sent: core::cell::Cell<u64>,
     name: &'static str,
 }
 
 impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
     /// Loans a sample, zeroes it in place, lets `fill` write it, sends it and wakes consumers.
     /// The value is never built on the stack, so multi-megabyte messages are safe.
-    pub fn send_with(&mut self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
+    pub fn send_with(&self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
         let mut sample = self
             .publisher
             .loan_uninit()
@@ -173,8 +184,10 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
             fill(&mut *ptr);
             sample.assume_init()
         };
-        sample.send().map_err(|e| err(format!("send on {}", self.name), e))?;
-        self.sent += 1;
+        sample
+            .send()
+            .map_err(|e| err(format!("send on {}", self.name), e))?;
+        self.sent.set(self.sent.get() + 1);
         // A failed wake-up is not fatal: consumers also wake on their wait timeout.
         let _ = self.notifier.notify();
         Ok(())
@@ -182,7 +195,7 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
 
     /// Samples sent so far.
     pub fn sent(&self) -> u64 {
-        self.sent
+        self.sent.get()
     }
 }
 
@@ -190,25 +203,25 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
 pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
     subscriber: Subscriber<Svc, T, ()>,
     listener: Listener<Svc>,
-    received: u64,
+    received: core::cell::Cell<u64>,
     name: &'static str,
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
     /// Takes the oldest queued sample, if any, without blocking.
-    pub fn receive(&mut self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
+    pub fn receive(&self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
         let s = self
             .subscriber
             .receive()
             .map_err(|e| err(format!("receive on {}", self.name), e))?;
         if s.is_some() {
-            self.received += 1;
+            self.received.set(self.received.get() + 1);
         }
         Ok(s)
     }
 
     /// Takes every queued sample and returns only the newest.
-    pub fn receive_newest(&mut self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
+    pub fn receive_newest(&self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
         let mut newest = None;
         while let Some(s) = self.receive()? {
             newest = Some(s);
@@ -233,7 +246,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
 
     /// Samples received so far.
     pub fn received(&self) -> u64 {
-        self.received
+        self.received.get()
     }
 }
 
@@ -260,7 +273,10 @@ pub fn wait_any(ws: &WaitSet<Svc>, listeners: &[&Listener<Svc>], timeout: Durati
     if signals::termination_requested() {
         return Wake::Terminate;
     }
-    let _ = ws.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout.min(MAX_WAIT));
+    let _ = ws.wait_and_process_once_with_timeout(
+        |_| CallbackProgression::Continue,
+        timeout.min(MAX_WAIT),
+    );
     for l in listeners {
         let _ = l.try_wait(|_| {});
     }
@@ -310,7 +326,9 @@ pub fn leftover_files(prefix: &str) -> Vec<std::path::PathBuf> {
     let mut scan = |dir: &std::path::Path, depth: usize| {
         let mut stack = vec![(dir.to_path_buf(), depth)];
         while let Some((d, left)) = stack.pop() {
-            let Ok(entries) = std::fs::read_dir(&d) else { continue };
+            let Ok(entries) = std::fs::read_dir(&d) else {
+                continue;
+            };
             for e in entries.flatten() {
                 let p = e.path();
                 if e.file_name().to_string_lossy().starts_with(prefix) {
@@ -326,4 +344,21 @@ pub fn leftover_files(prefix: &str) -> Vec<std::path::PathBuf> {
     let root = Config::default().global.root_path().as_string().to_string();
     scan(std::path::Path::new(&root), 3);
     found
+}
+
+/// Ends a run's iceoryx2 domain: removes the resources of its dead nodes and, when no node of
+/// the prefix is alive any more, the domain's persistent node-counter segment (iceoryx2 keeps it
+/// on purpose; with one prefix per run it would pile up in `/dev/shm`). Returns
+/// (dead nodes removed, removal failures, nodes still alive).
+pub fn finish_domain(prefix: &str) -> Result<(u64, u64, usize), IpcError> {
+    let (removed, failed) = remove_dead_nodes(prefix)?;
+    let alive = alive_nodes(prefix)?;
+    if alive == 0 {
+        let config = config_for_prefix(prefix)?;
+        // SAFETY: no node of this prefix is alive, and the prefix is private to the run, so no
+        // process uses the segment.
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Svc>(&config) }
+            .map_err(|e| err(format!("removing the node counter of prefix {prefix}"), e))?;
+    }
+    Ok((removed, failed, alive))
 }

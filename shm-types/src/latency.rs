@@ -102,7 +102,10 @@ pub fn percentile_text(h: &Histogram<u64>, scale: f64) -> String {
         let count = v.count_since_last_iteration() + last_count;
         last_count = count;
         if q < 1.0 {
-            out.push_str(&format!("{value:>12.3} {q:>2.12} {count:>10} {:>14.2}\n", 1.0 / (1.0 - q)));
+            out.push_str(&format!(
+                "{value:>12.3} {q:>2.12} {count:>10} {:>14.2}\n",
+                1.0 / (1.0 - q)
+            ));
         } else {
             out.push_str(&format!("{value:>12.3} {q:>2.12} {count:>10}\n"));
         }
@@ -147,7 +150,9 @@ mod tests {
         assert_eq!(merged.len(), 8);
         let text = std::fs::read_to_string(dir.join("stage.a.hgrm")).unwrap();
         assert!(text.starts_with("       Value     Percentile TotalCount 1/(1-Percentile)"));
-        assert!(text.contains("#[Max     =     4001.000") || text.contains("#[Max     =     4000.000"));
+        assert!(
+            text.contains("#[Max     =     4001.000") || text.contains("#[Max     =     4000.000")
+        );
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

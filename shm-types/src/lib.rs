@@ -13,8 +13,10 @@ pub mod ipc;
 pub mod latency;
 pub mod messages;
 pub mod pose;
+pub mod sensor;
 pub mod services;
 pub mod signals;
+pub mod stage;
 pub mod time;
 
 pub use messages::*;

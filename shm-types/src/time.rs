@@ -93,3 +93,30 @@ mod tests {
         assert!(!clock.is_policy_frame(399));
     }
 }
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, so periodic loops do not
+/// drift); returns early on a signal.
+pub fn sleep_until_mono_ns(deadline_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / NS_PER_S) as libc::time_t,
+        tv_nsec: (deadline_ns % NS_PER_S) as libc::c_long,
+    };
+    // SAFETY: clock_nanosleep reads the timespec we own; the remainder pointer may be null.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            core::ptr::null_mut(),
+        );
+    }
+}
+
+/// Sets this thread's timer slack to 1 ns so that absolute sleeps wake on time (the default
+/// 50 µs slack makes a 1 kHz loop late by tens of µs).
+pub fn set_minimal_timer_slack() {
+    // SAFETY: prctl with integer arguments.
+    unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+    }
+}

@@ -1,1 +1,16 @@
-//! placeholder
+//! The simulated world that plays the robot and the camera.
+//!
+//! - [`scene`]: the clutter setup generated from a seed (upright boxes and cylinders on a
+//!   table, resampled on collision; the target is the visible object with the fewest pixels).
+//! - [`render`]: a pinhole depth camera rendered by analytic raycasting of the scene.
+//! - [`noise`]: the sensor noise applied to rendered depth.
+//! - [`arm`]: the free-flying eye-in-hand camera that follows velocity commands within limits.
+//! - [`world`]: one episode's world: scene, arm, camera, and the result record.
+//! - [`process`]: the sim process (lockstep and real-time loops).
+
+pub mod arm;
+pub mod noise;
+pub mod process;
+pub mod render;
+pub mod scene;
+pub mod world;

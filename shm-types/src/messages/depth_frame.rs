@@ -38,7 +38,11 @@ impl Intrinsics {
 
     /// True when focal lengths are positive and everything is finite.
     pub fn is_valid(&self) -> bool {
-        [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite()) && self.fx > 0.0 && self.fy > 0.0
+        [self.fx, self.fy, self.cx, self.cy]
+            .iter()
+            .all(|v| v.is_finite())
+            && self.fx > 0.0
+            && self.fy > 0.0
     }
 }
 
@@ -79,7 +83,11 @@ impl DepthFrame {
     /// Pixel values are not checked here: invalid depths are skipped one by one.
     pub fn check(&self, expected_width: u32, expected_height: u32) -> Result<(), RejectKind> {
         let n = self.width as usize * self.height as usize;
-        if self.width != expected_width || self.height != expected_height || n > DEPTH_MAX_PIXELS || n == 0 {
+        if self.width != expected_width
+            || self.height != expected_height
+            || n > DEPTH_MAX_PIXELS
+            || n == 0
+        {
             return Err(RejectKind::FrameSize);
         }
         if !self.intrinsics.is_valid() {

@@ -145,9 +145,19 @@ impl OutcomeReason {
     /// Decodes the wire value.
     pub fn from_u32(v: u32) -> Option<Self> {
         use OutcomeReason::*;
-        [Held, MaxViews, TimeLimit, Stopped, StageTimeout, NoContact, Slipped, CollisionOnApproach, WrongObject]
-            .into_iter()
-            .find(|r| *r as u32 == v)
+        [
+            Held,
+            MaxViews,
+            TimeLimit,
+            Stopped,
+            StageTimeout,
+            NoContact,
+            Slipped,
+            CollisionOnApproach,
+            WrongObject,
+        ]
+        .into_iter()
+        .find(|r| *r as u32 == v)
     }
 
     /// The name used in reports.
@@ -301,6 +311,12 @@ pub struct EpisodeResult {
     pub sim_rejections: Rejections,
     /// The controller's counters, as of its last command.
     pub controller_rejections: Rejections,
+    /// The integrator's counters, as of the last policy update the sim waited for.
+    pub integrator_rejections: Rejections,
+    /// The planner's counters, as of the last policy update the sim waited for.
+    pub planner_rejections: Rejections,
+    /// The grasper's counters, as of the last policy update the sim waited for.
+    pub grasper_rejections: Rejections,
 }
 
 // SAFETY: plain numbers.

@@ -25,13 +25,50 @@ macro_rules! assert_packed {
 
 #[test]
 fn small_building_blocks_have_no_padding() {
-    assert_eq!(assert_packed!(Header { episode: u32, reserved: u32, seq: u64, world_time_ns: u64, sent_mono_ns: u64 }), 32);
-    assert_eq!(assert_packed!(Pose { position: [f64; 3], orientation_xyzw: [f64; 4] }), 56);
-    assert_eq!(assert_packed!(Intrinsics { fx: f64, fy: f64, cx: f64, cy: f64 }), 32);
-    assert_eq!(assert_packed!(Voxel { mu: f32, weight: f32, tau2: f32, v: f32 }), 16);
+    assert_eq!(
+        assert_packed!(Header {
+            episode: u32,
+            reserved: u32,
+            seq: u64,
+            world_time_ns: u64,
+            sent_mono_ns: u64
+        }),
+        32
+    );
+    assert_eq!(
+        assert_packed!(Pose {
+            position: [f64; 3],
+            orientation_xyzw: [f64; 4]
+        }),
+        56
+    );
+    assert_eq!(
+        assert_packed!(Intrinsics {
+            fx: f64,
+            fy: f64,
+            cx: f64,
+            cy: f64
+        }),
+        32
+    );
+    assert_eq!(
+        assert_packed!(Voxel {
+            mu: f32,
+            weight: f32,
+            tau2: f32,
+            v: f32
+        }),
+        16
+    );
     assert_eq!(size_of::<VoxelBlock>(), BLOCK_VOXELS * 16);
     assert_eq!(
-        assert_packed!(Rejections { counts: [u64; REJECT_KINDS], invalid_pixels: u64, clamps: u64, stops: u64, timeouts: u64 }),
+        assert_packed!(Rejections {
+            counts: [u64; REJECT_KINDS],
+            invalid_pixels: u64,
+            clamps: u64,
+            stops: u64,
+            timeouts: u64
+        }),
         96
     );
     assert!(RejectKind::ALL.len() < REJECT_KINDS);
@@ -40,7 +77,11 @@ fn small_building_blocks_have_no_padding() {
 #[test]
 fn depth_frame_layout() {
     let size = assert_packed!(DepthFrame {
-        header: Header, width: u32, height: u32, intrinsics: Intrinsics, camera_pose: Pose,
+        header: Header,
+        width: u32,
+        height: u32,
+        intrinsics: Intrinsics,
+        camera_pose: Pose,
         depth: [f32; DEPTH_MAX_PIXELS],
     });
     assert_eq!(size, 32 + 8 + 32 + 56 + 640 * 480 * 4);
@@ -50,12 +91,23 @@ fn depth_frame_layout() {
 #[test]
 fn map_snapshot_layout_holds_80_cubed_voxels_in_blocks() {
     let _ = assert_packed!(MapGeometry {
-        origin: [f64; 3], voxel_size: f64, truncation: f64, side: u32, reserved: u32,
-        target_min: [f64; 3], target_max: [f64; 3],
+        origin: [f64; 3],
+        voxel_size: f64,
+        truncation: f64,
+        side: u32,
+        reserved: u32,
+        target_min: [f64; 3],
+        target_max: [f64; 3],
     });
     let size = assert_packed!(MapSnapshot {
-        header: Header, frame_seq: u64, frames_integrated: u64, update_index: u32, reserved: u32,
-        camera_pose: Pose, geometry: MapGeometry, rejections: Rejections,
+        header: Header,
+        frame_seq: u64,
+        frames_integrated: u64,
+        update_index: u32,
+        reserved: u32,
+        camera_pose: Pose,
+        geometry: MapGeometry,
+        rejections: Rejections,
         blocks: [VoxelBlock; MAX_BLOCKS],
     });
     assert!(MAX_BLOCKS * BLOCK_VOXELS >= 80 * 80 * 80);
@@ -66,46 +118,135 @@ fn map_snapshot_layout_holds_80_cubed_voxels_in_blocks() {
 #[test]
 fn control_messages_layout() {
     let _ = assert_packed!(RobotState {
-        header: Header, camera_pose: Pose, hand_pose: Pose, twist: [f64; 6], gripper_opening: f64, policy_seq: u64,
+        header: Header,
+        camera_pose: Pose,
+        hand_pose: Pose,
+        twist: [f64; 6],
+        gripper_opening: f64,
+        policy_seq: u64,
     });
     let _ = assert_packed!(TwistCmd {
-        header: Header, reply_to_seq: u64, linear: [f64; 3], angular: [f64; 3], phase: u32, views: u32,
-        best_grasp_probability: f64, rejections: Rejections,
+        header: Header,
+        reply_to_seq: u64,
+        linear: [f64; 3],
+        angular: [f64; 3],
+        phase: u32,
+        views: u32,
+        best_grasp_probability: f64,
+        rejections: Rejections,
     });
-    let _ = assert_packed!(GripperCmd { header: Header, action: u32, reserved: u32, width: f64, force: f64 });
+    let _ = assert_packed!(GripperCmd {
+        header: Header,
+        action: u32,
+        reserved: u32,
+        width: f64,
+        force: f64
+    });
 }
 
 #[test]
 fn plan_messages_layout() {
-    let _ = assert_packed!(ViewCandidate { pose: Pose, gain: f64, cost: f64, utility: f64 });
+    let _ = assert_packed!(ViewCandidate {
+        pose: Pose,
+        gain: f64,
+        cost: f64,
+        utility: f64
+    });
     let _ = assert_packed!(ViewPlan {
-        header: Header, map_frame_seq: u64, view_index: u32, candidate_count: u32, chosen: u32, policy: u32,
-        look_at: [f64; 3], radius: f64, rejections: Rejections, candidates: [ViewCandidate; MAX_VIEW_CANDIDATES],
+        header: Header,
+        map_frame_seq: u64,
+        view_index: u32,
+        candidate_count: u32,
+        chosen: u32,
+        policy: u32,
+        look_at: [f64; 3],
+        radius: f64,
+        rejections: Rejections,
+        map_rejections: Rejections,
+        candidates: [ViewCandidate; MAX_VIEW_CANDIDATES],
     });
     let _ = assert_packed!(GraspPlan {
-        header: Header, map_frame_seq: u64, found: u32, reserved: u32, pose: Pose, width: f64, probability: f64,
-        surface_points: u32, pairs: u32, passing: u32, collision_free: u32, rejections: Rejections,
+        header: Header,
+        map_frame_seq: u64,
+        found: u32,
+        reserved: u32,
+        pose: Pose,
+        width: f64,
+        probability: f64,
+        surface_points: u32,
+        pairs: u32,
+        passing: u32,
+        collision_free: u32,
+        rejections: Rejections,
     });
 }
 
 #[test]
 fn episode_messages_layout() {
-    let _ = assert_packed!(EpisodeCmd { header: Header, action: u32, setup: u32, seed: u64 });
+    let _ = assert_packed!(EpisodeCmd {
+        header: Header,
+        action: u32,
+        setup: u32,
+        seed: u64
+    });
     let _ = assert_packed!(EpisodeStart {
-        header: Header, setup: u32, reserved: u32, seed: u64, target_min: [f64; 3], target_max: [f64; 3], camera_pose: Pose,
+        header: Header,
+        setup: u32,
+        reserved: u32,
+        seed: u64,
+        target_min: [f64; 3],
+        target_max: [f64; 3],
+        camera_pose: Pose,
     });
     let _ = assert_packed!(ObjectRecord {
-        kind: u32, is_target: u32, size: [f64; 3], scale: f64, pose: Pose, mass: f64, friction: f64, surface_noise: f64,
+        kind: u32,
+        is_target: u32,
+        size: [f64; 3],
+        scale: f64,
+        pose: Pose,
+        mass: f64,
+        friction: f64,
+        surface_noise: f64,
         mesh_path: [u8; MESH_PATH_BYTES],
     });
-    let _ = assert_packed!(ExecutedGrasp { executed: u32, reserved: u32, hand_pose: Pose, opening: f64, force: f64, probability: f64 });
-    let _ = assert_packed!(EpisodeResult {
-        header: Header, outcome: u32, reason: u32, setup: u32, views: u32, seed: u64, search_time_s: f64,
-        distance_m: f64, grasp_probability: f64, grasp: ExecutedGrasp, object_count: u32, target_index: u32,
-        objects: [ObjectRecord; MAX_SCENE_OBJECTS], frames: u64, control_steps: u64, sim_rejections: Rejections,
-        controller_rejections: Rejections,
+    let _ = assert_packed!(ExecutedGrasp {
+        executed: u32,
+        reserved: u32,
+        hand_pose: Pose,
+        opening: f64,
+        force: f64,
+        probability: f64
     });
-    let _ = assert_packed!(StageStatus { header: Header, stage: u32, ready: u32, pid: u64, received: u64, published: u64 });
+    let _ = assert_packed!(EpisodeResult {
+        header: Header,
+        outcome: u32,
+        reason: u32,
+        setup: u32,
+        views: u32,
+        seed: u64,
+        search_time_s: f64,
+        distance_m: f64,
+        grasp_probability: f64,
+        grasp: ExecutedGrasp,
+        object_count: u32,
+        target_index: u32,
+        objects: [ObjectRecord; MAX_SCENE_OBJECTS],
+        frames: u64,
+        control_steps: u64,
+        sim_rejections: Rejections,
+        controller_rejections: Rejections,
+        integrator_rejections: Rejections,
+        planner_rejections: Rejections,
+        grasper_rejections: Rejections,
+    });
+    let _ = assert_packed!(StageStatus {
+        header: Header,
+        stage: u32,
+        ready: u32,
+        pid: u64,
+        received: u64,
+        published: u64
+    });
 }
 
 #[test]
@@ -128,7 +269,10 @@ fn type_names_carry_a_version() {
         ]
     };
     for n in names {
-        assert!(n.starts_with("pcag.") && n.contains(".v"), "{n} lacks a versioned pcag name");
+        assert!(
+            n.starts_with("pcag.") && n.contains(".v"),
+            "{n} lacks a versioned pcag name"
+        );
     }
 }
 

@@ -56,9 +56,11 @@ impl ControllerPhase {
     /// Decodes the wire value; unknown values map to `None`.
     pub fn from_u32(v: u32) -> Option<Self> {
         use ControllerPhase::*;
-        [Idle, Explore, SafetyStop, PreGrasp, Approach, Close, Lift, Aborted, Executed]
-            .into_iter()
-            .find(|p| *p as u32 == v)
+        [
+            Idle, Explore, SafetyStop, PreGrasp, Approach, Close, Lift, Aborted, Executed,
+        ]
+        .into_iter()
+        .find(|p| *p as u32 == v)
     }
 }
 
@@ -91,7 +93,10 @@ unsafe impl ZeroValid for TwistCmd {}
 impl TwistCmd {
     /// True when every velocity component is finite.
     pub fn is_finite(&self) -> bool {
-        self.linear.iter().chain(&self.angular).all(|v| v.is_finite())
+        self.linear
+            .iter()
+            .chain(&self.angular)
+            .all(|v| v.is_finite())
     }
 }
 

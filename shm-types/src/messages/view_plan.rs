@@ -42,6 +42,8 @@ pub struct ViewPlan {
     pub radius: f64,
     /// The planner's counters for this episode.
     pub rejections: Rejections,
+    /// The integrator's counters, as carried by the map this plan was computed from.
+    pub map_rejections: Rejections,
     /// Candidates; the first `candidate_count` are valid.
     pub candidates: [ViewCandidate; MAX_VIEW_CANDIDATES],
 }

@@ -1,0 +1,390 @@
+//! The controller's per-episode state machine: one command per RobotState.
+//!
+//! - Before the first plan the camera holds still (Idle).
+//! - With a plan it explores towards the chosen view (Explore).
+//! - When the newest plan is older than `plan_timeout_periods` policy periods of world time it
+//!   decelerates to zero within the acceleration limit (SafetyStop, counted once per entry).
+//! - When the views reach `max_views` the episode ends as aborted (Aborted, zero twist).
+//!
+//! Every command passes through [`crate::motion::limit`], so none is non-finite or beyond a
+//! limit; every clamp, stop and rejected input is counted.
+
+use crate::gate::PlanGate;
+use crate::motion::{decelerate, explore_twist, limit, Limited};
+use nalgebra::Vector3;
+use shm_types::config::Config;
+use shm_types::{
+    ControllerPhase, EpisodeStart, GraspPlan, Pose, RejectKind, Rejections, RobotState, ViewPlan,
+};
+
+/// What the controller takes from a ViewPlan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewTarget {
+    /// The chosen view's camera pose.
+    pub pose: Pose,
+    /// What the views look at.
+    pub look_at: [f64; 3],
+    /// View sphere radius.
+    pub radius: f64,
+    /// Views so far in the episode.
+    pub view_index: u32,
+    /// World time of the plan's frame, ns.
+    pub world_time_ns: u64,
+}
+
+/// What the controller takes from a GraspPlan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspSummary {
+    /// A collision-free grasp was found.
+    pub found: bool,
+    /// Its probability.
+    pub probability: f64,
+}
+
+/// One control step's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Linear velocity, world, m/s.
+    pub linear: [f64; 3],
+    /// Angular velocity, world, rad/s.
+    pub angular: [f64; 3],
+    /// Phase.
+    pub phase: ControllerPhase,
+    /// Views so far.
+    pub views: u32,
+    /// Best grasp probability seen.
+    pub best_grasp_probability: f64,
+}
+
+/// The controller of one process; [`Controller::start_episode`] resets it.
+pub struct Controller {
+    config: shm_types::config::ControllerConfig,
+    timeout_ns: u64,
+    control_dt: f64,
+    episode: u32,
+    centre: Vector3<f64>,
+    views: PlanGate<ViewTarget>,
+    grasps: PlanGate<GraspSummary>,
+    current: Option<ViewTarget>,
+    best_probability: f64,
+    phase: ControllerPhase,
+    /// Counters of this episode.
+    pub rejections: Rejections,
+}
+
+impl Controller {
+    /// A controller with the run's configuration, before any episode.
+    pub fn new(config: &Config) -> Self {
+        Self {
+            config: config.controller.clone(),
+            timeout_ns: (config.controller.plan_timeout_periods * config.policy_period_ns() as f64)
+                as u64,
+            control_dt: 1.0 / config.clock.control_rate_hz,
+            episode: 0,
+            centre: Vector3::zeros(),
+            views: PlanGate::default(),
+            grasps: PlanGate::default(),
+            current: None,
+            best_probability: 0.0,
+            phase: ControllerPhase::Idle,
+            rejections: Rejections::default(),
+        }
+    }
+
+    /// The current episode.
+    pub fn episode(&self) -> u32 {
+        self.episode
+    }
+
+    /// The phase of the last command.
+    pub fn phase(&self) -> ControllerPhase {
+        self.phase
+    }
+
+    /// Starts an episode.
+    pub fn start_episode(&mut self, start: &EpisodeStart) {
+        self.episode = start.header.episode;
+        self.centre = Vector3::from(core::array::from_fn::<f64, 3, _>(|i| {
+            0.5 * (start.target_min[i] + start.target_max[i])
+        }));
+        self.views.clear();
+        self.grasps.clear();
+        self.current = None;
+        self.best_probability = 0.0;
+        self.phase = ControllerPhase::Idle;
+        self.rejections = Rejections::default();
+    }
+
+    /// Offers a view plan; it takes effect once the robot state allows its frame.
+    pub fn offer_view(&mut self, plan: &ViewPlan) {
+        if plan.header.episode != self.episode {
+            self.rejections.reject(RejectKind::WrongEpisode);
+            return;
+        }
+        let Some(chosen) = plan.chosen_view() else {
+            self.rejections.reject(RejectKind::BadCount);
+            return;
+        };
+        if !chosen.pose.is_rigid()
+            || !plan.look_at.iter().all(|v| v.is_finite())
+            || !plan.radius.is_finite()
+        {
+            self.rejections.reject(RejectKind::NonFinitePose);
+            return;
+        }
+        let target = ViewTarget {
+            pose: chosen.pose,
+            look_at: plan.look_at,
+            radius: plan.radius,
+            view_index: plan.view_index,
+            world_time_ns: plan.header.world_time_ns,
+        };
+        self.views.push(plan.map_frame_seq, target);
+    }
+
+    /// Offers a grasp plan; it takes effect once the robot state allows its frame.
+    pub fn offer_grasp(&mut self, plan: &GraspPlan) {
+        if plan.header.episode != self.episode {
+            self.rejections.reject(RejectKind::WrongEpisode);
+            return;
+        }
+        if !plan.probability.is_finite() {
+            self.rejections.reject(RejectKind::NonFiniteCommand);
+            return;
+        }
+        let summary = GraspSummary {
+            found: plan.found != 0,
+            probability: plan.probability,
+        };
+        self.grasps.push(plan.map_frame_seq, summary);
+    }
+
+    fn output(&mut self, limited: Limited, phase: ControllerPhase) -> Command {
+        if limited.clamped {
+            self.rejections.clamps += 1;
+        }
+        if phase == ControllerPhase::SafetyStop && self.phase != ControllerPhase::SafetyStop {
+            self.rejections.stops += 1;
+        }
+        self.phase = phase;
+        Command {
+            linear: limited.linear.into(),
+            angular: limited.angular.into(),
+            phase,
+            views: self.current.map_or(0, |v| v.view_index),
+            best_grasp_probability: self.best_probability,
+        }
+    }
+
+    /// The command for one robot state.
+    pub fn update(&mut self, state: &RobotState) -> Command {
+        let zero = Limited {
+            linear: Vector3::zeros(),
+            angular: Vector3::zeros(),
+            clamped: false,
+        };
+        if state.header.episode != self.episode {
+            self.rejections.reject(RejectKind::WrongEpisode);
+            let phase = self.phase;
+            return self.output(zero, phase);
+        }
+        if !state.camera_pose.is_rigid() || !state.twist.iter().all(|v| v.is_finite()) {
+            self.rejections.reject(RejectKind::NonFinitePose);
+            let phase = self.phase;
+            return self.output(zero, phase);
+        }
+        if let Some((_, v)) = self.views.release(state.policy_seq) {
+            self.current = Some(v);
+        }
+        while let Some((_, g)) = self.grasps.release(state.policy_seq) {
+            if g.found {
+                self.best_probability = self.best_probability.max(g.probability);
+            }
+        }
+        if self.phase == ControllerPhase::Aborted {
+            return self.output(zero, ControllerPhase::Aborted);
+        }
+        let position = state.camera_pose.translation();
+        let measured_linear = Vector3::new(state.twist[0], state.twist[1], state.twist[2]);
+        let measured_angular = Vector3::new(state.twist[3], state.twist[4], state.twist[5]);
+        let dt = self.control_dt;
+        let Some(view) = self.current else {
+            let out = decelerate(
+                &measured_linear,
+                &measured_angular,
+                &position,
+                dt,
+                &self.config,
+            );
+            return self.output(out, ControllerPhase::Idle);
+        };
+        if view.view_index >= self.config.max_views {
+            return self.output(zero, ControllerPhase::Aborted);
+        }
+        if state
+            .header
+            .world_time_ns
+            .saturating_sub(view.world_time_ns)
+            > self.timeout_ns
+        {
+            let out = decelerate(
+                &measured_linear,
+                &measured_angular,
+                &position,
+                dt,
+                &self.config,
+            );
+            return self.output(out, ControllerPhase::SafetyStop);
+        }
+        let rotation = state.camera_pose.to_isometry().rotation;
+        let (v, w) = explore_twist(
+            &position,
+            &rotation,
+            &view.pose.translation(),
+            &Vector3::from(view.look_at),
+            view.radius,
+            &self.config,
+        );
+        let out = limit(
+            v,
+            w,
+            &measured_linear,
+            &measured_angular,
+            &position,
+            dt,
+            &self.config,
+        );
+        self.output(out, ControllerPhase::Explore)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::pose::look_at;
+    use shm_types::{Header, ViewCandidate, MAX_VIEW_CANDIDATES};
+
+    fn start() -> EpisodeStart {
+        EpisodeStart {
+            header: Header {
+                episode: 1,
+                ..Header::default()
+            },
+            target_min: [-0.03, -0.03, 0.0],
+            target_max: [0.03, 0.03, 0.1],
+            ..EpisodeStart::default()
+        }
+    }
+
+    fn plan(seq: u64, t: u64, view_index: u32, eye: [f64; 3]) -> ViewPlan {
+        let mut candidates = [ViewCandidate::default(); MAX_VIEW_CANDIDATES];
+        candidates[0].pose =
+            Pose::from_isometry(&look_at(&Vector3::from(eye), &Vector3::new(0.0, 0.0, 0.05)));
+        ViewPlan {
+            header: Header {
+                episode: 1,
+                seq,
+                world_time_ns: t,
+                ..Header::default()
+            },
+            map_frame_seq: seq,
+            view_index,
+            candidate_count: 1,
+            chosen: 0,
+            policy: 0,
+            look_at: [0.0, 0.0, 0.05],
+            radius: 0.35,
+            rejections: Rejections::default(),
+            candidates,
+        }
+    }
+
+    fn state(seq: u64, t: u64, policy_seq: u64, eye: [f64; 3], twist: [f64; 6]) -> RobotState {
+        RobotState {
+            header: Header {
+                episode: 1,
+                seq,
+                world_time_ns: t,
+                ..Header::default()
+            },
+            camera_pose: Pose::from_isometry(&look_at(
+                &Vector3::from(eye),
+                &Vector3::new(0.0, 0.0, 0.05),
+            )),
+            twist,
+            policy_seq,
+            ..RobotState::default()
+        }
+    }
+
+    #[test]
+    fn a_plan_takes_effect_only_once_allowed_and_then_the_camera_moves() {
+        let mut c = Controller::new(&Config::default());
+        c.start_episode(&start());
+        c.offer_view(&plan(3, 0, 1, [0.3, 0.0, 0.3]));
+        let held = c.update(&state(1, 0, 2, [0.0, -0.4, 0.4], [0.0; 6]));
+        assert_eq!(held.phase, ControllerPhase::Idle);
+        assert_eq!(held.linear, [0.0; 3]);
+        let moving = c.update(&state(2, 2_000_000, 3, [0.0, -0.4, 0.4], [0.0; 6]));
+        assert_eq!(moving.phase, ControllerPhase::Explore);
+        assert!(Vector3::from(moving.linear).norm() > 0.0);
+    }
+
+    #[test]
+    fn a_stale_plan_decelerates_to_zero_within_the_acceleration_limit() {
+        let cfg = Config::default();
+        let mut c = Controller::new(&cfg);
+        c.start_episode(&start());
+        c.offer_view(&plan(1, 0, 1, [0.3, 0.0, 0.3]));
+        let dt = 0.002;
+        let mut v = [0.05, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let late = (3.0 * 0.2e9) as u64 + 1;
+        let mut steps = 0;
+        loop {
+            let cmd = c.update(&state(
+                steps + 1,
+                late + steps * 2_000_000,
+                u64::MAX,
+                [0.0, -0.4, 0.4],
+                v,
+            ));
+            assert_eq!(cmd.phase, ControllerPhase::SafetyStop);
+            let dv = (Vector3::from(cmd.linear) - Vector3::new(v[0], v[1], v[2])).norm();
+            assert!(dv <= cfg.controller.max_linear_accel_m_s2 * dt + 1e-12);
+            v[..3].copy_from_slice(&cmd.linear);
+            steps += 1;
+            if cmd.linear == [0.0; 3] {
+                break;
+            }
+            assert!(steps < 1000);
+        }
+        let bound = (0.05 / (cfg.controller.max_linear_accel_m_s2 * dt)).ceil() as u64;
+        assert!(steps <= bound + 1, "{steps} steps to stop, bound {bound}");
+        assert_eq!(c.rejections.stops, 1);
+    }
+
+    #[test]
+    fn nan_inputs_give_a_zero_command_and_are_counted() {
+        let mut c = Controller::new(&Config::default());
+        c.start_episode(&start());
+        c.offer_view(&plan(1, 0, 1, [0.3, 0.0, 0.3]));
+        let mut s = state(1, 0, u64::MAX, [0.0, -0.4, 0.4], [0.0; 6]);
+        s.camera_pose.position[0] = f64::NAN;
+        let cmd = c.update(&s);
+        assert_eq!(cmd.linear, [0.0; 3]);
+        assert_eq!(cmd.angular, [0.0; 3]);
+        assert_eq!(c.rejections.count(RejectKind::NonFinitePose), 1);
+    }
+
+    #[test]
+    fn max_views_ends_the_episode_as_aborted() {
+        let mut cfg = Config::default();
+        cfg.controller.max_views = 2;
+        let mut c = Controller::new(&cfg);
+        c.start_episode(&start());
+        c.offer_view(&plan(1, 0, 2, [0.3, 0.0, 0.3]));
+        let cmd = c.update(&state(1, 0, u64::MAX, [0.0, -0.4, 0.4], [0.0; 6]));
+        assert_eq!(cmd.phase, ControllerPhase::Aborted);
+        assert_eq!(cmd.views, 2);
+    }
+}

@@ -1,0 +1,198 @@
+//! The exploration velocity law and the limits every command passes through.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use shm_types::config::ControllerConfig;
+use shm_types::pose::look_at;
+
+/// Gain of the outward push when the camera is inside the view sphere (peer: 6).
+pub const SPHERE_PUSH_GAIN: f64 = 6.0;
+
+/// The peer's exploration law: v = k·(x_d − x) + 6·[r < R]·e_n (e_n the outward normal of the
+/// sphere), and ω turning the camera to look at the centre. Limits are applied separately.
+pub fn explore_twist(
+    camera_position: &Vector3<f64>,
+    camera_rotation: &UnitQuaternion<f64>,
+    target_position: &Vector3<f64>,
+    centre: &Vector3<f64>,
+    radius: f64,
+    config: &ControllerConfig,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let mut v = (target_position - camera_position) * config.position_gain_per_s;
+    let offset = camera_position - centre;
+    let r = offset.norm();
+    if r < radius && r > 1e-9 {
+        v += offset / r * SPHERE_PUSH_GAIN;
+    }
+    let desired = look_at(camera_position, centre).rotation;
+    let error = desired * camera_rotation.inverse();
+    let w = error.scaled_axis() * config.orientation_gain_per_s;
+    (v, w)
+}
+
+/// Result of limiting a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limited {
+    /// Linear velocity, world, m/s.
+    pub linear: Vector3<f64>,
+    /// Angular velocity, world, rad/s.
+    pub angular: Vector3<f64>,
+    /// True when any limit changed the command.
+    pub clamped: bool,
+}
+
+fn clamp_norm(v: Vector3<f64>, max: f64) -> (Vector3<f64>, bool) {
+    let n = v.norm();
+    if n > max {
+        (v * (max / n), true)
+    } else {
+        (v, false)
+    }
+}
+
+/// Limits a command: speed, then acceleration relative to the measured twist over `dt`, then
+/// the workspace (velocity components leading out of the box are removed at its boundary).
+/// Non-finite input becomes a deceleration towards zero.
+pub fn limit(
+    linear: Vector3<f64>,
+    angular: Vector3<f64>,
+    measured_linear: &Vector3<f64>,
+    measured_angular: &Vector3<f64>,
+    position: &Vector3<f64>,
+    dt: f64,
+    config: &ControllerConfig,
+) -> Limited {
+    let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+    let (mut linear, mut angular, mut clamped) = if finite(&linear) && finite(&angular) {
+        (linear, angular, false)
+    } else {
+        (Vector3::zeros(), Vector3::zeros(), true)
+    };
+    let (ml, ma) = (
+        if finite(measured_linear) {
+            *measured_linear
+        } else {
+            Vector3::zeros()
+        },
+        if finite(measured_angular) {
+            *measured_angular
+        } else {
+            Vector3::zeros()
+        },
+    );
+    let (l, c1) = clamp_norm(linear, config.max_linear_speed_m_s);
+    let (a, c2) = clamp_norm(angular, config.max_angular_speed_rad_s);
+    let (dl, c3) = clamp_norm(l - ml, config.max_linear_accel_m_s2 * dt);
+    let (da, c4) = clamp_norm(a - ma, config.max_angular_accel_rad_s2 * dt);
+    linear = ml + dl;
+    angular = ma + da;
+    clamped |= c1 || c2 || c3 || c4;
+    for axis in 0..3 {
+        let leaving_low = position[axis] <= config.workspace_min_m[axis] && linear[axis] < 0.0;
+        let leaving_high = position[axis] >= config.workspace_max_m[axis] && linear[axis] > 0.0;
+        if leaving_low || leaving_high {
+            linear[axis] = 0.0;
+            clamped = true;
+        }
+    }
+    Limited {
+        linear,
+        angular,
+        clamped,
+    }
+}
+
+/// Decelerates from the measured twist towards zero within the acceleration limits.
+pub fn decelerate(
+    measured_linear: &Vector3<f64>,
+    measured_angular: &Vector3<f64>,
+    position: &Vector3<f64>,
+    dt: f64,
+    config: &ControllerConfig,
+) -> Limited {
+    limit(
+        Vector3::zeros(),
+        Vector3::zeros(),
+        measured_linear,
+        measured_angular,
+        position,
+        dt,
+        config,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speed_acceleration_and_workspace_are_respected() {
+        let c = ControllerConfig::default();
+        let dt = 0.002;
+        let big = Vector3::new(10.0, 0.0, 0.0);
+        let out = limit(
+            big,
+            Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, 0.5),
+            dt,
+            &c,
+        );
+        assert!(out.clamped);
+        assert!((out.linear.norm() - c.max_linear_accel_m_s2 * dt).abs() < 1e-12);
+        let moving = Vector3::new(0.05, 0.0, 0.0);
+        let out = limit(
+            big,
+            Vector3::zeros(),
+            &moving,
+            &Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, 0.5),
+            dt,
+            &c,
+        );
+        assert!(out.linear.norm() <= c.max_linear_speed_m_s + 1e-12);
+        let at_floor = Vector3::new(0.0, 0.0, c.workspace_min_m[2]);
+        let out = limit(
+            Vector3::new(0.0, 0.0, -0.01),
+            Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, -0.01),
+            &Vector3::zeros(),
+            &at_floor,
+            dt,
+            &c,
+        );
+        assert_eq!(out.linear.z, 0.0);
+    }
+
+    #[test]
+    fn non_finite_commands_become_a_finite_deceleration() {
+        let c = ControllerConfig::default();
+        let out = limit(
+            Vector3::new(f64::NAN, 0.0, 0.0),
+            Vector3::new(0.0, f64::INFINITY, 0.0),
+            &Vector3::new(f64::NAN, 0.0, 0.0),
+            &Vector3::zeros(),
+            &Vector3::new(0.0, 0.0, 0.5),
+            0.002,
+            &c,
+        );
+        assert!(out.clamped);
+        assert!(out
+            .linear
+            .iter()
+            .chain(out.angular.iter())
+            .all(|v| v.is_finite()));
+        assert_eq!(out.linear, Vector3::zeros());
+    }
+
+    #[test]
+    fn inside_the_sphere_the_camera_is_pushed_outwards() {
+        let c = ControllerConfig::default();
+        let centre = Vector3::zeros();
+        let cam = Vector3::new(0.0, 0.0, 0.2);
+        let rot = look_at(&cam, &centre).rotation;
+        let (v, w) = explore_twist(&cam, &rot, &Vector3::new(0.0, 0.0, 0.2), &centre, 0.35, &c);
+        assert!(v.z > 5.0, "outward push along +z, got {v}");
+        assert!(w.norm() < 1e-9, "already looking at the centre");
+    }
+}

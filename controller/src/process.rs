@@ -1,0 +1,180 @@
+//! The controller process.
+//!
+//! - **Lockstep**: woken by each RobotState, it answers every state with one TwistCmd whose
+//!   `reply_to_seq` is the state's sequence.
+//! - **Real time**: it runs on its own periodic timer at the control rate (absolute sleeps,
+//!   1 ns timer slack) and commands from the newest RobotState; when no state has arrived for
+//!   [`STATE_TIMEOUT_PERIODS`] periods it commands zero twist.
+//!
+//! At each episode start it opens the gripper fully.
+
+use crate::episode::{Command, Controller};
+use shm_types::config::Mode;
+use shm_types::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
+use shm_types::latency::LatencyRecorder;
+use shm_types::services::*;
+use shm_types::stage::{Heartbeat, StageContext};
+use shm_types::time::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
+use shm_types::*;
+
+/// Real time: control periods without a new RobotState after which the command is zero.
+pub const STATE_TIMEOUT_PERIODS: u64 = 10;
+
+const STATE_LATENCY: usize = 0;
+const TICK: usize = 1;
+const PERIOD_JITTER: usize = 2;
+
+struct Ports {
+    episodes: Inbox<EpisodeStart>,
+    states: Inbox<RobotState>,
+    views: Inbox<ViewPlan>,
+    grasps: Inbox<GraspPlan>,
+    twists: Outbox<TwistCmd>,
+    grippers: Outbox<GripperCmd>,
+}
+
+type BoxError = Box<dyn std::error::Error>;
+
+/// Takes a new episode, if one started, and every plan that arrived.
+fn take_inputs(
+    ports: &Ports,
+    controller: &mut Controller,
+    max_opening: f64,
+) -> Result<(), BoxError> {
+    if let Some(start) = ports.episodes.receive_newest()? {
+        if start.header.episode != controller.episode() {
+            controller.start_episode(&start);
+            let episode = start.header.episode;
+            ports.grippers.send_with(|g| {
+                g.header.episode = episode;
+                g.action = GripperAction::Open as u32;
+                g.width = max_opening;
+                g.header.sent_mono_ns = monotonic_ns();
+            })?;
+        }
+    }
+    while let Some(v) = ports.views.receive()? {
+        controller.offer_view(&v);
+    }
+    while let Some(g) = ports.grasps.receive()? {
+        controller.offer_grasp(&g);
+    }
+    Ok(())
+}
+
+fn send_command(
+    ports: &Ports,
+    controller: &Controller,
+    state: &RobotState,
+    cmd: &Command,
+    seq: u64,
+) -> Result<(), BoxError> {
+    let rejections = controller.rejections;
+    ports.twists.send_with(|t| {
+        t.header.episode = state.header.episode;
+        t.header.seq = seq;
+        t.header.world_time_ns = state.header.world_time_ns;
+        t.reply_to_seq = state.header.seq;
+        t.linear = cmd.linear;
+        t.angular = cmd.angular;
+        t.phase = cmd.phase as u32;
+        t.views = cmd.views;
+        t.best_grasp_probability = cmd.best_grasp_probability;
+        t.rejections = rejections;
+        t.header.sent_mono_ns = monotonic_ns();
+    })?;
+    Ok(())
+}
+
+/// Runs the controller until SIGINT/SIGTERM.
+pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
+    let cfg = &ctx.config;
+    let ipc = Ipc::open(&ctx.prefix, "controller")?;
+    let ports = Ports {
+        episodes: ipc.inbox(&EPISODE_START)?,
+        states: ipc.inbox(&ROBOT_STATE)?,
+        views: ipc.inbox(&VIEW_PLAN)?,
+        grasps: ipc.inbox(&GRASP_PLAN)?,
+        twists: ipc.outbox(&TWIST_CMD)?,
+        grippers: ipc.outbox(&GRIPPER_CMD)?,
+    };
+    let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?;
+    let mut latency =
+        LatencyRecorder::new("controller", &["state_latency", "tick", "period_jitter"]);
+    let mut controller = Controller::new(cfg);
+    let max_opening = cfg.grasper.max_opening_m;
+    let mut seq = 0u64;
+    heartbeat.send(0, 0)?;
+
+    match cfg.clock.mode {
+        Mode::Lockstep => {
+            let ws = waitset()?;
+            let _g = [
+                ws.attach_notification(ports.episodes.listener())?,
+                ws.attach_notification(ports.states.listener())?,
+                ws.attach_notification(ports.views.listener())?,
+                ws.attach_notification(ports.grasps.listener())?,
+            ];
+            let listeners = [
+                ports.episodes.listener(),
+                ports.states.listener(),
+                ports.views.listener(),
+                ports.grasps.listener(),
+            ];
+            loop {
+                if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
+                    break;
+                }
+                take_inputs(&ports, &mut controller, max_opening)?;
+                while let Some(state) = ports.states.receive()? {
+                    latency.record_since(STATE_LATENCY, state.header.sent_mono_ns);
+                    let start = monotonic_ns();
+                    if state.header.episode > controller.episode() {
+                        take_inputs(&ports, &mut controller, max_opening)?;
+                    }
+                    // Plans published before this state are in the queues now.
+                    take_inputs(&ports, &mut controller, max_opening)?;
+                    let cmd = controller.update(&state);
+                    seq += 1;
+                    send_command(&ports, &controller, &state, &cmd, seq)?;
+                    latency.record_since(TICK, start);
+                }
+                heartbeat.tick(ports.states.received(), ports.twists.sent())?;
+            }
+        }
+        Mode::Realtime => {
+            set_minimal_timer_slack();
+            let period = cfg.control_period_ns();
+            let mut deadline = monotonic_ns() + period;
+            let mut newest: Option<RobotState> = None;
+            let mut last_state_tick = 0u64;
+            let mut tick = 0u64;
+            while !signals::termination_requested() {
+                sleep_until_mono_ns(deadline);
+                let woke = monotonic_ns();
+                latency.record_us(PERIOD_JITTER, woke.saturating_sub(deadline) / 1000);
+                deadline += period;
+                tick += 1;
+                take_inputs(&ports, &mut controller, max_opening)?;
+                if let Some(s) = ports.states.receive_newest()? {
+                    latency.record_since(STATE_LATENCY, s.header.sent_mono_ns);
+                    newest = Some(*s);
+                    last_state_tick = tick;
+                }
+                if let Some(state) = newest {
+                    let mut cmd = controller.update(&state);
+                    if tick - last_state_tick > STATE_TIMEOUT_PERIODS {
+                        cmd.linear = [0.0; 3];
+                        cmd.angular = [0.0; 3];
+                    }
+                    seq += 1;
+                    send_command(&ports, &controller, &state, &cmd, seq)?;
+                }
+                latency.record_since(TICK, woke);
+                heartbeat.tick(ports.states.received(), ports.twists.sent())?;
+            }
+        }
+    }
+    ctx.write_histograms(&latency);
+    Ok(())
+}

@@ -1,0 +1,125 @@
+//! The per-voxel update of the probabilistic TSDF (paper eqs. 2–6).
+//!
+//! Choices the paper leaves open (see `../shared/paper/NOTES.md` §1):
+//! - **Measurement**: the projective signed distance x = (depth at the voxel's pixel) − (the
+//!   voxel's depth along the optical axis). Voxels with x < −truncation are not updated (they lie
+//!   behind the surface); x is clipped to +truncation (free space).
+//! - **Unobserved voxels** have W = 0; their τ̂², v hold the priors τ₀², v₀ so that the first
+//!   update needs no branch on initialisation.
+//! - **First observation**: μ̂ = x, W = ρ; τ̂², v keep their priors (one sample says nothing
+//!   about scatter).
+//! - **Innovation before the update**: x′ = x − μ̂ uses μ̂ before this measurement moves it
+//!   (afterwards the first residual would be zero and τ̂ biased low).
+//! - **τ̂² update** β = v / (2(τ̂² + σ_s²)² + v) with the previous τ̂²;
+//!   τ̂² ← β(x′² − σ_s²) + (1 − β)τ̂², clamped at ≥ 0; v ← (1 − β)v. It runs only where x is not
+//!   clipped (|x| < truncation): a clipped free-space value carries no scatter information.
+//! - **Weight** ρ = 1/(σ_s² + τ̂²) (eq. 2) with the τ̂² before this measurement.
+
+use shm_types::grid::Voxel;
+
+/// Parameters of the update, in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FusionParams {
+    /// Truncation distance, m.
+    pub truncation: f32,
+    /// Prior τ₀², m².
+    pub tau2_prior: f32,
+    /// Prior v₀, m⁴.
+    pub v_prior: f32,
+    /// Smallest σ_s² used, m², so that a noiseless model cannot make a weight infinite.
+    pub min_sigma2: f32,
+}
+
+impl FusionParams {
+    /// From the configuration: truncation in voxels, τ₀ and v₀ in `noise_unit_m`.
+    pub fn from_config(c: &shm_types::config::IntegratorConfig) -> Self {
+        let voxel = c.volume_side_m / c.resolution as f64;
+        let unit = c.noise_unit_m;
+        Self {
+            truncation: (c.truncation_voxels * voxel) as f32,
+            tau2_prior: ((c.tau0 * unit).powi(2)) as f32,
+            v_prior: (c.v0 * unit.powi(4)) as f32,
+            min_sigma2: 1e-10,
+        }
+    }
+
+    /// The state of a voxel that was never observed.
+    pub fn unobserved(&self) -> Voxel {
+        Voxel {
+            mu: self.truncation,
+            weight: 0.0,
+            tau2: self.tau2_prior,
+            v: self.v_prior,
+        }
+    }
+}
+
+/// Fuses one measurement `x` (m, already ≥ −truncation) with sensor variance `sigma2` (m²).
+#[inline(always)]
+pub fn fuse(voxel: &mut Voxel, x: f32, sigma2: f32, p: &FusionParams) {
+    let x = x.min(p.truncation);
+    let sigma2 = sigma2.max(p.min_sigma2);
+    let rho = 1.0 / (sigma2 + voxel.tau2);
+    if voxel.weight <= 0.0 {
+        voxel.mu = x;
+        voxel.weight = rho;
+        return;
+    }
+    let innovation = x - voxel.mu;
+    let w = voxel.weight + rho;
+    voxel.mu += rho / w * innovation;
+    voxel.weight = w;
+    if x < p.truncation && x > -p.truncation {
+        let s = voxel.tau2 + sigma2;
+        let beta = voxel.v / (2.0 * s * s + voxel.v);
+        voxel.tau2 =
+            (beta * (innovation * innovation - sigma2) + (1.0 - beta) * voxel.tau2).max(0.0);
+        voxel.v *= 1.0 - beta;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> FusionParams {
+        FusionParams {
+            truncation: 0.015,
+            tau2_prior: 0.9e-3f32.powi(2),
+            v_prior: 0.0375e-12,
+            min_sigma2: 1e-10,
+        }
+    }
+
+    #[test]
+    fn first_observation_takes_the_measurement_and_keeps_the_priors() {
+        let p = params();
+        let mut v = p.unobserved();
+        fuse(&mut v, 0.004, 1e-6, &p);
+        assert_eq!(v.mu, 0.004);
+        assert!((v.weight - 1.0 / (1e-6 + p.tau2_prior)).abs() < 1.0);
+        assert_eq!((v.tau2, v.v), (p.tau2_prior, p.v_prior));
+    }
+
+    #[test]
+    fn equal_measurements_keep_the_mean_and_grow_the_weight() {
+        let p = params();
+        let mut v = p.unobserved();
+        for _ in 0..10 {
+            fuse(&mut v, 0.002, 1e-6, &p);
+        }
+        assert!((v.mu - 0.002).abs() < 1e-7);
+        assert!(v.weight > 9.0 / (1e-6 + p.tau2_prior));
+        assert!(v.tau2 < p.tau2_prior, "no scatter observed, τ̂² must fall");
+    }
+
+    #[test]
+    fn free_space_is_clipped_and_does_not_touch_the_noise_estimate() {
+        let p = params();
+        let mut v = p.unobserved();
+        fuse(&mut v, 0.1, 1e-6, &p);
+        fuse(&mut v, 0.1, 1e-6, &p);
+        assert_eq!(v.mu, p.truncation);
+        assert_eq!(v.tau2, p.tau2_prior);
+    }
+}

@@ -1,0 +1,228 @@
+//! Command-line arguments and dispatch.
+
+use crate::episodes::{run_episodes, EpisodePlan};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use shm_types::config::{Config, Mode};
+use shm_types::services::Stage;
+use shm_types::stage::StageContext;
+use shm_types::Setup;
+use std::path::PathBuf;
+
+/// Probabilistic closed-loop active grasping.
+#[derive(Debug, Parser)]
+#[command(name = "pcag", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The setups of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SetupArg {
+    /// Four upright boxes or cylinders; the target is the most occluded visible one.
+    Clutter,
+    /// One object.
+    Single,
+}
+
+impl From<SetupArg> for Setup {
+    fn from(s: SetupArg) -> Setup {
+        match s {
+            SetupArg::Clutter => Setup::Clutter,
+            SetupArg::Single => Setup::Single,
+        }
+    }
+}
+
+/// Time modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Deterministic: the sim waits for every reply.
+    Lockstep,
+    /// Follows the wall clock.
+    Realtime,
+}
+
+/// Options shared by the commands that run episodes.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Setup of the episode(s).
+    #[arg(long, value_enum, default_value_t = SetupArg::Clutter)]
+    pub setup: SetupArg,
+    /// Time mode (overrides `clock.mode` of the configuration).
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Configuration file (TOML; see `pcag config`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Folder for result.json and the histograms (default: a new folder under runs/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Folder of OBJ meshes for the single setup (not supported yet).
+    #[arg(long)]
+    pub objects: Option<PathBuf>,
+    /// Print no progress lines.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Options of a stage process.
+#[derive(Debug, Args)]
+pub struct StageArgs {
+    /// Configuration file (TOML).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// iceoryx2 prefix of the run (the launcher sets a unique one).
+    #[arg(long, default_value = "pcag_")]
+    pub ipc_prefix: String,
+    /// Folder for the latency histograms written on exit.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Suffix of the histogram file names (set by the launcher for restarted processes).
+    #[arg(long, default_value = "")]
+    pub file_suffix: String,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one simulated episode with all five processes; print progress and the outcome.
+    Demo {
+        /// Scene and noise seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Run one episode per seed with the same five processes; write one result per seed.
+    Episodes {
+        /// Seeds, comma separated (for example 1,2,3) or a range (0..10).
+        #[arg(long, default_value = "0..3")]
+        seeds: String,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Print the default configuration (TOML, every key documented).
+    Config,
+    /// Run the simulated robot and camera.
+    Sim(StageArgs),
+    /// Run the depth integrator.
+    Integrator(StageArgs),
+    /// Run the view planner.
+    Planner(StageArgs),
+    /// Run the grasp evaluator.
+    Grasper(StageArgs),
+    /// Run the velocity controller.
+    Controller(StageArgs),
+}
+
+/// Parses a seed list: `1,2,3`, `0..10` (exclusive end) or a mix (`0..3,7`).
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, String> {
+    let mut seeds = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        if let Some((a, b)) = part.split_once("..") {
+            let a: u64 = a
+                .trim()
+                .parse()
+                .map_err(|_| format!("bad seed range start in {part:?}"))?;
+            let b: u64 = b
+                .trim()
+                .parse()
+                .map_err(|_| format!("bad seed range end in {part:?}"))?;
+            if b <= a {
+                return Err(format!("empty seed range {part:?}"));
+            }
+            seeds.extend(a..b);
+        } else {
+            seeds.push(part.parse().map_err(|_| format!("bad seed {part:?}"))?);
+        }
+    }
+    if seeds.is_empty() {
+        return Err("no seeds given".into());
+    }
+    Ok(seeds)
+}
+
+fn load_config(path: &Option<PathBuf>) -> Result<Config, String> {
+    match path {
+        Some(p) => Config::from_file(p).map_err(|e| e.to_string()),
+        None => Ok(Config::default()),
+    }
+}
+
+fn run_stage(stage: Stage, args: StageArgs) -> Result<i32, String> {
+    let config = load_config(&args.config)?;
+    shm_types::signals::install();
+    shm_types::signals::die_with_parent();
+    let ctx = StageContext {
+        prefix: args.ipc_prefix,
+        out_dir: args.out,
+        file_suffix: args.file_suffix,
+        config,
+    };
+    let result = match stage {
+        Stage::Sim => sim::process::run(&ctx),
+        Stage::Integrator => integrator::process::run(&ctx),
+        Stage::Planner => planner::process::run(&ctx),
+        Stage::Grasper => grasper::process::run(&ctx),
+        Stage::Controller => controller::process::run(&ctx),
+    };
+    result
+        .map(|_| 0)
+        .map_err(|e| format!("{}: {e}", stage.name()))
+}
+
+fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<EpisodePlan, String> {
+    if run.objects.is_some() {
+        return Err("--objects: mesh scenes are not built yet (simulator issue); the single setup uses a procedural object".into());
+    }
+    let mut config = load_config(&run.config)?;
+    if let Some(m) = run.mode {
+        config.clock.mode = match m {
+            ModeArg::Lockstep => Mode::Lockstep,
+            ModeArg::Realtime => Mode::Realtime,
+        };
+    }
+    config.validate().map_err(|e| e.to_string())?;
+    Ok(EpisodePlan {
+        config,
+        setup: run.setup.into(),
+        seeds,
+        out: run.out,
+        quiet: run.quiet,
+        single_result,
+    })
+}
+
+/// Runs a parsed command line; returns the exit code.
+pub fn run(cli: Cli) -> Result<i32, String> {
+    match cli.command {
+        Command::Config => {
+            print!("{}", Config::default().documented_toml());
+            Ok(0)
+        }
+        Command::Demo { seed, run } => run_episodes(plan_run(run, vec![seed], true)?),
+        Command::Episodes { seeds, run } => {
+            run_episodes(plan_run(run, parse_seeds(&seeds)?, false)?)
+        }
+        Command::Sim(a) => run_stage(Stage::Sim, a),
+        Command::Integrator(a) => run_stage(Stage::Integrator, a),
+        Command::Planner(a) => run_stage(Stage::Planner, a),
+        Command::Grasper(a) => run_stage(Stage::Grasper, a),
+        Command::Controller(a) => run_stage(Stage::Controller, a),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_lists_and_ranges_parse() {
+        assert_eq!(parse_seeds("1,2,3").unwrap(), vec![1, 2, 3]);
+        assert_eq!(parse_seeds("0..3,7").unwrap(), vec![0, 1, 2, 7]);
+        assert!(parse_seeds("3..3").is_err());
+        assert!(parse_seeds("x").is_err());
+    }
+}

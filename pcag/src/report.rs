@@ -1,0 +1,175 @@
+//! The run folder: `result.json` (deterministic in lockstep: a function of configuration and
+//! seed), `run.json` (what happened to the processes: restarts, exits, messages seen, leftover
+//! shared memory), `config.toml`, and the merged latency summary.
+
+use serde_json::{json, Value};
+use shm_types::config::Config;
+use shm_types::latency::{new_histogram, percentile_text, read_histogram};
+use shm_types::{
+    read_fixed_str, EpisodeResult, ObjectRecord, Outcome, OutcomeReason, Pose, RejectKind,
+    Rejections, Setup, ShapeKind,
+};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn pose_json(p: &Pose) -> Value {
+    json!({ "position": p.position, "orientation_xyzw": p.orientation_xyzw })
+}
+
+/// Rejection counters by name.
+pub fn rejections_json(r: &Rejections) -> Value {
+    let mut m = serde_json::Map::new();
+    for kind in RejectKind::ALL {
+        m.insert(kind.name().into(), json!(r.count(kind)));
+    }
+    m.insert("invalid_pixels".into(), json!(r.invalid_pixels));
+    m.insert("clamps".into(), json!(r.clamps));
+    m.insert("stops".into(), json!(r.stops));
+    m.insert("timeouts".into(), json!(r.timeouts));
+    Value::Object(m)
+}
+
+fn object_json(o: &ObjectRecord) -> Value {
+    json!({
+        "kind": ShapeKind::from_u32(o.kind).map_or("unknown", |k| k.name()),
+        "is_target": o.is_target != 0,
+        "size_m": o.size,
+        "scale": o.scale,
+        "mesh_path": read_fixed_str(&o.mesh_path),
+        "pose": pose_json(&o.pose),
+        "mass_kg": o.mass,
+        "friction": o.friction,
+        "surface_noise_m": o.surface_noise,
+    })
+}
+
+/// The `result.json` document of one episode.
+pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
+    let n = (r.object_count as usize).min(r.objects.len());
+    let objects: Vec<Value> = r.objects[..n].iter().map(object_json).collect();
+    let g = &r.grasp;
+    json!({
+        "outcome": Outcome::from_u32(r.outcome).map_or("unknown", |o| o.name()),
+        "reason": OutcomeReason::from_u32(r.reason).map_or("unknown", |o| o.name()),
+        "setup": Setup::from_u32(r.setup).map_or("unknown", |s| s.name()),
+        "seed": r.seed,
+        "search_time_s": r.search_time_s,
+        "distance_m": r.distance_m,
+        "views": r.views,
+        "grasp_probability": r.grasp_probability,
+        "world_time_s": r.header.world_time_ns as f64 * 1e-9,
+        "frames": r.frames,
+        "control_steps": r.control_steps,
+        "grasp": {
+            "executed": g.executed != 0,
+            "hand_pose": pose_json(&g.hand_pose),
+            "opening_m": g.opening,
+            "force_n": g.force,
+            "probability": g.probability,
+        },
+        "scene": { "target_index": r.target_index, "objects": objects },
+        "rejected": {
+            "sim": rejections_json(&r.sim_rejections),
+            "integrator": rejections_json(&r.integrator_rejections),
+            "planner": rejections_json(&r.planner_rejections),
+            "grasper": rejections_json(&r.grasper_rejections),
+            "controller": rejections_json(&r.controller_rejections),
+        },
+        "settings": serde_json::to_value(config).expect("the configuration serialises"),
+    })
+}
+
+/// Writes a JSON document, pretty-printed, with a trailing newline.
+pub fn write_json(path: &Path, value: &Value) -> Result<(), String> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    text.push('\n');
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// One row of the latency summary.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatencyRow {
+    /// `stage.metric`.
+    pub name: String,
+    /// Samples.
+    pub count: u64,
+    /// Percentiles and maximum, µs.
+    pub p50: u64,
+    /// 90th percentile, µs.
+    pub p90: u64,
+    /// 99th percentile, µs.
+    pub p99: u64,
+    /// 99.9th percentile, µs.
+    pub p999: u64,
+    /// Maximum, µs.
+    pub max: u64,
+}
+
+/// Merges every `<stage>.<metric>[-restartN].hdr` in `hist_dir` by `stage.metric`, writes the
+/// merged `.hgrm` files into `merged/`, and returns the summary rows.
+pub fn merge_latencies(hist_dir: &Path) -> Result<Vec<LatencyRow>, String> {
+    let mut merged: BTreeMap<String, hdrhistogram::Histogram<u64>> = BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir(hist_dir) else {
+        return Ok(Vec::new());
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let Some(file) = path.file_name().and_then(|f| f.to_str()) else {
+            continue;
+        };
+        let Some(stem) = file.strip_suffix(".hdr") else {
+            continue;
+        };
+        let name = stem.split("-restart").next().unwrap_or(stem).to_string();
+        let h = read_histogram(&path).map_err(|e| e.to_string())?;
+        merged
+            .entry(name)
+            .or_insert_with(new_histogram)
+            .add(&h)
+            .map_err(|e| format!("{file}: {e:?}"))?;
+    }
+    let out_dir = hist_dir.join("merged");
+    std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    let mut rows = Vec::new();
+    for (name, h) in &merged {
+        std::fs::write(
+            out_dir.join(format!("{name}.hgrm")),
+            percentile_text(h, 1.0),
+        )
+        .map_err(|e| e.to_string())?;
+        rows.push(LatencyRow {
+            name: name.clone(),
+            count: h.len(),
+            p50: h.value_at_quantile(0.5),
+            p90: h.value_at_quantile(0.9),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+        });
+    }
+    Ok(rows)
+}
+
+/// The latency summary as a text table.
+pub fn latency_table(rows: &[LatencyRow]) -> String {
+    let mut s = format!(
+        "{:<34} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+        "stage.metric (µs)", "count", "p50", "p90", "p99", "p99.9", "max"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<34} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n",
+            r.name, r.count, r.p50, r.p90, r.p99, r.p999, r.max
+        ));
+    }
+    s
+}
+
+/// The latency summary as JSON.
+pub fn latency_json(rows: &[LatencyRow]) -> Value {
+    Value::Array(
+        rows.iter()
+            .map(|r| json!({"name": r.name, "count": r.count, "p50_us": r.p50, "p90_us": r.p90, "p99_us": r.p99, "p999_us": r.p999, "max_us": r.max}))
+            .collect(),
+    )
+}

@@ -1,0 +1,198 @@
+//! Starts the five stage processes, restarts one that dies, and stops them all.
+
+use shm_types::services::Stage;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// Restarts allowed per stage in one run before the launcher gives up.
+pub const MAX_RESTARTS_PER_STAGE: u32 = 5;
+
+/// A restart the supervisor performed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Restart {
+    /// Which stage.
+    pub stage: Stage,
+    /// How the dead process ended (for example "signal 9").
+    pub exit: String,
+    /// Process id of the replacement.
+    pub new_pid: u32,
+}
+
+/// How a stage process ended when the run stopped it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stopped {
+    /// Which stage.
+    pub stage: Stage,
+    /// Milliseconds from SIGTERM to exit.
+    pub exit_ms: f64,
+    /// True when it had to be killed after the grace period.
+    pub killed: bool,
+    /// Exit description.
+    pub exit: String,
+}
+
+struct Slot {
+    stage: Stage,
+    child: Child,
+    restarts: u32,
+}
+
+/// The running stage processes of one run.
+pub struct Supervisor {
+    exe: PathBuf,
+    config_path: PathBuf,
+    prefix: String,
+    out_dir: PathBuf,
+    slots: Vec<Slot>,
+}
+
+/// Describes an exit status.
+pub fn describe_exit(status: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("signal {s}"),
+        _ => "unknown".into(),
+    }
+}
+
+impl Supervisor {
+    /// Starts every stage with the configuration file, the run's iceoryx2 prefix and the output
+    /// folder (histograms go to `out/hist`, stderr to `out/logs/<stage>.log`).
+    pub fn start(config_path: &Path, prefix: &str, out_dir: &Path) -> Result<Self, String> {
+        let exe =
+            std::env::current_exe().map_err(|e| format!("finding the pcag executable: {e}"))?;
+        std::fs::create_dir_all(out_dir.join("logs"))
+            .map_err(|e| format!("{}: {e}", out_dir.display()))?;
+        let mut s = Self {
+            exe,
+            config_path: config_path.to_path_buf(),
+            prefix: prefix.to_string(),
+            out_dir: out_dir.to_path_buf(),
+            slots: Vec::new(),
+        };
+        for stage in Stage::ALL {
+            let child = s.spawn(stage, 0)?;
+            s.slots.push(Slot {
+                stage,
+                child,
+                restarts: 0,
+            });
+        }
+        Ok(s)
+    }
+
+    fn spawn(&self, stage: Stage, restart: u32) -> Result<Child, String> {
+        let log_path = self
+            .out_dir
+            .join("logs")
+            .join(format!("{}.log", stage.name()));
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| format!("{}: {e}", log_path.display()))?;
+        let suffix = if restart == 0 {
+            String::new()
+        } else {
+            format!("-restart{restart}")
+        };
+        Command::new(&self.exe)
+            .arg(stage.name())
+            .arg("--config")
+            .arg(&self.config_path)
+            .arg("--ipc-prefix")
+            .arg(&self.prefix)
+            .arg("--out")
+            .arg(self.out_dir.join("hist"))
+            .arg("--file-suffix")
+            .arg(suffix)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log))
+            .spawn()
+            .map_err(|e| format!("starting {}: {e}", stage.name()))
+    }
+
+    /// Process ids by stage.
+    pub fn pids(&self) -> Vec<(Stage, u32)> {
+        self.slots.iter().map(|s| (s.stage, s.child.id())).collect()
+    }
+
+    /// Restarts every stage whose process has exited; returns what it did. Errors when a stage
+    /// exceeded [`MAX_RESTARTS_PER_STAGE`].
+    pub fn poll(&mut self) -> Result<Vec<Restart>, String> {
+        let mut done = Vec::new();
+        for i in 0..self.slots.len() {
+            let status = self.slots[i].child.try_wait().map_err(|e| e.to_string())?;
+            let Some(status) = status else { continue };
+            let stage = self.slots[i].stage;
+            if self.slots[i].restarts >= MAX_RESTARTS_PER_STAGE {
+                return Err(format!(
+                    "{} died {} times; giving up",
+                    stage.name(),
+                    MAX_RESTARTS_PER_STAGE + 1
+                ));
+            }
+            let restarts = self.slots[i].restarts + 1;
+            let child = self.spawn(stage, restarts)?;
+            let new_pid = child.id();
+            self.slots[i].child = child;
+            self.slots[i].restarts = restarts;
+            done.push(Restart {
+                stage,
+                exit: describe_exit(&status),
+                new_pid,
+            });
+        }
+        Ok(done)
+    }
+
+    /// Sends SIGTERM to every stage, waits up to `grace` for each, kills what is left.
+    pub fn stop(mut self, grace: Duration) -> Vec<Stopped> {
+        let start = Instant::now();
+        for s in &self.slots {
+            // SAFETY: kill with a pid we spawned and still own (not yet reaped).
+            unsafe {
+                libc::kill(s.child.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
+        let mut out = Vec::new();
+        for s in &mut self.slots {
+            let mut killed = false;
+            let status = loop {
+                match s.child.try_wait() {
+                    Ok(Some(st)) => break Some(st),
+                    Ok(None) if start.elapsed() < grace => {
+                        std::thread::sleep(Duration::from_millis(2))
+                    }
+                    Ok(None) => {
+                        killed = true;
+                        let _ = s.child.kill();
+                        break s.child.wait().ok();
+                    }
+                    Err(_) => break None,
+                }
+            };
+            out.push(Stopped {
+                stage: s.stage,
+                exit_ms: start.elapsed().as_secs_f64() * 1e3,
+                killed,
+                exit: status.map_or("unknown".into(), |st| describe_exit(&st)),
+            });
+        }
+        out
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        for s in &mut self.slots {
+            if let Ok(None) = s.child.try_wait() {
+                let _ = s.child.kill();
+                let _ = s.child.wait();
+            }
+        }
+    }
+}

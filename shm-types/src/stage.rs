@@ -1,0 +1,82 @@
+//! What every stage process shares: its context (prefix, output folder, configuration), a
+//! heartbeat on the status stream, and writing its latency histograms on exit.
+
+use crate::config::Config;
+use crate::ipc::{Ipc, IpcError, Outbox};
+use crate::latency::LatencyRecorder;
+use crate::services::{Stage, STAGE_STATUS};
+use crate::time::monotonic_ns;
+use crate::StageStatus;
+use std::path::PathBuf;
+
+/// Everything a stage process is started with.
+#[derive(Debug, Clone)]
+pub struct StageContext {
+    /// The iceoryx2 prefix of the run.
+    pub prefix: String,
+    /// Where histograms go on exit (none: not written).
+    pub out_dir: Option<PathBuf>,
+    /// Appended to histogram file names (a restarted process gets `-restart1`, …).
+    pub file_suffix: String,
+    /// The validated configuration.
+    pub config: Config,
+}
+
+/// Wall time between heartbeats.
+pub const HEARTBEAT_PERIOD_NS: u64 = 500_000_000;
+
+/// The status stream of one stage: readiness at start-up and periodic heartbeats.
+pub struct Heartbeat {
+    stage: Stage,
+    outbox: Outbox<StageStatus>,
+    last_ns: u64,
+    seq: u64,
+}
+
+impl Heartbeat {
+    /// Opens the status stream for `stage`.
+    pub fn new(ipc: &Ipc, stage: Stage) -> Result<Self, IpcError> {
+        Ok(Self {
+            stage,
+            outbox: ipc.outbox(&STAGE_STATUS)?,
+            last_ns: 0,
+            seq: 0,
+        })
+    }
+
+    /// Publishes a status now (readiness once every port exists).
+    pub fn send(&mut self, received: u64, published: u64) -> Result<(), IpcError> {
+        self.seq += 1;
+        self.last_ns = monotonic_ns();
+        let (stage, seq, now) = (self.stage as u32, self.seq, self.last_ns);
+        self.outbox.send_with(|s| {
+            s.header.seq = seq;
+            s.header.sent_mono_ns = now;
+            s.stage = stage;
+            s.ready = 1;
+            s.pid = std::process::id() as u64;
+            s.received = received;
+            s.published = published;
+        })
+    }
+
+    /// Publishes a status if the last one is older than [`HEARTBEAT_PERIOD_NS`].
+    pub fn tick(&mut self, received: u64, published: u64) -> Result<(), IpcError> {
+        if monotonic_ns().saturating_sub(self.last_ns) >= HEARTBEAT_PERIOD_NS {
+            self.send(received, published)?;
+        }
+        Ok(())
+    }
+}
+
+impl StageContext {
+    /// Writes the recorder's histograms into the output folder, if there is one, and reports
+    /// failures on stderr (exit paths have no one else to tell).
+    pub fn write_histograms(&self, recorder: &LatencyRecorder) {
+        if let Some(dir) = &self.out_dir {
+            if let Err(e) = recorder.write_all(dir, &self.file_suffix) {
+                eprintln!("writing latency histograms to {}: {e}", dir.display());
+            }
+        }
+    }
+}

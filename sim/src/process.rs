@@ -1,0 +1,507 @@
+//! The sim process: plays the robot and the camera.
+//!
+//! Per control step it publishes a RobotState and applies the controller's TwistCmd; every
+//! `control_rate / camera_rate` steps it renders and publishes a DepthFrame. In **lockstep** it
+//! waits for the controller's reply to every state (re-sending after
+//! `clock.lockstep_reply_timeout_s`, aborting after `clock.stall_limit_s`), and at
+//! `clock.lockstep_policy_budget_s` of world time after each policy frame it waits until the
+//! view plan and the grasp plan of that frame have arrived, then tells the controller (via
+//! `RobotState::policy_seq`) that plans up to that frame may be used. An episode is then a pure
+//! function of configuration and seed. In **real time** it follows the wall clock with absolute
+//! sleeps, waits for nobody, and uses the newest command.
+
+use crate::world::World;
+use nalgebra::Vector3;
+use shm_types::config::{Config, Mode};
+use shm_types::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
+use shm_types::latency::LatencyRecorder;
+use shm_types::services::*;
+use shm_types::stage::{Heartbeat, StageContext};
+use shm_types::time::{
+    monotonic_ns, period_ns, set_minimal_timer_slack, sleep_until_mono_ns, PolicyClock,
+};
+use shm_types::*;
+use std::time::Duration;
+
+const RENDER: usize = 0;
+const ROUND_TRIP: usize = 1;
+const POLICY_WAIT: usize = 2;
+const STEP: usize = 3;
+
+type BoxError = Box<dyn std::error::Error>;
+
+/// How an episode loop ended.
+enum EpisodeEnd {
+    /// The result was published.
+    Finished,
+    /// A new reset arrived mid-episode (the old one was published as stopped).
+    Reset(EpisodeCmd),
+    /// SIGINT/SIGTERM.
+    Terminate,
+}
+
+struct Ports {
+    commands: Inbox<EpisodeCmd>,
+    twists: Inbox<TwistCmd>,
+    grippers: Inbox<GripperCmd>,
+    views: Inbox<ViewPlan>,
+    grasps: Inbox<GraspPlan>,
+    starts: Outbox<EpisodeStart>,
+    frames: Outbox<DepthFrame>,
+    states: Outbox<RobotState>,
+    results: Outbox<EpisodeResult>,
+}
+
+/// Runs the sim until SIGINT/SIGTERM.
+pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
+    let cfg = &ctx.config;
+    let ipc = Ipc::open(&ctx.prefix, "sim")?;
+    let ports = Ports {
+        commands: ipc.inbox(&EPISODE_CMD)?,
+        twists: ipc.inbox(&TWIST_CMD)?,
+        grippers: ipc.inbox(&GRIPPER_CMD)?,
+        views: ipc.inbox(&VIEW_PLAN)?,
+        grasps: ipc.inbox(&GRASP_PLAN)?,
+        starts: ipc.outbox(&EPISODE_START)?,
+        frames: ipc.outbox(&DEPTH_FRAME)?,
+        states: ipc.outbox(&ROBOT_STATE)?,
+        results: ipc.outbox(&EPISODE_RESULT)?,
+    };
+    let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?;
+    let mut latency = LatencyRecorder::new(
+        "sim",
+        &["render", "control_round_trip", "policy_wait", "step"],
+    );
+    if cfg.clock.mode == Mode::Realtime {
+        set_minimal_timer_slack();
+    }
+    heartbeat.send(0, 0)?;
+
+    let mut next: Option<EpisodeCmd> = None;
+    'idle: loop {
+        let cmd = match next.take() {
+            Some(c) => c,
+            None => {
+                ports.commands.wait(MAX_WAIT);
+                if signals::termination_requested() {
+                    break 'idle;
+                }
+                heartbeat.tick(ports.twists.received(), ports.states.sent())?;
+                match ports.commands.receive_newest()? {
+                    Some(c) if c.action == EpisodeAction::Reset as u32 => *c.payload(),
+                    _ => continue,
+                }
+            }
+        };
+        let Some(setup) = Setup::from_u32(cmd.setup) else {
+            eprintln!(
+                "sim: episode command with unknown setup {} ignored",
+                cmd.setup
+            );
+            continue;
+        };
+        let world = match World::new(cfg, setup, cmd.seed, cmd.header.episode) {
+            Ok(w) => w,
+            Err(e) => {
+                eprintln!("sim: {}", e.0);
+                continue;
+            }
+        };
+        match run_episode(cfg, world, &ports, &mut heartbeat, &mut latency)? {
+            EpisodeEnd::Finished => {}
+            EpisodeEnd::Reset(c) => next = Some(c),
+            EpisodeEnd::Terminate => break 'idle,
+        }
+    }
+    ctx.write_histograms(&latency);
+    Ok(())
+}
+
+/// What the sim tracks of the other stages during an episode.
+#[derive(Default)]
+struct Observed {
+    newest_view_seq: u64,
+    newest_grasp_seq: u64,
+    last_cmd: Option<TwistCmd>,
+    sim_rejections: Rejections,
+    gripper_opening: f64,
+    /// The policy frame whose plans' counters are recorded (lockstep), or `POLICY_SEQ_ANY`.
+    awaiting: u64,
+    integrator_rejections: Rejections,
+    planner_rejections: Rejections,
+    grasper_rejections: Rejections,
+}
+
+impl Observed {
+    fn drain_plans(&mut self, ports: &Ports, episode: u32) -> Result<(), BoxError> {
+        while let Some(v) = ports.views.receive()? {
+            if v.header.episode == episode {
+                self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
+                if self.awaiting == POLICY_SEQ_ANY || v.map_frame_seq == self.awaiting {
+                    self.planner_rejections = v.rejections;
+                    self.integrator_rejections = v.map_rejections;
+                }
+            }
+        }
+        while let Some(g) = ports.grasps.receive()? {
+            if g.header.episode == episode {
+                self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
+                if self.awaiting == POLICY_SEQ_ANY || g.map_frame_seq == self.awaiting {
+                    self.grasper_rejections = g.rejections;
+                }
+            }
+        }
+        while let Some(g) = ports.grippers.receive()? {
+            if g.header.episode != episode {
+                continue;
+            }
+            if !(g.width.is_finite() && g.force.is_finite()) {
+                self.sim_rejections.reject(RejectKind::NonFiniteCommand);
+            } else if g.action == GripperAction::Open as u32 {
+                self.gripper_opening = g.width.clamp(0.0, 0.08);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn run_episode(
+    cfg: &Config,
+    mut world: World,
+    ports: &Ports,
+    heartbeat: &mut Heartbeat,
+    latency: &mut LatencyRecorder,
+) -> Result<EpisodeEnd, BoxError> {
+    let lockstep = cfg.clock.mode == Mode::Lockstep;
+    let episode = world.episode;
+    let dt = cfg.control_period_ns();
+    let steps_per_frame = cfg.control_steps_per_frame();
+    let budget_ns = (cfg.clock.lockstep_policy_budget_s * 1e9).round() as u64;
+    let reply_timeout = Duration::from_secs_f64(cfg.clock.lockstep_reply_timeout_s);
+    let stall_limit_ns = (cfg.clock.stall_limit_s * 1e9) as u64;
+    let max_time_ns = (cfg.clock.max_episode_time_s * 1e9) as u64;
+    let mut policy_clock = PolicyClock::new(period_ns(cfg.clock.policy_rate_hz));
+    let ws = waitset()?;
+    let _view_guard = ws.attach_notification(ports.views.listener())?;
+    let _grasp_guard = ws.attach_notification(ports.grasps.listener())?;
+
+    let (tmin, tmax) = world.scene.target_box();
+    let start_pose = Pose::from_isometry(&world.arm.camera_pose);
+    ports.starts.send_with(|s| {
+        s.header.episode = episode;
+        s.header.sent_mono_ns = monotonic_ns();
+        s.setup = world.setup as u32;
+        s.seed = world.seed;
+        s.target_min = tmin;
+        s.target_max = tmax;
+        s.camera_pose = start_pose;
+    })?;
+
+    let mut obs = Observed {
+        awaiting: if lockstep { 0 } else { POLICY_SEQ_ANY },
+        ..Observed::default()
+    };
+    let mut frame_seq = 0u64;
+    let mut good_frames = 0u64;
+    let mut state_seq = 0u64;
+    let mut step = 0u64;
+    let mut pending_policy: Option<(u64, u64)> = None;
+    let mut policy_seq = if lockstep { 0 } else { POLICY_SEQ_ANY };
+    let mut next_wall = monotonic_ns();
+
+    let end = loop {
+        if signals::termination_requested() {
+            return Ok(EpisodeEnd::Terminate);
+        }
+        if let Some(c) = ports.commands.receive_newest()? {
+            let c = *c.payload();
+            if c.action == EpisodeAction::Stop as u32 || c.action == EpisodeAction::Reset as u32 {
+                let end = (
+                    Outcome::Aborted,
+                    OutcomeReason::Stopped,
+                    world.time_ns,
+                    world.distance,
+                );
+                publish_result(ports, &world, &obs, end, frame_seq, step)?;
+                return Ok(if c.action == EpisodeAction::Reset as u32 {
+                    EpisodeEnd::Reset(c)
+                } else {
+                    EpisodeEnd::Finished
+                });
+            }
+        }
+        obs.drain_plans(ports, episode)?;
+
+        // Camera.
+        if step.is_multiple_of(steps_per_frame) {
+            let start = monotonic_ns();
+            frame_seq += 1;
+            good_frames += 1;
+            let t = world.time_ns;
+            let (cam, pose) = (world.camera, Pose::from_isometry(&world.arm.camera_pose));
+            ports.frames.send_with(|f| {
+                f.header.episode = episode;
+                f.header.seq = frame_seq;
+                f.header.world_time_ns = t;
+                f.width = cam.width as u32;
+                f.height = cam.height as u32;
+                f.intrinsics = cam.intrinsics;
+                f.camera_pose = pose;
+                world.render_depth(&mut f.depth[..cam.width * cam.height]);
+                f.header.sent_mono_ns = monotonic_ns();
+            })?;
+            latency.record_since(RENDER, start);
+            if policy_clock.is_policy_frame(t) {
+                pending_policy = Some((frame_seq, t + budget_ns));
+                if lockstep {
+                    obs.awaiting = frame_seq;
+                }
+            }
+            let every = cfg.sim.inject_bad_frame_every as u64;
+            if every > 0 && good_frames.is_multiple_of(every) {
+                frame_seq += 1;
+                send_bad_frame(
+                    &ports.frames,
+                    episode,
+                    frame_seq,
+                    t,
+                    &cam,
+                    pose,
+                    good_frames / every,
+                )?;
+            }
+        }
+
+        // Lockstep: wait for the plans of the pending policy frame once its budget is spent.
+        if let Some((seq, due)) = pending_policy {
+            if lockstep && world.time_ns >= due {
+                let start = monotonic_ns();
+                while obs.newest_view_seq < seq || obs.newest_grasp_seq < seq {
+                    if wait_any(
+                        &ws,
+                        &[ports.views.listener(), ports.grasps.listener()],
+                        MAX_WAIT,
+                    ) == Wake::Terminate
+                    {
+                        return Ok(EpisodeEnd::Terminate);
+                    }
+                    obs.drain_plans(ports, episode)?;
+                    if monotonic_ns() - start > reply_timeout.as_nanos() as u64 {
+                        obs.sim_rejections.timeouts += 1;
+                        break;
+                    }
+                }
+                latency.record_since(POLICY_WAIT, start);
+                policy_seq = seq;
+                pending_policy = None;
+            }
+        }
+
+        // Robot state and the controller's command.
+        state_seq += 1;
+        let round_trip_start = monotonic_ns();
+        publish_state(
+            ports,
+            &world,
+            episode,
+            state_seq,
+            policy_seq,
+            obs.gripper_opening,
+        )?;
+        let cmd = if lockstep {
+            let mut last_send = round_trip_start;
+            loop {
+                let mut got = None;
+                while let Some(c) = ports.twists.receive()? {
+                    if c.header.episode == episode && c.reply_to_seq == state_seq {
+                        got = Some(*c.payload());
+                    }
+                }
+                if let Some(c) = got {
+                    break Some(c);
+                }
+                if signals::termination_requested() {
+                    return Ok(EpisodeEnd::Terminate);
+                }
+                let now = monotonic_ns();
+                if now - round_trip_start > stall_limit_ns {
+                    break None;
+                }
+                if now - last_send > reply_timeout.as_nanos() as u64 {
+                    obs.sim_rejections.timeouts += 1;
+                    publish_state(
+                        ports,
+                        &world,
+                        episode,
+                        state_seq,
+                        policy_seq,
+                        obs.gripper_opening,
+                    )?;
+                    last_send = now;
+                }
+                ports.twists.wait(MAX_WAIT);
+            }
+        } else {
+            let newest = ports.twists.receive_newest()?.map(|c| *c.payload());
+            newest
+                .filter(|c| c.header.episode == episode)
+                .or(obs.last_cmd)
+        };
+        latency.record_since(ROUND_TRIP, round_trip_start);
+        let Some(cmd) = cmd else {
+            let end = (
+                Outcome::Aborted,
+                OutcomeReason::StageTimeout,
+                world.time_ns,
+                world.distance,
+            );
+            break end;
+        };
+        let step_start = monotonic_ns();
+        let (linear, angular) = if cmd.is_finite() {
+            (Vector3::from(cmd.linear), Vector3::from(cmd.angular))
+        } else {
+            obs.sim_rejections.reject(RejectKind::NonFiniteCommand);
+            (Vector3::zeros(), Vector3::zeros())
+        };
+        obs.last_cmd = Some(cmd);
+        world.step(linear, angular, dt);
+        step += 1;
+        latency.record_since(STEP, step_start);
+
+        match ControllerPhase::from_u32(cmd.phase) {
+            Some(ControllerPhase::Aborted) => {
+                break (
+                    Outcome::Aborted,
+                    OutcomeReason::MaxViews,
+                    world.time_ns,
+                    world.distance,
+                );
+            }
+            Some(ControllerPhase::Executed) => {
+                // Grasp physics arrives with the simulator issue; until then an executed grasp
+                // cannot be judged and is reported as a failure without contact.
+                break (
+                    Outcome::Failure,
+                    OutcomeReason::NoContact,
+                    world.time_ns,
+                    world.distance,
+                );
+            }
+            _ => {}
+        }
+        if world.time_ns >= max_time_ns {
+            break (
+                Outcome::Aborted,
+                OutcomeReason::TimeLimit,
+                world.time_ns,
+                world.distance,
+            );
+        }
+        heartbeat.tick(ports.twists.received(), ports.states.sent())?;
+        if !lockstep {
+            next_wall += dt;
+            sleep_until_mono_ns(next_wall);
+        }
+    };
+    publish_result(ports, &world, &obs, end, frame_seq, step)?;
+    Ok(EpisodeEnd::Finished)
+}
+
+fn publish_state(
+    ports: &Ports,
+    world: &World,
+    episode: u32,
+    seq: u64,
+    policy_seq: u64,
+    opening: f64,
+) -> Result<(), BoxError> {
+    let arm = &world.arm;
+    let (cam, hand) = (
+        Pose::from_isometry(&arm.camera_pose),
+        Pose::from_isometry(&arm.hand_pose()),
+    );
+    let twist = [
+        arm.linear.x,
+        arm.linear.y,
+        arm.linear.z,
+        arm.angular.x,
+        arm.angular.y,
+        arm.angular.z,
+    ];
+    let t = world.time_ns;
+    ports.states.send_with(|s| {
+        s.header.episode = episode;
+        s.header.seq = seq;
+        s.header.world_time_ns = t;
+        s.camera_pose = cam;
+        s.hand_pose = hand;
+        s.twist = twist;
+        s.gripper_opening = opening;
+        s.policy_seq = policy_seq;
+        s.header.sent_mono_ns = monotonic_ns();
+    })?;
+    Ok(())
+}
+
+fn publish_result(
+    ports: &Ports,
+    world: &World,
+    obs: &Observed,
+    end: (Outcome, OutcomeReason, u64, f64),
+    frames: u64,
+    steps: u64,
+) -> Result<(), BoxError> {
+    let (views, prob, ctrl) = obs.last_cmd.map_or((0, 0.0, Rejections::default()), |c| {
+        (c.views, c.best_grasp_probability, c.rejections)
+    });
+    let mut sim_rejections = obs.sim_rejections;
+    sim_rejections.clamps += world.arm.clamps;
+    ports.results.send_with(|r| {
+        world.write_result(
+            r,
+            end.0,
+            end.1,
+            views,
+            prob,
+            (end.2, end.3),
+            (frames, steps),
+            &sim_rejections,
+            &ctrl,
+        );
+        r.integrator_rejections = obs.integrator_rejections;
+        r.planner_rejections = obs.planner_rejections;
+        r.grasper_rejections = obs.grasper_rejections;
+        r.header.sent_mono_ns = monotonic_ns();
+    })?;
+    Ok(())
+}
+
+/// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
+/// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, a non-finite pose.
+fn send_bad_frame(
+    frames: &Outbox<DepthFrame>,
+    episode: u32,
+    seq: u64,
+    t: u64,
+    cam: &crate::render::Camera,
+    pose: Pose,
+    index: u64,
+) -> Result<(), BoxError> {
+    frames.send_with(|f| {
+        f.header.episode = episode;
+        f.header.seq = seq;
+        f.header.world_time_ns = t;
+        f.width = cam.width as u32;
+        f.height = cam.height as u32;
+        f.intrinsics = cam.intrinsics;
+        f.camera_pose = pose;
+        match index % 3 {
+            1 => f.depth[..cam.width * cam.height].fill(f32::NAN),
+            2 => f.width = cam.width as u32 / 2,
+            _ => f.camera_pose.position[0] = f64::NAN,
+        }
+        f.header.sent_mono_ns = monotonic_ns();
+    })?;
+    Ok(())
+}

@@ -1,0 +1,269 @@
+//! One episode's world: the scene, the arm with its camera, the noise stream, and the record of
+//! what happened (path length, decision time) that becomes the EpisodeResult.
+
+use crate::arm::{Arm, ArmLimits};
+use crate::noise;
+use crate::render::{render, visible_pixels, Camera, Hit};
+use crate::scene::{
+    clutter_objects, random_object_shape, Scene, SceneObject, PROCEDURAL_DENSITY,
+    PROCEDURAL_FRICTION,
+};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use shm_types::config::{Config, NoiseModel};
+use shm_types::pose::look_at;
+use shm_types::sensor::Nguyen;
+use shm_types::{
+    EpisodeResult, Outcome, OutcomeReason, Pose, Rejections, Setup, MAX_SCENE_OBJECTS,
+};
+
+/// Where the start view looks: the centre of the object square, a little above the table.
+pub const WORKSPACE_CENTRE: [f64; 3] = [0.0, 0.0, 0.05];
+/// Distance of the start pose from [`WORKSPACE_CENTRE`], m: beyond every target's view sphere
+/// (radius ≤ 0.3 m + half the tallest object) from anywhere in the object square.
+pub const START_DISTANCE: f64 = 0.65;
+/// Polar angle of the start pose, rad.
+pub const START_POLAR: f64 = 40.0 * std::f64::consts::PI / 180.0;
+
+/// A world that could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldError(pub String);
+
+/// One episode's world.
+pub struct World {
+    /// Setup.
+    pub setup: Setup,
+    /// Seed.
+    pub seed: u64,
+    /// Episode identifier.
+    pub episode: u32,
+    /// The camera.
+    pub camera: Camera,
+    /// The scene.
+    pub scene: Scene,
+    /// The arm.
+    pub arm: Arm,
+    /// World time, ns.
+    pub time_ns: u64,
+    /// Camera path length so far, m.
+    pub distance: f64,
+    noise: NoiseModel,
+    noise_rng: ChaCha8Rng,
+    hits: Vec<Option<Hit>>,
+}
+
+/// The start pose: outside the view sphere, looking at the workspace, perturbed by the seed.
+pub fn start_pose(rng: &mut ChaCha8Rng, perturbation: f64) -> Isometry3<f64> {
+    let c = Vector3::from(WORKSPACE_CENTRE);
+    let dir = Vector3::new(0.0, -START_POLAR.sin(), START_POLAR.cos());
+    let mut eye = c + dir * START_DISTANCE;
+    if perturbation > 0.0 {
+        for i in 0..3 {
+            eye[i] += rng.random_range(-perturbation..perturbation);
+        }
+    }
+    look_at(&eye, &c)
+}
+
+impl World {
+    /// Builds the world of `setup` and `seed`: the scene from the seed's first stream, the start
+    /// pose from the same, the noise from a second stream.
+    pub fn new(
+        config: &Config,
+        setup: Setup,
+        seed: u64,
+        episode: u32,
+    ) -> Result<World, WorldError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let camera = Camera::from_config(&config.camera);
+        let objects = match setup {
+            Setup::Clutter => clutter_objects(
+                &mut rng,
+                config.sim.clutter_objects as usize,
+                config.sim.workspace_side_m,
+            ),
+            Setup::Single => {
+                let shape = random_object_shape(&mut rng);
+                let half = 0.5 * config.sim.workspace_side_m;
+                let pose = Isometry3::from_parts(
+                    Translation3::new(
+                        rng.random_range(-half..half),
+                        rng.random_range(-half..half),
+                        shape.half_height(),
+                    ),
+                    UnitQuaternion::from_axis_angle(
+                        &Vector3::z_axis(),
+                        rng.random_range(0.0..std::f64::consts::TAU),
+                    ),
+                );
+                vec![SceneObject {
+                    shape,
+                    pose,
+                    mass: PROCEDURAL_DENSITY * shape.volume(),
+                    friction: PROCEDURAL_FRICTION,
+                    surface_noise: 0.0,
+                }]
+            }
+        };
+        let objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
+        let camera_pose = start_pose(&mut rng, config.sim.start_perturbation_m);
+        let pixels = visible_pixels(&camera, &objects, &camera_pose);
+        let scene = Scene::choose_target(objects, &pixels).ok_or_else(|| {
+            WorldError(format!(
+                "seed {seed}: no object is visible from the start view"
+            ))
+        })?;
+        Ok(World {
+            setup,
+            seed,
+            episode,
+            camera,
+            scene,
+            arm: Arm::new(camera_pose, ArmLimits::from_config(&config.sim)),
+            time_ns: 0,
+            distance: 0.0,
+            noise: config.camera.noise,
+            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
+            hits: vec![None; camera.width * camera.height],
+        })
+    }
+
+    /// Renders the current view with noise into `depth` (`width × height` entries).
+    pub fn render_depth(&mut self, depth: &mut [f32]) {
+        let pose = self.arm.camera_pose;
+        render(
+            &self.camera,
+            &self.scene.objects,
+            &pose,
+            depth,
+            Some(&mut self.hits),
+        );
+        if self.noise == NoiseModel::Nguyen {
+            let objects = &self.scene.objects;
+            let sigma_m = |i: usize| objects[i].surface_noise;
+            noise::apply(
+                &self.camera,
+                &pose,
+                &self.hits,
+                &sigma_m,
+                &Nguyen,
+                &mut self.noise_rng,
+                depth,
+            );
+        }
+    }
+
+    /// Advances the arm by one control period with the commanded twist.
+    pub fn step(&mut self, linear: Vector3<f64>, angular: Vector3<f64>, dt_ns: u64) {
+        self.distance += self.arm.step(linear, angular, dt_ns as f64 * 1e-9);
+        self.time_ns += dt_ns;
+    }
+
+    /// Writes the result record of this episode into `r` (in place: the record is large).
+    #[allow(clippy::too_many_arguments)]
+    pub fn write_result(
+        &self,
+        r: &mut EpisodeResult,
+        outcome: Outcome,
+        reason: OutcomeReason,
+        views: u32,
+        grasp_probability: f64,
+        decision: (u64, f64),
+        counts: (u64, u64),
+        sim_rejections: &Rejections,
+        controller_rejections: &Rejections,
+    ) {
+        r.header.episode = self.episode;
+        r.header.world_time_ns = self.time_ns;
+        r.outcome = outcome as u32;
+        r.reason = reason as u32;
+        r.setup = self.setup as u32;
+        r.views = views;
+        r.seed = self.seed;
+        r.search_time_s = decision.0 as f64 * 1e-9;
+        r.distance_m = decision.1;
+        r.grasp_probability = grasp_probability;
+        r.grasp.hand_pose = Pose::IDENTITY;
+        r.object_count = self.scene.objects.len() as u32;
+        r.target_index = self.scene.target as u32;
+        for (i, o) in self.scene.objects.iter().enumerate() {
+            r.objects[i] = o.record(i == self.scene.target);
+        }
+        r.frames = counts.0;
+        r.control_steps = counts.1;
+        r.sim_rejections = *sim_rejections;
+        r.controller_rejections = *controller_rejections;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_seed_builds_the_same_scene_and_different_seeds_differ() {
+        let c = Config::default();
+        let a = World::new(&c, Setup::Clutter, 7, 1).unwrap();
+        let b = World::new(&c, Setup::Clutter, 7, 2).unwrap();
+        let other = World::new(&c, Setup::Clutter, 8, 1).unwrap();
+        assert_eq!(a.scene, b.scene);
+        assert_eq!(a.arm.camera_pose, b.arm.camera_pose);
+        assert_ne!(a.scene, other.scene);
+    }
+
+    #[test]
+    fn clutter_objects_never_overlap_and_the_target_is_visible() {
+        let c = Config::default();
+        for seed in 0..30 {
+            let w = World::new(&c, Setup::Clutter, seed, 1).unwrap();
+            let objs = &w.scene.objects;
+            assert!(!objs.is_empty());
+            for i in 0..objs.len() {
+                for j in i + 1..objs.len() {
+                    let d = (objs[i].pose.translation.vector.xy()
+                        - objs[j].pose.translation.vector.xy())
+                    .norm();
+                    assert!(
+                        d > objs[i].shape.footprint_radius() + objs[j].shape.footprint_radius()
+                    );
+                }
+            }
+            let pixels = visible_pixels(&w.camera, objs, &w.arm.camera_pose);
+            assert!(
+                pixels[w.scene.target] > 0,
+                "seed {seed}: target not visible"
+            );
+            let fewest = pixels.iter().filter(|&&n| n > 0).min().unwrap();
+            assert_eq!(pixels[w.scene.target], *fewest);
+        }
+    }
+
+    #[test]
+    fn noisy_depth_scatters_around_the_noise_free_render() {
+        let c = Config::default();
+        let mut w = World::new(&c, Setup::Clutter, 3, 1).unwrap();
+        let n = w.camera.width * w.camera.height;
+        let mut clean = vec![0.0; n];
+        render(
+            &w.camera,
+            &w.scene.objects,
+            &w.arm.camera_pose,
+            &mut clean,
+            None,
+        );
+        let mut noisy = vec![0.0; n];
+        w.render_depth(&mut noisy);
+        let diffs: Vec<f64> = clean
+            .iter()
+            .zip(&noisy)
+            .filter(|(a, _)| a.is_finite())
+            .map(|(a, b)| (*b - *a) as f64)
+            .collect();
+        let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+        let sd =
+            (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / diffs.len() as f64).sqrt();
+        assert!(mean.abs() < 2e-4, "mean {mean}");
+        assert!(sd > 1e-3 && sd < 5e-3, "sd {sd}");
+    }
+}
