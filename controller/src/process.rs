@@ -104,7 +104,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let mut controller = Controller::new(cfg);
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
-    heartbeat.send(0, 0)?;
+    heartbeat.send(&ipc)?;
 
     match cfg.clock.mode {
         Mode::Lockstep => {
@@ -139,7 +139,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                     latency.record_since(TICK, start);
                 }
-                heartbeat.tick(ports.states.received(), ports.twists.sent())?;
+                heartbeat.tick(&ipc)?;
             }
         }
         Mode::Realtime => {
@@ -171,7 +171,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                 }
                 latency.record_since(TICK, woke);
-                heartbeat.tick(ports.states.received(), ports.twists.sent())?;
+                heartbeat.tick(&ipc)?;
             }
         }
     }

@@ -22,7 +22,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut latency = LatencyRecorder::new("grasper", &["map_latency", "evaluate"]);
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
-    heartbeat.send(0, 0)?;
+    heartbeat.send(&ipc)?;
 
     loop {
         if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {
@@ -60,7 +60,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             })?;
             latency.record_since(1, start);
         }
-        heartbeat.tick(maps.received(), plans.sent())?;
+        heartbeat.tick(&ipc)?;
     }
     ctx.write_histograms(&latency);
     Ok(())

@@ -63,7 +63,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
     let sensor = Nguyen;
-    heartbeat.send(0, 0)?;
+    heartbeat.send(&ipc)?;
 
     let take_episode = |episodes: &shm_types::ipc::Inbox<EpisodeStart>,
                         volume: &mut TsdfVolume,
@@ -151,7 +151,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 latency.record_since(PUBLISH, start);
             }
         }
-        heartbeat.tick(frames.received(), maps.sent())?;
+        heartbeat.tick(&ipc)?;
     }
     ctx.write_histograms(&latency);
     Ok(())

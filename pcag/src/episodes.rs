@@ -46,13 +46,42 @@ fn default_out(setup: Setup, seeds: &[u64]) -> PathBuf {
     PathBuf::from("runs").join(format!("{secs}-{}-seed{}", setup.name(), seeds[0]))
 }
 
-/// Counts of messages the launcher saw on each stream it watches.
+/// The newest counters of every stage process (by pid, so restarted processes add up).
 #[derive(Debug, Default)]
-struct Seen(BTreeMap<&'static str, u64>);
+struct StageCounts(BTreeMap<(u32, u64), ([u64; STATUS_STREAMS], [u64; STATUS_STREAMS])>);
 
-impl Seen {
-    fn add(&mut self, name: &'static str, n: u64) {
-        *self.0.entry(name).or_default() += n;
+impl StageCounts {
+    fn record(&mut self, s: &StageStatus) {
+        self.0.insert((s.stage, s.pid), (s.sent, s.received));
+    }
+
+    /// Per stream: messages sent and received by all stages and the launcher.
+    fn streams_json(&self, launcher: &shm_types::ipc::StreamCounters) -> Value {
+        let mut m = serde_json::Map::new();
+        let (ls, lr) = (launcher.sent(), launcher.received());
+        for (i, spec) in ALL_STREAMS.iter().enumerate() {
+            let mut sent = ls[i];
+            let mut received = lr[i];
+            let mut by = serde_json::Map::new();
+            for ((stage, _), (s, r)) in &self.0 {
+                sent += s[i];
+                received += r[i];
+                let name = Stage::from_u32(*stage).map_or("unknown", |st| st.name());
+                if s[i] + r[i] > 0 {
+                    let e = by.entry(name).or_insert(json!({"sent": 0, "received": 0}));
+                    e["sent"] = json!(e["sent"].as_u64().unwrap_or(0) + s[i]);
+                    e["received"] = json!(e["received"].as_u64().unwrap_or(0) + r[i]);
+                }
+            }
+            if ls[i] + lr[i] > 0 {
+                by.insert("launcher".into(), json!({"sent": ls[i], "received": lr[i]}));
+            }
+            m.insert(
+                spec.name.into(),
+                json!({"sent": sent, "received": received, "by": by}),
+            );
+        }
+        Value::Object(m)
     }
 }
 
@@ -107,8 +136,7 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
     ];
 
     let mut supervisor = Supervisor::start(&config_path, &prefix, &out)?;
-    let mut seen = Seen::default();
-    let mut stage_stats: BTreeMap<&'static str, (u64, u64)> = BTreeMap::new();
+    let mut stage_counts = StageCounts::default();
     let mut restarts: Vec<Value> = Vec::new();
 
     // Readiness: one status from each stage.
@@ -200,19 +228,14 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
                 break 'seeds;
             }
             while let Some(s) = status.receive().map_err(|e| e.to_string())? {
-                if let Some(stage) = Stage::from_u32(s.stage) {
-                    stage_stats.insert(stage.name(), (s.received, s.published));
-                }
-                seen.add("stage_status", 1);
+                stage_counts.record(&s);
             }
             while let Some(g) = grasps.receive().map_err(|e| e.to_string())? {
-                seen.add("grasp_plan", 1);
                 if g.header.episode == episode_id && g.found != 0 {
                     best_p = best_p.max(g.probability);
                 }
             }
             while let Some(v) = views.receive().map_err(|e| e.to_string())? {
-                seen.add("view_plan", 1);
                 if v.header.episode == episode_id && v.view_index != last_views && !plan.quiet {
                     last_views = v.view_index;
                     println!(
@@ -222,12 +245,8 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
                     );
                 }
             }
-            while maps.receive().map_err(|e| e.to_string())?.is_some() {
-                seen.add("map_snapshot", 1);
-            }
             let mut got = None;
             while let Some(r) = results.receive().map_err(|e| e.to_string())? {
-                seen.add("episode_result", 1);
                 if r.header.episode == episode_id {
                     got = Some(result_json(&r, &plan.config));
                 }
@@ -275,9 +294,18 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
         documents.push(result);
     }
 
+    // Let every stage report its final counters before stopping it.
+    let settle = Instant::now();
+    while settle.elapsed() < Duration::from_nanos(3 * shm_types::stage::HEARTBEAT_PERIOD_NS) {
+        let _ = wait_any(&ws, &listeners, MAX_WAIT);
+        while let Some(s) = status.receive().map_err(|e| e.to_string())? {
+            stage_counts.record(&s);
+        }
+    }
+    let streams = stage_counts.streams_json(ipc.counters());
     let stopped = supervisor.stop(STOP_GRACE);
     drop(_guards);
-    drop((commands, results, status, views, grasps, maps, ws));
+    drop((commands, results, status, views, grasps, ws));
     drop(ipc);
     let (cleaned, failed, alive) = finish_domain(&prefix).map_err(|e| e.to_string())?;
     let leftovers: Vec<String> = leftover_files(&prefix)
@@ -296,8 +324,7 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
         "interrupted": interrupted,
         "restarts": restarts,
         "stopped": stopped.iter().map(|s| json!({"stage": s.stage.name(), "exit_ms": s.exit_ms, "killed": s.killed, "exit": s.exit})).collect::<Vec<_>>(),
-        "messages_seen_by_launcher": seen.0,
-        "stage_counters": stage_stats.iter().map(|(k, (r, p))| (k.to_string(), json!({"received": r, "published": p}))).collect::<serde_json::Map<_, _>>(),
+        "streams": streams,
         "dead_nodes_cleaned": cleaned,
         "dead_node_cleanup_failures": failed,
         "nodes_alive_after_stop": alive,

@@ -45,9 +45,40 @@ pub fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
     Ok(config)
 }
 
+/// Messages sent and received by one process, per stream (index into
+/// [`crate::services::ALL_STREAMS`]).
+#[derive(Debug, Default)]
+pub struct StreamCounters {
+    sent: [core::cell::Cell<u64>; STREAM_COUNT],
+    received: [core::cell::Cell<u64>; STREAM_COUNT],
+}
+
+/// Number of streams.
+pub const STREAM_COUNT: usize = crate::services::ALL_STREAMS.len();
+
+impl StreamCounters {
+    /// Messages sent per stream.
+    pub fn sent(&self) -> [u64; STREAM_COUNT] {
+        core::array::from_fn(|i| self.sent[i].get())
+    }
+
+    /// Messages received per stream.
+    pub fn received(&self) -> [u64; STREAM_COUNT] {
+        core::array::from_fn(|i| self.received[i].get())
+    }
+}
+
+fn stream_index(spec: &StreamSpec) -> usize {
+    crate::services::ALL_STREAMS
+        .iter()
+        .position(|s| s.name == spec.name)
+        .expect("every stream is listed in ALL_STREAMS")
+}
+
 /// One process's iceoryx2 node.
 pub struct Ipc {
     node: Node<Svc>,
+    counters: std::rc::Rc<StreamCounters>,
 }
 
 impl Ipc {
@@ -62,7 +93,15 @@ impl Ipc {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Svc>()
             .map_err(|e| err(format!("creating iceoryx2 node {node_name:?}"), e))?;
-        Ok(Self { node })
+        Ok(Self {
+            node,
+            counters: std::rc::Rc::default(),
+        })
+    }
+
+    /// Messages sent and received so far, per stream.
+    pub fn counters(&self) -> &StreamCounters {
+        &self.counters
     }
 
     /// The node.
@@ -133,6 +172,8 @@ impl Ipc {
             notifier,
             sent: core::cell::Cell::new(0),
             name: spec.name,
+            index: stream_index(spec),
+            counters: self.counters.clone(),
         })
     }
 
@@ -157,6 +198,8 @@ impl Ipc {
             listener,
             received: core::cell::Cell::new(0),
             name: spec.name,
+            index: stream_index(spec),
+            counters: self.counters.clone(),
         })
     }
 }
@@ -167,6 +210,8 @@ pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     notifier: Notifier<Svc>,
     sent: core::cell::Cell<u64>,
     name: &'static str,
+    index: usize,
+    counters: std::rc::Rc<StreamCounters>,
 }
 
 impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
@@ -188,6 +233,8 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
             .send()
             .map_err(|e| err(format!("send on {}", self.name), e))?;
         self.sent.set(self.sent.get() + 1);
+        let c = &self.counters.sent[self.index];
+        c.set(c.get() + 1);
         // A failed wake-up is not fatal: consumers also wake on their wait timeout.
         let _ = self.notifier.notify();
         Ok(())
@@ -205,6 +252,8 @@ pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
     listener: Listener<Svc>,
     received: core::cell::Cell<u64>,
     name: &'static str,
+    index: usize,
+    counters: std::rc::Rc<StreamCounters>,
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
@@ -216,6 +265,8 @@ impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
             .map_err(|e| err(format!("receive on {}", self.name), e))?;
         if s.is_some() {
             self.received.set(self.received.get() + 1);
+            let c = &self.counters.received[self.index];
+            c.set(c.get() + 1);
         }
         Ok(s)
     }

@@ -23,7 +23,7 @@ pub struct StageContext {
 }
 
 /// Wall time between heartbeats.
-pub const HEARTBEAT_PERIOD_NS: u64 = 500_000_000;
+pub const HEARTBEAT_PERIOD_NS: u64 = 100_000_000;
 
 /// The status stream of one stage: readiness at start-up and periodic heartbeats.
 pub struct Heartbeat {
@@ -44,26 +44,34 @@ impl Heartbeat {
         })
     }
 
-    /// Publishes a status now (readiness once every port exists).
-    pub fn send(&mut self, received: u64, published: u64) -> Result<(), IpcError> {
+    /// Publishes a status now (readiness once every port exists) with the node's counters.
+    pub fn send(&mut self, ipc: &Ipc) -> Result<(), IpcError> {
         self.seq += 1;
         self.last_ns = monotonic_ns();
         let (stage, seq, now) = (self.stage as u32, self.seq, self.last_ns);
+        // Count this status before reading the counters, so it reports itself.
+        let (mut sent, received) = (ipc.counters().sent(), ipc.counters().received());
+        if let Some(i) = crate::services::ALL_STREAMS
+            .iter()
+            .position(|s| s.name == STAGE_STATUS.name)
+        {
+            sent[i] += 1;
+        }
         self.outbox.send_with(|s| {
             s.header.seq = seq;
             s.header.sent_mono_ns = now;
             s.stage = stage;
             s.ready = 1;
             s.pid = std::process::id() as u64;
-            s.received = received;
-            s.published = published;
+            s.sent[..sent.len()].copy_from_slice(&sent);
+            s.received[..received.len()].copy_from_slice(&received);
         })
     }
 
     /// Publishes a status if the last one is older than [`HEARTBEAT_PERIOD_NS`].
-    pub fn tick(&mut self, received: u64, published: u64) -> Result<(), IpcError> {
+    pub fn tick(&mut self, ipc: &Ipc) -> Result<(), IpcError> {
         if monotonic_ns().saturating_sub(self.last_ns) >= HEARTBEAT_PERIOD_NS {
-            self.send(received, published)?;
+            self.send(ipc)?;
         }
         Ok(())
     }

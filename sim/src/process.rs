@@ -75,7 +75,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     if cfg.clock.mode == Mode::Realtime {
         set_minimal_timer_slack();
     }
-    heartbeat.send(0, 0)?;
+    heartbeat.send(&ipc)?;
 
     let mut next: Option<EpisodeCmd> = None;
     'idle: loop {
@@ -86,7 +86,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 if signals::termination_requested() {
                     break 'idle;
                 }
-                heartbeat.tick(ports.twists.received(), ports.states.sent())?;
+                heartbeat.tick(&ipc)?;
                 match ports.commands.receive_newest()? {
                     Some(c) if c.action == EpisodeAction::Reset as u32 => *c.payload(),
                     _ => continue,
@@ -107,7 +107,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 continue;
             }
         };
-        match run_episode(cfg, world, &ports, &mut heartbeat, &mut latency)? {
+        match run_episode(cfg, world, &ipc, &ports, &mut heartbeat, &mut latency)? {
             EpisodeEnd::Finished => {}
             EpisodeEnd::Reset(c) => next = Some(c),
             EpisodeEnd::Terminate => break 'idle,
@@ -168,6 +168,7 @@ impl Observed {
 fn run_episode(
     cfg: &Config,
     mut world: World,
+    ipc: &Ipc,
     ports: &Ports,
     heartbeat: &mut Heartbeat,
     latency: &mut LatencyRecorder,
@@ -398,7 +399,7 @@ fn run_episode(
                 world.distance,
             );
         }
-        heartbeat.tick(ports.twists.received(), ports.states.sent())?;
+        heartbeat.tick(&ipc)?;
         if !lockstep {
             next_wall += dt;
             sleep_until_mono_ns(next_wall);

@@ -335,11 +335,14 @@ pub struct StageStatus {
     pub ready: u32,
     /// Process id.
     pub pid: u64,
-    /// Messages received by this process in total.
-    pub received: u64,
-    /// Messages published by this process in total.
-    pub published: u64,
+    /// Messages sent by this process, per stream (index into `services::ALL_STREAMS`).
+    pub sent: [u64; STATUS_STREAMS],
+    /// Messages received by this process, per stream.
+    pub received: [u64; STATUS_STREAMS],
 }
+
+/// Stream slots in a [`StageStatus`] (at least the number of streams).
+pub const STATUS_STREAMS: usize = 12;
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for StageStatus {}

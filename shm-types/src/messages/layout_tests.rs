@@ -72,6 +72,7 @@ fn small_building_blocks_have_no_padding() {
         96
     );
     assert!(RejectKind::ALL.len() < REJECT_KINDS);
+    assert!(crate::services::ALL_STREAMS.len() <= STATUS_STREAMS);
 }
 
 #[test]
