@@ -117,9 +117,6 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
     let grasps = ipc
         .inbox::<GraspPlan>(&GRASP_PLAN)
         .map_err(|e| e.to_string())?;
-    let maps = ipc
-        .inbox::<MapSnapshot>(&MAP_SNAPSHOT)
-        .map_err(|e| e.to_string())?;
     let ws = waitset().map_err(|e| e.to_string())?;
     let attach = |l| ws.attach_notification(l).map_err(|e| format!("{e:?}"));
     let _guards = [
