@@ -139,7 +139,9 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                     latency.record_since(TICK, start);
                 }
-                heartbeat.tick(&ipc)?;
+                if heartbeat.tick(&ipc)? {
+                    ports.grippers.refresh();
+                }
             }
         }
         Mode::Realtime => {
@@ -171,7 +173,9 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                 }
                 latency.record_since(TICK, woke);
-                heartbeat.tick(&ipc)?;
+                if heartbeat.tick(&ipc)? {
+                    ports.grippers.refresh();
+                }
             }
         }
     }

@@ -14,7 +14,7 @@ use shm_types::latency::LatencyRecorder;
 use shm_types::sensor::Nguyen;
 use shm_types::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_SNAPSHOT};
 use shm_types::stage::{Heartbeat, StageContext};
-use shm_types::time::{monotonic_ns, PolicyClock};
+use shm_types::time::{monotonic_ns, policy_period_index, PolicyClock};
 use shm_types::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
 
 const FRAME_LATENCY: usize = 0;
@@ -24,7 +24,6 @@ const PUBLISH: usize = 2;
 /// Per-episode bookkeeping of the integrator.
 struct EpisodeProgress {
     frames_integrated: u64,
-    updates: u32,
     published: u64,
     last_frame_seq: u64,
     last_time_ns: u64,
@@ -35,7 +34,6 @@ impl EpisodeProgress {
     fn new() -> Self {
         Self {
             frames_integrated: 0,
-            updates: 0,
             published: 0,
             last_frame_seq: 0,
             last_time_ns: 0,
@@ -129,8 +127,12 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             progress.last_frame_seq = frame.header.seq;
             if clock.is_policy_frame(frame.header.world_time_ns) {
                 let start = monotonic_ns();
-                progress.updates += 1;
                 progress.published += 1;
+                // Views are policy periods of world time, so a restarted integrator keeps the
+                // count without remembering anything.
+                let update_index =
+                    policy_period_index(frame.header.world_time_ns, cfg.policy_period_ns()) as u32
+                        + 1;
                 let (episode, world_time) = (check.episode(), frame.header.world_time_ns);
                 let rejections = check.rejections;
                 let geometry = *volume.geometry();
@@ -141,7 +143,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     m.header.world_time_ns = world_time;
                     m.frame_seq = progress.last_frame_seq;
                     m.frames_integrated = progress.frames_integrated;
-                    m.update_index = progress.updates;
+                    m.update_index = update_index;
                     m.camera_pose = progress.camera_pose;
                     m.geometry = geometry;
                     m.rejections = rejections;

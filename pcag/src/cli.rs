@@ -65,6 +65,9 @@ pub struct RunArgs {
     /// Print no progress lines.
     #[arg(long)]
     pub quiet: bool,
+    /// iceoryx2 prefix of the run (default: unique per run).
+    #[arg(long)]
+    pub ipc_prefix: Option<String>,
 }
 
 /// Options of a stage process.
@@ -192,6 +195,7 @@ fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<Episod
         out: run.out,
         quiet: run.quiet,
         single_result,
+        ipc_prefix: run.ipc_prefix,
     })
 }
 

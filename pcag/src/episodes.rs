@@ -28,6 +28,8 @@ pub struct EpisodePlan {
     pub quiet: bool,
     /// Write `result.json` (one episode) instead of `result-<seed>.json` per seed.
     pub single_result: bool,
+    /// iceoryx2 prefix (default: unique per run).
+    pub ipc_prefix: Option<String>,
 }
 
 /// Wall time to wait for all stages to report ready.
@@ -98,7 +100,7 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
     if !plan.quiet {
         println!("run folder: {}", out.display());
     }
-    let prefix = unique_prefix();
+    let prefix = plan.ipc_prefix.clone().unwrap_or_else(unique_prefix);
     let run_start = Instant::now();
 
     let ipc = Ipc::open(&prefix, "launcher").map_err(|e| e.to_string())?;

@@ -106,8 +106,8 @@ impl Supervisor {
             .arg(&self.prefix)
             .arg("--out")
             .arg(self.out_dir.join("hist"))
-            .arg("--file-suffix")
-            .arg(suffix)
+            // `=` form: the suffix starts with '-' and must not parse as a flag.
+            .arg(format!("--file-suffix={suffix}"))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::from(log))

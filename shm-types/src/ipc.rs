@@ -186,6 +186,7 @@ impl Ipc {
             .pubsub::<T>(spec)?
             .subscriber_builder()
             .buffer_size(spec.buffer)
+            .history_request(spec.history)
             .create()
             .map_err(|e| err(format!("subscriber of {}", spec.name), e))?;
         let listener = self
@@ -238,6 +239,14 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
         // A failed wake-up is not fatal: consumers also wake on their wait timeout.
         let _ = self.notifier.notify();
         Ok(())
+    }
+
+    /// Connects subscribers that appeared since the last send and hands them the history.
+    /// iceoryx2 does this on every send; a stream that sends rarely (episode starts) must call
+    /// it periodically so that a restarted consumer gets the history at once.
+    pub fn refresh(&self) {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        let _ = self.publisher.update_connections();
     }
 
     /// Samples sent so far.

@@ -68,12 +68,14 @@ impl Heartbeat {
         })
     }
 
-    /// Publishes a status if the last one is older than [`HEARTBEAT_PERIOD_NS`].
-    pub fn tick(&mut self, ipc: &Ipc) -> Result<(), IpcError> {
+    /// Publishes a status if the last one is older than [`HEARTBEAT_PERIOD_NS`]; returns true
+    /// when it did (the cadence for other periodic housekeeping).
+    pub fn tick(&mut self, ipc: &Ipc) -> Result<bool, IpcError> {
         if monotonic_ns().saturating_sub(self.last_ns) >= HEARTBEAT_PERIOD_NS {
             self.send(ipc)?;
+            return Ok(true);
         }
-        Ok(())
+        Ok(false)
     }
 }
 

@@ -86,7 +86,10 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 if signals::termination_requested() {
                     break 'idle;
                 }
-                heartbeat.tick(&ipc)?;
+                if heartbeat.tick(&ipc)? {
+                    ports.starts.refresh();
+                    ports.results.refresh();
+                }
                 match ports.commands.receive_newest()? {
                     Some(c) if c.action == EpisodeAction::Reset as u32 => *c.payload(),
                     _ => continue,
@@ -399,7 +402,10 @@ fn run_episode(
                 world.distance,
             );
         }
-        heartbeat.tick(&ipc)?;
+        if heartbeat.tick(ipc)? {
+            ports.starts.refresh();
+            ports.results.refresh();
+        }
         if !lockstep {
             next_wall += dt;
             sleep_until_mono_ns(next_wall);

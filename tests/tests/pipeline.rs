@@ -1,0 +1,176 @@
+//! End-to-end tests of the five-process pipeline: every stream carries messages, episodes end,
+//! lockstep is deterministic, killed stages are restarted, malformed frames are rejected and
+//! counted, and no shared memory is left behind.
+
+use pcag_tests::{small_config, Launch};
+use std::time::Duration;
+
+const EPISODE_TIMEOUT: Duration = Duration::from_secs(300);
+
+#[test]
+fn episodes_carry_messages_on_every_stream_and_leave_no_shared_memory() {
+    let mut run = Launch::start(
+        &["episodes", "--seeds", "1,2", "--quiet"],
+        &small_config(6, ""),
+    );
+    let status = run.finish(EPISODE_TIMEOUT);
+    assert!(status.success(), "pcag episodes failed: {status}");
+    let results = run.json("results.json");
+    let results = results.as_array().expect("results.json is an array");
+    assert_eq!(results.len(), 2);
+    for (r, seed) in results.iter().zip([1, 2]) {
+        assert_eq!(r["seed"], seed);
+        assert_eq!(r["outcome"], "aborted", "no grasp is executed yet: {r}");
+        assert_eq!(r["reason"], "max_views");
+        assert_eq!(r["views"], 6);
+        assert!(r["frames"].as_u64().unwrap() >= 6);
+        assert!(r["control_steps"].as_u64().unwrap() > 100);
+        assert!(r["distance_m"].as_f64().unwrap() > 0.0, "the camera moved");
+        let objects = r["scene"]["objects"].as_array().unwrap();
+        let target = r["scene"]["target_index"].as_u64().unwrap() as usize;
+        assert_eq!(objects[target]["is_target"], true);
+    }
+    let runinfo = run.json("run.json");
+    for (name, s) in runinfo["streams"].as_object().unwrap() {
+        assert!(
+            s["sent"].as_u64().unwrap() > 0,
+            "{name} carried no message: {s}"
+        );
+        assert!(
+            s["received"].as_u64().unwrap() > 0,
+            "{name}: nothing received: {s}"
+        );
+    }
+    assert_eq!(runinfo["restarts"].as_array().unwrap().len(), 0);
+    for s in runinfo["stopped"].as_array().unwrap() {
+        assert_eq!(
+            s["exit"], "exit code 0",
+            "stage did not end cleanly on SIGTERM: {s}"
+        );
+        assert_eq!(s["killed"], false);
+    }
+    assert_eq!(runinfo["nodes_alive_after_stop"], 0);
+    assert_eq!(
+        runinfo["leftover_shm_files"].as_array().unwrap().len(),
+        0,
+        "{runinfo}"
+    );
+    assert!(shm_types::ipc::leftover_files(&run.prefix).is_empty());
+}
+
+#[test]
+fn the_same_seed_in_lockstep_gives_byte_identical_results() {
+    let config = small_config(5, "");
+    let mut texts = Vec::new();
+    for _ in 0..2 {
+        let mut run = Launch::start(&["demo", "--seed", "4", "--quiet"], &config);
+        assert!(run.finish(EPISODE_TIMEOUT).success());
+        texts.push(std::fs::read(run.out.path().join("result.json")).unwrap());
+    }
+    assert!(texts[0].len() > 1000);
+    assert!(
+        texts[0] == texts[1],
+        "result.json differs between two lockstep runs of seed 4"
+    );
+}
+
+fn kill_stage_mid_episode(stage: &str) {
+    let mut run = Launch::start(&["demo", "--seed", "3"], &small_config(20, ""));
+    let line = run.wait_for_line(EPISODE_TIMEOUT, |l| l.contains("views=  4"));
+    assert!(
+        line.is_some(),
+        "no progress line; output:\n{}",
+        run.stdout.join("\n")
+    );
+    let pid = run.stage_pid(stage);
+    // SAFETY: kill with the pid of a process this test's launcher started.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let status = run.finish(EPISODE_TIMEOUT);
+    assert!(
+        status.success(),
+        "{status}; output:\n{}",
+        run.stdout.join("\n")
+    );
+    let runinfo = run.json("run.json");
+    let restarts = runinfo["restarts"].as_array().unwrap();
+    assert_eq!(restarts.len(), 1, "{runinfo}");
+    assert_eq!(restarts[0]["stage"], stage);
+    assert_eq!(restarts[0]["exit"], "signal 9");
+    let result = run.json("result.json");
+    assert_eq!(result["outcome"], "aborted");
+    assert_eq!(
+        result["reason"], "max_views",
+        "the episode ran to its end: {result}"
+    );
+    assert_eq!(
+        runinfo["leftover_shm_files"].as_array().unwrap().len(),
+        0,
+        "{runinfo}"
+    );
+}
+
+#[test]
+fn a_killed_integrator_is_restarted_and_the_episode_ends() {
+    kill_stage_mid_episode("integrator");
+}
+
+#[test]
+fn a_killed_controller_is_restarted_and_the_episode_ends() {
+    kill_stage_mid_episode("controller");
+}
+
+#[test]
+fn malformed_frames_are_rejected_counted_and_never_stall_the_episode() {
+    let mut run = Launch::start(
+        &["demo", "--seed", "2", "--quiet"],
+        &small_config(8, "[sim]\ninject_bad_frame_every = 2\n"),
+    );
+    assert!(run.finish(EPISODE_TIMEOUT).success());
+    let r = run.json("result.json");
+    assert_eq!(r["reason"], "max_views");
+    let integrator = &r["rejected"]["integrator"];
+    // Bad frames cycle: NaN depth (accepted, every pixel skipped), wrong size, non-finite pose.
+    assert!(
+        integrator["frame_size"].as_u64().unwrap() >= 1,
+        "{integrator}"
+    );
+    assert!(
+        integrator["non_finite_pose"].as_u64().unwrap() >= 1,
+        "{integrator}"
+    );
+    let pixels = 320 * 240;
+    assert!(
+        integrator["invalid_pixels"].as_u64().unwrap() >= pixels,
+        "an all-NaN frame was counted: {integrator}"
+    );
+    assert_eq!(
+        r["rejected"]["sim"]["timeouts"], 0,
+        "no lockstep wait timed out"
+    );
+}
+
+#[test]
+fn a_bad_configuration_stops_start_up_and_names_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.toml");
+    for (text, key) in [
+        ("[clock]\ncontrol_rate_hz = 1e6\n", "clock.control_rate_hz"),
+        ("[controller]\nmax_speed = 1\n", "max_speed"),
+    ] {
+        std::fs::write(&path, text).unwrap();
+        let out = std::process::Command::new(pcag_tests::pcag_binary())
+            .args(["demo", "--quiet", "--config"])
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.path().join("run"))
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(key), "stderr does not name {key}: {err}");
+        assert!(
+            !dir.path().join("run").exists(),
+            "nothing is started with a bad configuration"
+        );
+    }
+}
