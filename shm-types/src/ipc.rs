@@ -280,13 +280,19 @@ impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
         Ok(s)
     }
 
-    /// Takes every queued sample and returns only the newest.
+    /// Takes every queued sample and returns only the newest. Each older sample is released
+    /// before the next is taken, so this works with one borrowed sample per subscriber.
     pub fn receive_newest(&self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
-        let mut newest = None;
-        while let Some(s) = self.receive()? {
-            newest = Some(s);
+        loop {
+            let Some(sample) = self.receive()? else { return Ok(None) };
+            let more = self
+                .subscriber
+                .has_samples()
+                .map_err(|e| err(format!("has_samples on {}", self.name), e))?;
+            if !more {
+                return Ok(Some(sample));
+            }
         }
-        Ok(newest)
     }
 
     /// The listener, to attach to a [`WaitSet`].

@@ -346,10 +346,13 @@ fn run_episode(
                 ports.twists.wait(MAX_WAIT);
             }
         } else {
+            // Real time: the newest command of this episode; before the first one the arm holds.
             let newest = ports.twists.receive_newest()?.map(|c| *c.payload());
-            newest
-                .filter(|c| c.header.episode == episode)
-                .or(obs.last_cmd)
+            let cmd = newest.filter(|c| c.header.episode == episode).or(obs.last_cmd);
+            Some(cmd.unwrap_or_else(|| TwistCmd {
+                header: Header { episode, ..Header::default() },
+                ..TwistCmd::default()
+            }))
         };
         latency.record_since(ROUND_TRIP, round_trip_start);
         let Some(cmd) = cmd else {
