@@ -295,6 +295,7 @@ mod tests {
             look_at: [0.0, 0.0, 0.05],
             radius: 0.35,
             rejections: Rejections::default(),
+            map_rejections: Rejections::default(),
             candidates,
         }
     }

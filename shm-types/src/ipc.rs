@@ -284,7 +284,9 @@ impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
     /// before the next is taken, so this works with one borrowed sample per subscriber.
     pub fn receive_newest(&self) -> Result<Option<Sample<Svc, T, ()>>, IpcError> {
         loop {
-            let Some(sample) = self.receive()? else { return Ok(None) };
+            let Some(sample) = self.receive()? else {
+                return Ok(None);
+            };
             let more = self
                 .subscriber
                 .has_samples()

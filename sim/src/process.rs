@@ -348,9 +348,14 @@ fn run_episode(
         } else {
             // Real time: the newest command of this episode; before the first one the arm holds.
             let newest = ports.twists.receive_newest()?.map(|c| *c.payload());
-            let cmd = newest.filter(|c| c.header.episode == episode).or(obs.last_cmd);
+            let cmd = newest
+                .filter(|c| c.header.episode == episode)
+                .or(obs.last_cmd);
             Some(cmd.unwrap_or_else(|| TwistCmd {
-                header: Header { episode, ..Header::default() },
+                header: Header {
+                    episode,
+                    ..Header::default()
+                },
                 ..TwistCmd::default()
             }))
         };

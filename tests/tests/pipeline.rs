@@ -174,3 +174,18 @@ fn a_bad_configuration_stops_start_up_and_names_the_key() {
         );
     }
 }
+
+#[test]
+fn a_real_time_episode_follows_the_wall_clock_and_ends() {
+    let mut run = Launch::start(
+        &["demo", "--seed", "1", "--quiet", "--mode", "realtime"],
+        &small_config(5, ""),
+    );
+    assert!(run.finish(EPISODE_TIMEOUT).success());
+    let r = run.json("result.json");
+    assert_eq!(r["reason"], "max_views", "{r}");
+    assert_eq!(r["settings"]["clock"]["mode"], "realtime");
+    let runinfo = run.json("run.json");
+    // 5 views are 0.8–1.0 s of world time; real time cannot run much faster than that.
+    assert!(runinfo["wall_time_s"].as_f64().unwrap() > 0.8, "{runinfo}");
+}

@@ -245,8 +245,8 @@ fn episode_messages_layout() {
         stage: u32,
         ready: u32,
         pid: u64,
-        received: u64,
-        published: u64
+        sent: [u64; STATUS_STREAMS],
+        received: [u64; STATUS_STREAMS]
     });
 }
 
