@@ -319,7 +319,7 @@ impl<T: Debug + ZeroCopySend + 'static> Inbox<T> {
 }
 
 /// Creates the wait set a process blocks on (signal handling is ours, see [`signals`]).
-pub fn waitset() -> Result<WaitSet<Svc>, IpcError> {
+pub fn waitset() -> Result<WaitSet, IpcError> {
     WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
@@ -337,7 +337,7 @@ pub enum Wake {
 
 /// Waits on `ws` for at most `timeout` (capped at [`MAX_WAIT`]), then drains the listeners so the
 /// wait set does not spin.
-pub fn wait_any(ws: &WaitSet<Svc>, listeners: &[&Listener<Svc>], timeout: Duration) -> Wake {
+pub fn wait_any(ws: &WaitSet, listeners: &[&Listener<Svc>], timeout: Duration) -> Wake {
     if signals::termination_requested() {
         return Wake::Terminate;
     }
@@ -430,3 +430,6 @@ pub fn finish_domain(prefix: &str) -> Result<(u64, u64, usize), IpcError> {
     }
     Ok((removed, failed, alive))
 }
+
+/// The wait set type of every process.
+pub type WaitSet = iceoryx2::prelude::WaitSet<Svc>;

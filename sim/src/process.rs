@@ -68,6 +68,10 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
         results: ipc.outbox(&EPISODE_RESULT)?,
     };
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?;
+    // The lockstep plan wait blocks on these two streams.
+    let ws = waitset()?;
+    let _view_guard = ws.attach_notification(ports.views.listener())?;
+    let _grasp_guard = ws.attach_notification(ports.grasps.listener())?;
     let mut latency = LatencyRecorder::new(
         "sim",
         &["render", "control_round_trip", "policy_wait", "step"],
@@ -110,7 +114,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 continue;
             }
         };
-        match run_episode(cfg, world, &ipc, &ports, &mut heartbeat, &mut latency)? {
+        match run_episode(cfg, world, &ipc, &ports, &ws, &mut heartbeat, &mut latency)? {
             EpisodeEnd::Finished => {}
             EpisodeEnd::Reset(c) => next = Some(c),
             EpisodeEnd::Terminate => break 'idle,
@@ -173,6 +177,7 @@ fn run_episode(
     mut world: World,
     ipc: &Ipc,
     ports: &Ports,
+    ws: &shm_types::ipc::WaitSet,
     heartbeat: &mut Heartbeat,
     latency: &mut LatencyRecorder,
 ) -> Result<EpisodeEnd, BoxError> {
@@ -185,9 +190,6 @@ fn run_episode(
     let stall_limit_ns = (cfg.clock.stall_limit_s * 1e9) as u64;
     let max_time_ns = (cfg.clock.max_episode_time_s * 1e9) as u64;
     let mut policy_clock = PolicyClock::new(period_ns(cfg.clock.policy_rate_hz));
-    let ws = waitset()?;
-    let _view_guard = ws.attach_notification(ports.views.listener())?;
-    let _grasp_guard = ws.attach_notification(ports.grasps.listener())?;
 
     let (tmin, tmax) = world.scene.target_box();
     let start_pose = Pose::from_isometry(&world.arm.camera_pose);
@@ -282,7 +284,7 @@ fn run_episode(
                 let start = monotonic_ns();
                 while obs.newest_view_seq < seq || obs.newest_grasp_seq < seq {
                     if wait_any(
-                        &ws,
+                        ws,
                         &[ports.views.listener(), ports.grasps.listener()],
                         MAX_WAIT,
                     ) == Wake::Terminate
