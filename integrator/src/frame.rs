@@ -97,58 +97,116 @@ impl FrameCheck {
     }
 }
 
-/// Fills `sigma2` (one entry per pixel) with the sensor variance σ_s² of each valid pixel, from
-/// its depth and the incidence angle of the surface normal estimated from the neighbouring
-/// pixels; invalid pixels get NaN. `sigma2` must hold at least `width × height` entries.
-pub fn sensor_variances(frame: &FrameView, sensor: &dyn SensorModel, sigma2: &mut [f32]) {
+/// A rectangle of pixels, `[u0, u1) × [v0, v1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PixelRect {
+    /// First column.
+    pub u0: usize,
+    /// One past the last column.
+    pub u1: usize,
+    /// First row.
+    pub v0: usize,
+    /// One past the last row.
+    pub v1: usize,
+}
+
+impl PixelRect {
+    /// The whole image.
+    pub fn full(width: usize, height: usize) -> Self {
+        Self {
+            u0: 0,
+            u1: width,
+            v0: 0,
+            v1: height,
+        }
+    }
+}
+
+/// Smallest cos θ of a pixel that is fused (θ ≤ 78°). Pixels seen at more grazing angles, and
+/// edge pixels without a neighbour on the same surface, are treated as no measurement: behind
+/// a grazing hit the chord through the object is short, so voxels on its far side would get a
+/// projective distance inside the truncation band and pull the far surface outwards.
+pub const MIN_COS_INCIDENCE: f32 = 0.2;
+
+/// Fills `rows` (one entry per pixel, row-major, starting at image row `first_row`) inside
+/// `rect` with (depth, σ_s²): the depth (NaN when it is no measurement) and the sensor variance
+/// from the depth and the incidence angle θ of the surface normal estimated from the
+/// neighbouring pixels on the same surface (no depth jump over 5 %). Pixels with cos θ below
+/// [`MIN_COS_INCIDENCE`] become NaN (no measurement).
+/// The values of a pixel sit side by side, so the voxel loop touches one cache line per pixel. Pixels outside `rect` are left untouched: callers read only pixels that
+/// voxels project to.
+pub fn prepare_rows(
+    frame: &FrameView,
+    sensor: &dyn SensorModel,
+    rect: PixelRect,
+    first_row: usize,
+    rows: &mut [[f32; 2]],
+) {
     let (w, h) = (frame.width, frame.height);
     let k = frame.intrinsics;
+    let (ifx, ify) = (1.0 / k.fx as f32, 1.0 / k.fy as f32);
+    let (cx, cy) = (k.cx as f32, k.cy as f32);
     let point = |u: usize, v: usize, d: f32| {
-        let d = d as f64;
         Vector3::new(
-            (u as f64 + 0.5 - k.cx) / k.fx * d,
-            (v as f64 + 0.5 - k.cy) / k.fy * d,
+            (u as f32 + 0.5 - cx) * ifx * d,
+            (v as f32 + 0.5 - cy) * ify * d,
             d,
         )
     };
-    for v in 0..h {
-        for u in 0..w {
+    let last_row = first_row + rows.len() / w.max(1);
+    for v in rect.v0.max(first_row)..rect.v1.min(h).min(last_row) {
+        for u in rect.u0..rect.u1.min(w) {
             let i = v * w + u;
+            let out = i - first_row * w;
             let d = frame.depth[i];
             if !is_valid_depth(d) {
-                sigma2[i] = f32::NAN;
+                rows[out] = [f32::NAN; 2];
                 continue;
             }
             let p = point(u, v, d);
-            // Neighbours to the right/left and below/above, whichever is valid and close.
-            let du = if u + 1 < w {
-                Some(u + 1)
-            } else {
-                u.checked_sub(1)
-            };
-            let dv = if v + 1 < h {
-                Some(v + 1)
-            } else {
-                v.checked_sub(1)
-            };
-            let mut theta = 0.0;
-            if let (Some(u2), Some(v2)) = (du, dv) {
-                let (d1, d2) = (frame.depth[v * w + u2], frame.depth[v2 * w + u]);
-                let jump = 0.05 * d;
-                if is_valid_depth(d1)
-                    && is_valid_depth(d2)
-                    && (d1 - d).abs() < jump
-                    && (d2 - d).abs() < jump
-                {
-                    let n = (point(u2, v, d1) - p).cross(&(point(u, v2, d2) - p));
-                    let norm = n.norm() * p.norm();
-                    if norm > 0.0 {
-                        theta = (n.dot(&p).abs() / norm).clamp(0.0, 1.0).acos();
-                    }
+            let jump = 0.05 * d;
+            let neighbour = |uu: Option<usize>, vv: Option<usize>| {
+                let (uu, vv) = (uu?, vv?);
+                if uu >= w || vv >= h {
+                    return None;
                 }
+                let dn = frame.depth[vv * w + uu];
+                (is_valid_depth(dn) && (dn - d).abs() < jump).then(|| point(uu, vv, dn) - p)
+            };
+            let (right, left) = (
+                neighbour(Some(u + 1), Some(v)),
+                neighbour(u.checked_sub(1), Some(v)),
+            );
+            let (down, up) = (
+                neighbour(Some(u), Some(v + 1)),
+                neighbour(Some(u), v.checked_sub(1)),
+            );
+            // A pixel beside a depth edge (a 4-neighbour inside the image that is missing or on
+            // another surface) is no measurement: its ray may pass a silhouette by less than a
+            // pixel, and fusing it would carve the limb of the nearer object.
+            let inside = [u + 1 < w, u > 0, v + 1 < h, v > 0];
+            let same = [
+                right.is_some(),
+                left.is_some(),
+                down.is_some(),
+                up.is_some(),
+            ];
+            let on_edge = inside.iter().zip(same).any(|(i, s)| *i && !s);
+            let normal = [(right, down), (left, up), (right, up), (left, down)]
+                .into_iter()
+                .find_map(|(a, b)| Some(a?.cross(&b?)));
+            let cos_theta = match normal {
+                Some(n) if !on_edge && n.norm() * p.norm() > 0.0 => {
+                    (n.dot(&p).abs() / (n.norm() * p.norm())).clamp(0.0, 1.0)
+                }
+                _ => 0.0,
+            };
+            if cos_theta < MIN_COS_INCIDENCE {
+                rows[out] = [f32::NAN; 2];
+                continue;
             }
-            let s = sensor.axial_sigma(d as f64, theta);
-            sigma2[i] = (s * s) as f32;
+            let s = sensor.axial_sigma(d as f64, (cos_theta as f64).acos());
+            rows[out] = [d, (s * s) as f32];
         }
     }
 }

@@ -1,9 +1,12 @@
 //! The per-voxel update of the probabilistic TSDF (paper eqs. 2–6).
 //!
 //! Choices the paper leaves open (see `../shared/paper/NOTES.md` §1):
-//! - **Measurement**: the projective signed distance x = (depth at the voxel's pixel) − (the
-//!   voxel's depth along the optical axis). Voxels with x < −truncation are not updated (they lie
-//!   behind the surface); x is clipped to +truncation (free space).
+//! - **Measurement**: the projective signed distance x = (depth at the voxel's pixel, nearest
+//!   pixel) − (the voxel's depth along the optical axis). Voxels with x < −truncation are not
+//!   updated (they lie behind the surface); x is clipped to +truncation (free space, stored as
+//!   μ̂ = +truncation with W > 0). Pixels at grazing incidence (θ > 78°) or on depth edges are
+//!   no measurement (see `frame::MIN_COS_INCIDENCE`). Scaling x by cos θ towards a Euclidean
+//!   distance was tried and measured worse on a sphere: it pulls far-side voxels into the band.
 //! - **Unobserved voxels** have W = 0; their τ̂², v hold the priors τ₀², v₀ so that the first
 //!   update needs no branch on initialisation.
 //! - **First observation**: μ̂ = x, W = ρ; τ̂², v keep their priors (one sample says nothing
@@ -13,7 +16,15 @@
 //! - **τ̂² update** β = v / (2(τ̂² + σ_s²)² + v) with the previous τ̂²;
 //!   τ̂² ← β(x′² − σ_s²) + (1 − β)τ̂², clamped at ≥ 0; v ← (1 − β)v. It runs only where x is not
 //!   clipped (|x| < truncation): a clipped free-space value carries no scatter information.
-//! - **Weight** ρ = 1/(σ_s² + τ̂²) (eq. 2) with the τ̂² before this measurement.
+//! - **Weight** ρ = 1/(σ_s² + τ̂²) (eq. 2) with the τ̂² before this measurement. Behind the
+//!   surface (x < −1 voxel) the weight falls linearly to 0 at −truncation (as Voxblox does):
+//!   there a projective distance is the distance to the *front* surface along the ray, which
+//!   near silhouettes of curved objects is far from the true distance; measured on a sphere it
+//!   moved zero crossings by up to 2 mm without the drop-off. The τ̂² update uses σ_s² itself.
+//! - **Free space** (x clipped to +truncation) says only that the ray passed the voxel by more
+//!   than the truncation; beside a silhouette the voxel can still be close to the surface. Its
+//!   variance is multiplied by `free_space_variance_factor` (default 10) so that views that
+//!   see a surface outweigh views that pass beside it.
 
 use shm_types::grid::Voxel;
 
@@ -28,6 +39,11 @@ pub struct FusionParams {
     pub v_prior: f32,
     /// Smallest σ_s² used, m², so that a noiseless model cannot make a weight infinite.
     pub min_sigma2: f32,
+    /// Variance factor (≥ 1) of clipped free-space measurements (x ≥ truncation).
+    pub free_space_variance_factor: f32,
+    /// Distance behind the surface (m, ≥ 0) from which a measurement's weight falls linearly to
+    /// zero at −truncation.
+    pub dropoff_start: f32,
 }
 
 impl FusionParams {
@@ -40,6 +56,8 @@ impl FusionParams {
             tau2_prior: ((c.tau0 * unit).powi(2)) as f32,
             v_prior: (c.v0 * unit.powi(4)) as f32,
             min_sigma2: 1e-10,
+            dropoff_start: voxel as f32,
+            free_space_variance_factor: c.free_space_variance_factor as f32,
         }
     }
 
@@ -59,16 +77,26 @@ impl FusionParams {
 pub fn fuse(voxel: &mut Voxel, x: f32, sigma2: f32, p: &FusionParams) {
     let x = x.min(p.truncation);
     let sigma2 = sigma2.max(p.min_sigma2);
-    let rho = 1.0 / (sigma2 + voxel.tau2);
+    // With s = σ_s² + τ̂²: ρ = 1/s and the gain ρ/(W + ρ) = 1/(1 + W·s). One division gives both:
+    // q = 1/(s·(1 + W·s)), ρ = q·(1 + W·s), gain = q·s.
+    let mut s = sigma2 + voxel.tau2;
+    if x >= p.truncation {
+        s *= p.free_space_variance_factor;
+    } else if x < -p.dropoff_start {
+        // Behind the surface the variance grows linearly to infinity at −truncation.
+        s *= (p.truncation - p.dropoff_start) / (p.truncation + x).max(1e-9);
+    }
+    let ws1 = 1.0 + voxel.weight * s;
+    let q = 1.0 / (s * ws1);
+    let rho = q * ws1;
     if voxel.weight <= 0.0 {
         voxel.mu = x;
         voxel.weight = rho;
         return;
     }
     let innovation = x - voxel.mu;
-    let w = voxel.weight + rho;
-    voxel.mu += rho / w * innovation;
-    voxel.weight = w;
+    voxel.mu += q * s * innovation;
+    voxel.weight += rho;
     if x < p.truncation && x > -p.truncation {
         let s = voxel.tau2 + sigma2;
         let beta = voxel.v / (2.0 * s * s + voxel.v);
@@ -88,6 +116,8 @@ mod tests {
             tau2_prior: 0.9e-3f32.powi(2),
             v_prior: 0.0375e-12,
             min_sigma2: 1e-10,
+            dropoff_start: 0.00375,
+            free_space_variance_factor: 1.0,
         }
     }
 

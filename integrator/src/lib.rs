@@ -8,6 +8,7 @@
 
 pub mod frame;
 pub mod fusion;
+mod helper;
 pub mod process;
 pub mod volume;
 

@@ -7,7 +7,7 @@
 //! so a garbage frame cannot stall a lockstep episode. Frames of another episode or with a stale
 //! sequence are counted and dropped.
 
-use crate::frame::{FrameCheck, FrameView};
+use crate::frame::FrameCheck;
 use crate::volume::TsdfVolume;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
@@ -106,16 +106,15 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             }
             let stale_time = progress.frames_integrated > 0
                 && frame.header.world_time_ns < progress.last_time_ns;
+            let start = monotonic_ns();
             let verdict = if stale_time {
                 check.rejections.reject(RejectKind::StaleSequence);
                 Err(RejectKind::StaleSequence)
             } else {
-                check.admit(&frame)
+                volume.ingest(&mut check, &frame, &sensor)
             };
             match verdict {
-                Ok(()) => {
-                    let start = monotonic_ns();
-                    volume.integrate(&FrameView::of(&frame), &sensor);
+                Ok(_) => {
                     latency.record_since(INTEGRATE, start);
                     progress.frames_integrated += 1;
                     progress.camera_pose = frame.camera_pose;

@@ -1,6 +1,6 @@
 //! The TSDF volume and the frustum-culled integration pass.
 
-use crate::frame::{sensor_variances, FrameView};
+use crate::frame::{prepare_rows, FrameView, PixelRect};
 use crate::fusion::{fuse, FusionParams};
 use nalgebra::{Matrix3, Point3, Vector3};
 use shm_types::config::IntegratorConfig;
@@ -23,7 +23,8 @@ pub struct TsdfVolume {
     geometry: MapGeometry,
     params: FusionParams,
     blocks: Vec<VoxelBlock>,
-    sigma2: Vec<f32>,
+    pixels: Vec<[f32; 2]>,
+    helper: Option<crate::helper::Helper>,
 }
 
 impl TsdfVolume {
@@ -37,7 +38,8 @@ impl TsdfVolume {
             geometry: MapGeometry::default(),
             params,
             blocks: vec![VoxelBlock::default(); layout.block_count()],
-            sigma2: vec![0.0; DEPTH_MAX_PIXELS],
+            pixels: vec![[f32::NAN; 2]; DEPTH_MAX_PIXELS],
+            helper: (config.threads > 1).then(crate::helper::Helper::spawn),
         };
         v.reset(config, target_min, target_max);
         v
@@ -101,118 +103,223 @@ impl TsdfVolume {
     /// Fuses one frame: one pass over the blocks in the camera frustum (blocks whose eight
     /// corners all lie behind the camera or outside the image are skipped). No allocation.
     pub fn integrate(&mut self, frame: &FrameView, sensor: &dyn SensorModel) -> IntegrationStats {
-        let n = frame.width * frame.height;
-        sensor_variances(frame, sensor, &mut self.sigma2[..n]);
-
-        let world_to_cam = frame.camera_to_world.inverse();
-        let r: Matrix3<f64> = world_to_cam.rotation.to_rotation_matrix().into_inner();
-        let s = self.geometry.voxel_size;
-        let o = Vector3::from(self.geometry.origin);
-        let k = frame.intrinsics;
-        let (w, h) = (frame.width as i64, frame.height as i64);
-        let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
-        // Camera coordinates of voxel (i, j, l) centre = c0 + i·dx + j·dy + l·dz.
-        let c0 = world_to_cam * Point3::from(o + Vector3::repeat(0.5 * s));
-        let (dx, dy, dz) = (r.column(0) * s, r.column(1) * s, r.column(2) * s);
-        let f3 = |v: Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-        let (dx32, dy32, dz32) = (f3(dx), f3(dy), f3(dz));
-        let trunc = self.params.truncation;
+        let projection = Projection::new(frame, &self.geometry, self.params);
+        let rect = projection.grid_footprint(self.layout.side());
         let bps = self.layout.blocks_per_side();
-        let mut stats = IntegrationStats::default();
-
-        for bz in 0..bps {
-            for by in 0..bps {
-                for bx in 0..bps {
-                    let base = [bx * BLOCK_SIDE, by * BLOCK_SIDE, bz * BLOCK_SIDE];
-                    let base_cam =
-                        c0.coords + dx * base[0] as f64 + dy * base[1] as f64 + dz * base[2] as f64;
-                    if !block_in_frustum(&base_cam, &dx, &dy, &dz, &k, w, h) {
-                        continue;
-                    }
-                    stats.blocks_visited += 1;
-                    let block_index = (bz * bps + by) * bps + bx;
-                    let block = &mut self.blocks[block_index];
-                    let b0 = f3(base_cam);
-                    for iz in 0..BLOCK_SIDE {
-                        for iy in 0..BLOCK_SIDE {
-                            let row = [
-                                b0[0] + dy32[0] * iy as f32 + dz32[0] * iz as f32,
-                                b0[1] + dy32[1] * iy as f32 + dz32[1] * iz as f32,
-                                b0[2] + dy32[2] * iy as f32 + dz32[2] * iz as f32,
-                            ];
-                            for ix in 0..BLOCK_SIDE {
-                                let px = row[0] + dx32[0] * ix as f32;
-                                let py = row[1] + dx32[1] * ix as f32;
-                                let pz = row[2] + dx32[2] * ix as f32;
-                                if pz <= 1e-3 {
-                                    continue;
-                                }
-                                let u = (fx * px / pz + cx).floor() as i64;
-                                let v = (fy * py / pz + cy).floor() as i64;
-                                if u < 0 || v < 0 || u >= w || v >= h {
-                                    continue;
-                                }
-                                let pixel = (v * w + u) as usize;
-                                let d = frame.depth[pixel];
-                                if !(d.is_finite() && d > 0.0) {
-                                    continue;
-                                }
-                                let x = d - pz;
-                                if x < -trunc {
-                                    continue;
-                                }
-                                let inner = (iz * BLOCK_SIDE + iy) * BLOCK_SIDE + ix;
-                                fuse(
-                                    &mut block.voxels[inner],
-                                    x,
-                                    self.sigma2[pixel],
-                                    &self.params,
-                                );
-                                stats.voxels_updated += 1;
-                            }
-                        }
-                    }
-                }
-            }
+        let n = frame.width * frame.height;
+        let Some(helper) = &self.helper else {
+            prepare_rows(frame, sensor, rect, 0, &mut self.pixels[..n]);
+            return integrate_blocks(&projection, &self.pixels[..n], bps, 0, &mut self.blocks);
+        };
+        // Both steps split in two halves: rows of the footprint, then blocks (the lower and
+        // upper half of the grid).
+        let mid_row = (rect.v0 + rect.v1) / 2;
+        let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
+        helper.join(
+            &mut || prepare_rows(frame, sensor, rect, mid_row, bottom),
+            || prepare_rows(frame, sensor, rect, 0, top),
+        );
+        let pixels = &self.pixels[..n];
+        let half = self.blocks.len() / 2;
+        let (a, b) = self.blocks.split_at_mut(half);
+        let mut second = IntegrationStats::default();
+        let mut first = IntegrationStats::default();
+        helper.join(
+            &mut || second = integrate_blocks(&projection, pixels, bps, half, b),
+            || first = integrate_blocks(&projection, pixels, bps, 0, a),
+        );
+        IntegrationStats {
+            blocks_visited: first.blocks_visited + second.blocks_visited,
+            voxels_updated: first.voxels_updated + second.voxels_updated,
         }
-        stats
     }
 }
 
-/// True unless all eight corners of the block are behind the camera or all project to the same
-/// side outside the image.
-fn block_in_frustum(
-    base: &Vector3<f64>,
-    dx: &Vector3<f64>,
-    dy: &Vector3<f64>,
-    dz: &Vector3<f64>,
-    k: &shm_types::Intrinsics,
-    w: i64,
-    h: i64,
-) -> bool {
-    let n = BLOCK_SIDE as f64;
-    let (mut left, mut right, mut above, mut below, mut behind) = (0, 0, 0, 0, 0);
-    for corner in 0..8 {
-        // Corners of the voxel-centre box, widened by half a voxel.
-        let fx = if corner & 1 == 0 { -0.5 } else { n - 0.5 };
-        let fy = if corner & 2 == 0 { -0.5 } else { n - 0.5 };
-        let fz = if corner & 4 == 0 { -0.5 } else { n - 0.5 };
-        let p = base + dx * fx + dy * fy + dz * fz;
-        if p.z <= 1e-3 {
-            behind += 1;
+/// Everything the voxel loop needs of one frame.
+struct Projection {
+    /// Camera coordinates of the centre of voxel (0, 0, 0).
+    c0: [f64; 3],
+    /// Camera-frame step of one voxel along grid x, y, z.
+    steps: [[f64; 3]; 3],
+    fx: f32,
+    fy: f32,
+    cx: f32,
+    cy: f32,
+    width: i32,
+    height: i32,
+    params: FusionParams,
+}
+
+impl Projection {
+    fn new(frame: &FrameView, geometry: &MapGeometry, params: FusionParams) -> Self {
+        let world_to_cam = frame.camera_to_world.inverse();
+        let r: Matrix3<f64> = world_to_cam.rotation.to_rotation_matrix().into_inner();
+        let s = geometry.voxel_size;
+        let o = Vector3::from(geometry.origin);
+        let c0 = world_to_cam * Point3::from(o + Vector3::repeat(0.5 * s));
+        let col = |i: usize| {
+            let c = r.column(i) * s;
+            [c.x, c.y, c.z]
+        };
+        let k = frame.intrinsics;
+        Self {
+            c0: [c0.x, c0.y, c0.z],
+            steps: [col(0), col(1), col(2)],
+            fx: k.fx as f32,
+            fy: k.fy as f32,
+            cx: k.cx as f32,
+            cy: k.cy as f32,
+            width: frame.width as i32,
+            height: frame.height as i32,
+            params,
+        }
+    }
+
+    /// Camera coordinates of grid point (x, y, z) in voxel units (voxel centres are integers).
+    fn at(&self, x: f64, y: f64, z: f64) -> [f64; 3] {
+        let [a, b, c] = self.steps;
+        core::array::from_fn(|i| self.c0[i] + a[i] * x + b[i] * y + c[i] * z)
+    }
+
+    fn project(&self, p: [f64; 3]) -> (f64, f64) {
+        (
+            self.fx as f64 * p[0] / p[2] + self.cx as f64,
+            self.fy as f64 * p[1] / p[2] + self.cy as f64,
+        )
+    }
+
+    /// The pixels the grid can project to (the whole image if a corner is behind the camera).
+    fn grid_footprint(&self, side: usize) -> PixelRect {
+        let full = PixelRect::full(self.width as usize, self.height as usize);
+        let n = side as f64 - 0.5;
+        let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for corner in 0..8 {
+            let pick = |bit: usize| if corner & bit == 0 { -0.5 } else { n };
+            let p = self.at(pick(1), pick(2), pick(4));
+            if p[2] <= 1e-3 {
+                return full;
+            }
+            let (u, v) = self.project(p);
+            u0 = u0.min(u);
+            u1 = u1.max(u);
+            v0 = v0.min(v);
+            v1 = v1.max(v);
+        }
+        let clip = |x: f64, hi: i32| x.clamp(0.0, hi as f64) as usize;
+        PixelRect {
+            u0: clip(u0.floor(), self.width),
+            u1: clip(u1.floor() + 2.0, self.width),
+            v0: clip(v0.floor(), self.height),
+            v1: clip(v1.floor() + 2.0, self.height),
+        }
+    }
+
+    /// True unless all eight corners of the block at voxel `base` are behind the camera or all
+    /// project to the same side outside the image.
+    fn block_visible(&self, base: [usize; 3]) -> bool {
+        let n = BLOCK_SIDE as f64;
+        let (mut left, mut right, mut above, mut below, mut behind) = (0, 0, 0, 0, 0);
+        for corner in 0..8 {
+            let pick =
+                |bit: usize, b: usize| b as f64 + if corner & bit == 0 { -0.5 } else { n - 0.5 };
+            let p = self.at(pick(1, base[0]), pick(2, base[1]), pick(4, base[2]));
+            if p[2] <= 1e-3 {
+                behind += 1;
+                continue;
+            }
+            let (u, v) = self.project(p);
+            left += (u < 0.0) as i32;
+            right += (u >= self.width as f64) as i32;
+            above += (v < 0.0) as i32;
+            below += (v >= self.height as f64) as i32;
+        }
+        behind < 8 && !(behind == 0 && (left == 8 || right == 8 || above == 8 || below == 8))
+    }
+}
+
+/// Integrates the blocks `first_block..first_block + blocks.len()` (block-major indices);
+/// `pixels` holds (depth, σ_s²) per pixel.
+fn integrate_blocks(
+    p: &Projection,
+    pixels: &[[f32; 2]],
+    blocks_per_side: usize,
+    first_block: usize,
+    blocks: &mut [VoxelBlock],
+) -> IntegrationStats {
+    let mut stats = IntegrationStats::default();
+    let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
+    let [sx, sy, sz] = [f(p.steps[0]), f(p.steps[1]), f(p.steps[2])];
+    let trunc = p.params.truncation;
+    let w = p.width as usize;
+    let (wf, hf) = (p.width as f32, p.height as f32);
+    let b = blocks_per_side;
+    for (offset, block) in blocks.iter_mut().enumerate() {
+        let index = first_block + offset;
+        let base = [
+            (index % b) * BLOCK_SIDE,
+            (index / b % b) * BLOCK_SIDE,
+            (index / (b * b)) * BLOCK_SIDE,
+        ];
+        if !p.block_visible(base) {
             continue;
         }
-        let u = k.fx * p.x / p.z + k.cx;
-        let v = k.fy * p.y / p.z + k.cy;
-        left += (u < 0.0) as i32;
-        right += (u >= w as f64) as i32;
-        above += (v < 0.0) as i32;
-        below += (v >= h as f64) as i32;
+        stats.blocks_visited += 1;
+        let b0 = f(p.at(base[0] as f64, base[1] as f64, base[2] as f64));
+        for iz in 0..BLOCK_SIDE {
+            for iy in 0..BLOCK_SIDE {
+                let (fy, fz) = (iy as f32, iz as f32);
+                let row = [
+                    b0[0] + sy[0] * fy + sz[0] * fz,
+                    b0[1] + sy[1] * fy + sz[1] * fz,
+                    b0[2] + sy[2] * fy + sz[2] * fz,
+                ];
+                let row_start = (iz * BLOCK_SIDE + iy) * BLOCK_SIDE;
+                for ix in 0..BLOCK_SIDE {
+                    let fx = ix as f32;
+                    let pz = row[2] + sx[2] * fx;
+                    if pz <= 1e-3 {
+                        continue;
+                    }
+                    let inv_z = 1.0 / pz;
+                    let u = p.fx * (row[0] + sx[0] * fx) * inv_z + p.cx;
+                    let v = p.fy * (row[1] + sx[1] * fx) * inv_z + p.cy;
+                    // Inside the image (NaN fails too); the casts below then truncate exactly
+                    // like floor.
+                    if !(u >= 0.0 && v >= 0.0 && u < wf && v < hf) {
+                        continue;
+                    }
+                    let pixel = v as usize * w + u as usize;
+                    let [d, sigma2] = pixels[pixel];
+                    // No measurement is NaN here (see `prepare_pixels`); NaN fails every test.
+                    if !(d > 0.0) {
+                        continue;
+                    }
+                    let x = d - pz;
+                    if x < -trunc {
+                        continue;
+                    }
+                    fuse(&mut block.voxels[row_start + ix], x, sigma2, &p.params);
+                    stats.voxels_updated += 1;
+                }
+            }
+        }
     }
-    let front = 8 - behind;
-    !(behind == 8
-        || (front > 0 && behind == 0 && (left == 8 || right == 8 || above == 8 || below == 8)))
+    stats
 }
 
 /// Voxels in a block (re-exported for benchmarks and tests).
 pub const VOXELS_PER_BLOCK: usize = BLOCK_VOXELS;
+
+impl TsdfVolume {
+    /// Admits a received frame through `check` and fuses it if accepted; a rejected frame never
+    /// touches the map. This is the integrator process's whole per-frame rule.
+    pub fn ingest(
+        &mut self,
+        check: &mut crate::frame::FrameCheck,
+        frame: &shm_types::DepthFrame,
+        sensor: &dyn SensorModel,
+    ) -> Result<IntegrationStats, shm_types::RejectKind> {
+        check.admit(frame)?;
+        Ok(self.integrate(&FrameView::of(frame), sensor))
+    }
+}

@@ -160,6 +160,10 @@ pub struct IntegratorConfig {
     pub v0: f64,
     /// The length unit of τ₀ and v₀, m (Table I gives no unit; 1 mm makes τ₀ comparable with σ_s).
     pub noise_unit_m: f64,
+    /// Threads that integrate a frame (1 or 2: the machine has two cores).
+    pub threads: u32,
+    /// Variance factor of clipped free-space measurements (≥ 1; 1 = the paper's plain update).
+    pub free_space_variance_factor: f64,
 }
 
 impl Default for IntegratorConfig {
@@ -172,6 +176,8 @@ impl Default for IntegratorConfig {
             tau0: 0.9,
             v0: 0.0375,
             noise_unit_m: 0.001,
+            threads: 2,
+            free_space_variance_factor: 10.0,
         }
     }
 }
@@ -353,6 +359,8 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("integrator.below_base_m", "how far the volume starts below the target box's base [m]"),
     ("integrator.tau0", "initial surface-noise estimate τ₀ [noise_unit_m] (Table I: 0.9)"),
     ("integrator.v0", "initial variance v₀ of the τ̂² estimate [noise_unit_m⁴] (Table I: 0.0375)"),
+    ("integrator.threads", "threads that integrate a frame, 1..=2"),
+    ("integrator.free_space_variance_factor", "variance factor of clipped free-space measurements, ≥ 1 (1 = plain update)"),
     ("integrator.noise_unit_m", "length unit of τ₀ and v₀ [m]; Table I gives none, 0.001 (mm) matches σ_s"),
     ("planner.policy", "\"fixed-order\" (provisional until the planner issue: candidates in order, no gain)"),
     ("planner.polar_angles_deg", "polar angles of the candidate rings, 0 = above the box [deg] (peer: 15, 30)"),
@@ -552,6 +560,13 @@ impl Config {
         check_range("integrator.tau0", i.tau0, 0.0, 1e6)?;
         check_range("integrator.v0", i.v0, 1e-12, 1e12)?;
         check_range("integrator.noise_unit_m", i.noise_unit_m, 1e-6, 1.0)?;
+        check_range("integrator.threads", i.threads as f64, 1.0, 2.0)?;
+        check_range(
+            "integrator.free_space_variance_factor",
+            i.free_space_variance_factor,
+            1.0,
+            1e6,
+        )?;
 
         let p = &self.planner;
         if p.polar_angles_deg.is_empty() {

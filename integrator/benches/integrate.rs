@@ -1,0 +1,58 @@
+//! Integration of one fixed depth frame of a clutter scene into an 80³ volume, at 640×480 and
+//! 320×240, and the cost of copying the map into a MapSnapshot-sized buffer (what publishing
+//! adds to iceoryx2's send).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use integrator::{FrameView, TsdfVolume};
+use shm_types::config::{Config, NoiseModel};
+use shm_types::sensor::Nguyen;
+use shm_types::Setup;
+
+fn frame(width: u32, height: u32) -> (Vec<f32>, FrameView<'static>, [f64; 3], [f64; 3]) {
+    let mut config = Config::default();
+    config.camera.width = width;
+    config.camera.height = height;
+    config.camera.noise = NoiseModel::Nguyen;
+    let mut world = sim::world::World::new(&config, Setup::Clutter, 1, 1).expect("scene");
+    let mut depth = vec![0.0f32; (width * height) as usize];
+    world.render_depth(&mut depth);
+    let (tmin, tmax) = world.scene.target_box();
+    let depth: &'static [f32] = Box::leak(depth.clone().into_boxed_slice());
+    let view = FrameView {
+        width: width as usize,
+        height: height as usize,
+        intrinsics: world.camera.intrinsics,
+        camera_to_world: world.arm.camera_pose,
+        depth,
+    };
+    (depth.to_vec(), view, tmin, tmax)
+}
+
+fn bench(c: &mut Criterion) {
+    let mut config = Config::default();
+    for threads in [1, 2] {
+        config.integrator.threads = threads;
+        for (w, h) in [(640, 480), (320, 240)] {
+            let (_, view, tmin, tmax) = frame(w, h);
+            let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
+            c.bench_function(
+                &format!("integrate {w}x{h} into 80^3, {threads} thread(s)"),
+                |b| {
+                    b.iter(|| volume.integrate(&view, &Nguyen));
+                },
+            );
+        }
+    }
+    let volume = TsdfVolume::new(&config.integrator, [0.0; 3], [0.1; 3]);
+    let mut target = vec![shm_types::grid::VoxelBlock::default(); volume.blocks().len()];
+    c.bench_function("copy 80^3 map into a snapshot buffer", |b| {
+        b.iter(|| target.copy_from_slice(volume.blocks()));
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30);
+    targets = bench
+}
+criterion_main!(benches);
