@@ -128,6 +128,9 @@ impl PixelRect {
 /// projective distance inside the truncation band and pull the far surface outwards.
 pub const MIN_COS_INCIDENCE: f32 = 0.2;
 
+/// Pixel distance of the neighbours a normal is estimated from.
+pub const NORMAL_STRIDE: usize = 3;
+
 /// Fills `rows` (one entry per pixel, row-major, starting at image row `first_row`) inside
 /// `rect` with (depth, σ_s²): the depth (NaN when it is no measurement) and the sensor variance
 /// from the depth and the incidence angle θ of the surface normal estimated from the
@@ -192,9 +195,24 @@ pub fn prepare_rows(
                 up.is_some(),
             ];
             let on_edge = inside.iter().zip(same).any(|(i, s)| *i && !s);
-            let normal = [(right, down), (left, up), (right, up), (left, down)]
-                .into_iter()
-                .find_map(|(a, b)| Some(a?.cross(&b?)));
+            // The normal from neighbours NORMAL_STRIDE pixels away (the adjacent ones where those
+            // are not on the same surface): a wider baseline keeps depth noise from tilting it.
+            let wide = |du: isize, dv: isize| {
+                let uu = u.checked_add_signed(du * NORMAL_STRIDE as isize);
+                let vv = v.checked_add_signed(dv * NORMAL_STRIDE as isize);
+                neighbour(uu, vv)
+            };
+            let pairs = [
+                (wide(1, 0), wide(0, 1)),
+                (wide(-1, 0), wide(0, -1)),
+                (wide(1, 0), wide(0, -1)),
+                (wide(-1, 0), wide(0, 1)),
+                (right, down),
+                (left, up),
+                (right, up),
+                (left, down),
+            ];
+            let normal = pairs.into_iter().find_map(|(a, b)| Some(a?.cross(&b?)));
             let cos_theta = match normal {
                 Some(n) if !on_edge && n.norm() * p.norm() > 0.0 => {
                     (n.dot(&p).abs() / (n.norm() * p.norm())).clamp(0.0, 1.0)

@@ -13,9 +13,12 @@
 //!   about scatter).
 //! - **Innovation before the update**: x′ = x − μ̂ uses μ̂ before this measurement moves it
 //!   (afterwards the first residual would be zero and τ̂ biased low).
-//! - **τ̂² update** β = v / (2(τ̂² + σ_s²)² + v) with the previous τ̂²;
-//!   τ̂² ← β(x′² − σ_s²) + (1 − β)τ̂², clamped at ≥ 0; v ← (1 − β)v. It runs only where x is not
-//!   clipped (|x| < truncation): a clipped free-space value carries no scatter information.
+//! - **τ̂² update** (eqs. 3–6) β = v / (2(τ̂² + σ_s² + 1/W)² + v) with the previous τ̂² and W;
+//!   τ̂² ← β(x′² − σ_s² − 1/W) + (1 − β)τ̂², clamped at ≥ 0; v ← (1 − β)v. The paper writes
+//!   x′² − σ_s²; the innovation x′ also carries the variance 1/W of μ̂ itself, which makes the
+//!   paper's form biased high by 1/W (a factor 2 at the second observation) — measured: τ̂
+//!   35 % too high after 30 frames. It runs only where x is not clipped (|x| < truncation): a
+//!   clipped free-space value carries no scatter information.
 //! - **Weight** ρ = 1/(σ_s² + τ̂²) (eq. 2) with the τ̂² before this measurement. Behind the
 //!   surface (x < −1 voxel) the weight falls linearly to 0 at −truncation (as Voxblox does):
 //!   there a projective distance is the distance to the *front* surface along the ray, which
@@ -95,13 +98,16 @@ pub fn fuse(voxel: &mut Voxel, x: f32, sigma2: f32, p: &FusionParams) {
         return;
     }
     let innovation = x - voxel.mu;
+    let prior_weight = voxel.weight;
     voxel.mu += q * s * innovation;
     voxel.weight += rho;
     if x < p.truncation && x > -p.truncation {
-        let s = voxel.tau2 + sigma2;
-        let beta = voxel.v / (2.0 * s * s + voxel.v);
+        // The innovation's variance is σ_s² + τ² + 1/W (the estimate's own variance).
+        let known = sigma2 + 1.0 / prior_weight;
+        let total = voxel.tau2 + known;
+        let beta = voxel.v / (2.0 * total * total + voxel.v);
         voxel.tau2 =
-            (beta * (innovation * innovation - sigma2) + (1.0 - beta) * voxel.tau2).max(0.0);
+            (beta * (innovation * innovation - known) + (1.0 - beta) * voxel.tau2).max(0.0);
         voxel.v *= 1.0 - beta;
     }
 }

@@ -290,8 +290,8 @@ fn integrate_blocks(
                     }
                     let pixel = v as usize * w + u as usize;
                     let [d, sigma2] = pixels[pixel];
-                    // No measurement is NaN here (see `prepare_pixels`); NaN fails every test.
-                    if !(d > 0.0) {
+                    // No measurement is NaN here (see `frame::prepare_rows`).
+                    if d.is_nan() || d <= 0.0 {
                         continue;
                     }
                     let x = d - pz;
