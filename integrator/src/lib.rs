@@ -6,6 +6,7 @@
 //! [`process`] is the thin shell that receives frames, rejects malformed ones and publishes the
 //! map in place at the policy rate.
 
+pub mod export;
 pub mod frame;
 pub mod fusion;
 mod helper;

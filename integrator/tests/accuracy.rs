@@ -3,7 +3,8 @@
 
 mod common;
 
-use common::{plane, render, sphere, zero_crossings};
+use common::{plane, render, sphere};
+use integrator::export::surface_points;
 use integrator::{FrameView, TsdfVolume};
 use nalgebra::Vector3;
 use shm_types::config::IntegratorConfig;
@@ -35,8 +36,9 @@ fn check(
     inside: impl Fn(&Vector3<f64>) -> bool,
 ) {
     let voxel = volume.geometry().voxel_size;
-    let crossings: Vec<_> = zero_crossings(volume)
+    let crossings: Vec<Vector3<f64>> = surface_points(volume)
         .into_iter()
+        .map(|p| Vector3::from(p.position))
         .filter(|p| inside(p))
         .collect();
     assert!(

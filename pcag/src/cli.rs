@@ -108,6 +108,12 @@ pub enum Command {
     },
     /// Print the default configuration (TOML, every key documented).
     Config,
+    /// Work with fused maps.
+    Map {
+        /// What to do.
+        #[command(subcommand)]
+        action: MapCommand,
+    },
     /// Run the simulated robot and camera.
     Sim(StageArgs),
     /// Run the depth integrator.
@@ -118,6 +124,33 @@ pub enum Command {
     Grasper(StageArgs),
     /// Run the velocity controller.
     Controller(StageArgs),
+}
+
+/// `pcag map` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum MapCommand {
+    /// Fuse frames of a simulated scene from its start view and write the surface as PLY,
+    /// coloured by the estimation variance 1/W (the paper's figure 2).
+    Export {
+        /// Setup of the scene.
+        #[arg(long, value_enum, default_value_t = SetupArg::Clutter)]
+        setup: SetupArg,
+        /// Scene and noise seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Frames to fuse.
+        #[arg(long, default_value_t = 30)]
+        frames: u32,
+        /// Extra surface noise σ_m of the target object, m (a "reflective" surface).
+        #[arg(long, default_value_t = 0.003)]
+        target_noise: f64,
+        /// Configuration file (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output PLY file.
+        #[arg(long, default_value = "map.ply")]
+        out: PathBuf,
+    },
 }
 
 /// Parses a seed list: `1,2,3`, `0..10` (exclusive end) or a mix (`0..3,7`).
@@ -204,6 +237,32 @@ pub fn run(cli: Cli) -> Result<i32, String> {
     match cli.command {
         Command::Config => {
             print!("{}", Config::default().documented_toml());
+            Ok(0)
+        }
+        Command::Map {
+            action:
+                MapCommand::Export {
+                    setup,
+                    seed,
+                    frames,
+                    target_noise,
+                    config,
+                    out,
+                },
+        } => {
+            let config = load_config(&config)?;
+            if !(target_noise.is_finite() && target_noise >= 0.0) {
+                return Err(format!(
+                    "--target-noise must be a non-negative length in metres, got {target_noise}"
+                ));
+            }
+            let s =
+                crate::map_export::export(&config, setup.into(), seed, frames, target_noise, &out)?;
+            println!("wrote {} ({} surface points)", out.display(), s.points);
+            println!(
+                "target (σ_m = {:.1} mm): mean 1/W {:.3e} m², mean τ̂ {:.2} mm; other surfaces: mean 1/W {:.3e} m², mean τ̂ {:.2} mm",
+                target_noise * 1e3, s.target.0, s.target.1 * 1e3, s.others.0, s.others.1 * 1e3
+            );
             Ok(0)
         }
         Command::Demo { seed, run } => run_episodes(plan_run(run, vec![seed], true)?),

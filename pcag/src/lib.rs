@@ -4,5 +4,6 @@
 
 pub mod cli;
 pub mod episodes;
+pub mod map_export;
 pub mod report;
 pub mod supervisor;

@@ -64,39 +64,3 @@ pub fn render(
     }
     depth
 }
-
-/// Zero crossings of the map between N6 neighbours that are both observed and inside the
-/// truncation band, linearly interpolated: world positions.
-pub fn zero_crossings(volume: &integrator::TsdfVolume) -> Vec<Vector3<f64>> {
-    let g = volume.geometry();
-    let n = g.side as usize;
-    let mut out = Vec::new();
-    for z in 0..n {
-        for y in 0..n {
-            for x in 0..n {
-                let a = volume.voxel(x, y, z);
-                if !a.is_observed() || a.mu.abs() >= 0.98 * g.truncation as f32 {
-                    continue;
-                }
-                for (dx, dy, dz) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
-                    let (nx, ny, nz) = (x + dx, y + dy, z + dz);
-                    if nx >= n || ny >= n || nz >= n {
-                        continue;
-                    }
-                    let b = volume.voxel(nx, ny, nz);
-                    if !b.is_observed()
-                        || b.mu.abs() >= 0.98 * g.truncation as f32
-                        || a.mu * b.mu >= 0.0
-                    {
-                        continue;
-                    }
-                    let f = a.mu as f64 / (a.mu as f64 - b.mu as f64);
-                    let pa = Vector3::from(g.voxel_centre(x, y, z));
-                    let pb = Vector3::from(g.voxel_centre(nx, ny, nz));
-                    out.push(pa + (pb - pa) * f);
-                }
-            }
-        }
-    }
-    out
-}
