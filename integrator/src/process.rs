@@ -21,6 +21,57 @@ const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
 
+/// Everything of a MapSnapshot but its voxels.
+struct MapHeader {
+    episode: u32,
+    seq: u64,
+    world_time_ns: u64,
+    frame_seq: u64,
+    frames_integrated: u64,
+    update_index: u32,
+    camera_pose: Pose,
+    geometry: shm_types::MapGeometry,
+    rejections: shm_types::Rejections,
+}
+
+/// Writes a whole MapSnapshot in place, every byte exactly once: the fields, the used blocks
+/// copied from the volume, and zeros for the unused tail. (Zeroing the 8 MB sample first and
+/// then copying would double the memory traffic.)
+///
+/// # Safety
+/// `m` points to a writable, possibly uninitialised MapSnapshot. MapSnapshot has no padding
+/// (see the layout tests in shm-types), so the fields and blocks below are all its bytes.
+unsafe fn write_snapshot(
+    m: *mut MapSnapshot,
+    h: &MapHeader,
+    blocks: &[shm_types::grid::VoxelBlock],
+) {
+    use core::ptr::addr_of_mut;
+    // SAFETY: only raw-pointer writes into the sample, within its bounds.
+    unsafe {
+        let header = shm_types::Header {
+            episode: h.episode,
+            reserved: 0,
+            seq: h.seq,
+            world_time_ns: h.world_time_ns,
+            sent_mono_ns: 0,
+        };
+        addr_of_mut!((*m).header).write(header);
+        addr_of_mut!((*m).frame_seq).write(h.frame_seq);
+        addr_of_mut!((*m).frames_integrated).write(h.frames_integrated);
+        addr_of_mut!((*m).update_index).write(h.update_index);
+        addr_of_mut!((*m).reserved).write(0);
+        addr_of_mut!((*m).camera_pose).write(h.camera_pose);
+        addr_of_mut!((*m).geometry).write(h.geometry);
+        addr_of_mut!((*m).rejections).write(h.rejections);
+        let dst = addr_of_mut!((*m).blocks).cast::<shm_types::grid::VoxelBlock>();
+        core::ptr::copy_nonoverlapping(blocks.as_ptr(), dst, blocks.len());
+        let tail = shm_types::grid::MAX_BLOCKS - blocks.len();
+        core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
+        addr_of_mut!((*m).header.sent_mono_ns).write(monotonic_ns());
+    }
+}
+
 /// Per-episode bookkeeping of the integrator.
 struct EpisodeProgress {
     frames_integrated: u64,
@@ -136,19 +187,19 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 let rejections = check.rejections;
                 let geometry = *volume.geometry();
                 let blocks = volume.blocks();
-                maps.send_with(|m| {
-                    m.header.episode = episode;
-                    m.header.seq = progress.published;
-                    m.header.world_time_ns = world_time;
-                    m.frame_seq = progress.last_frame_seq;
-                    m.frames_integrated = progress.frames_integrated;
-                    m.update_index = update_index;
-                    m.camera_pose = progress.camera_pose;
-                    m.geometry = geometry;
-                    m.rejections = rejections;
-                    m.blocks[..blocks.len()].copy_from_slice(blocks);
-                    m.header.sent_mono_ns = monotonic_ns();
-                })?;
+                let snapshot = MapHeader {
+                    episode,
+                    seq: progress.published,
+                    world_time_ns: world_time,
+                    frame_seq: progress.last_frame_seq,
+                    frames_integrated: progress.frames_integrated,
+                    update_index,
+                    camera_pose: progress.camera_pose,
+                    geometry,
+                    rejections,
+                };
+                // SAFETY: `write_snapshot` writes every byte of the sample.
+                unsafe { maps.send_with_raw(|m| write_snapshot(m, &snapshot, blocks)) }?;
                 latency.record_since(PUBLISH, start);
             }
         }

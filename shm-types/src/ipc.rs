@@ -241,6 +241,31 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
         Ok(())
     }
 
+    /// Loans a sample and lets `fill` initialise it through a raw pointer, then sends it and
+    /// wakes consumers. For payloads where zeroing first would double the memory traffic
+    /// (the 8 MB map).
+    ///
+    /// # Safety
+    /// `fill` must write every byte of the `T` behind the pointer (fields through raw pointers,
+    /// for example `addr_of_mut!`), and must not create a reference to the whole `T` before.
+    pub unsafe fn send_with_raw(&self, fill: impl FnOnce(*mut T)) -> Result<(), IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err(format!("loan on {}", self.name), e))?;
+        fill(sample.payload_mut().as_mut_ptr());
+        // SAFETY: the caller initialised every byte.
+        let sample = unsafe { sample.assume_init() };
+        sample
+            .send()
+            .map_err(|e| err(format!("send on {}", self.name), e))?;
+        self.sent.set(self.sent.get() + 1);
+        let c = &self.counters.sent[self.index];
+        c.set(c.get() + 1);
+        let _ = self.notifier.notify();
+        Ok(())
+    }
+
     /// Connects subscribers that appeared since the last send and hands them the history.
     /// iceoryx2 does this on every send; a stream that sends rarely (episode starts) must call
     /// it periodically so that a restarted consumer gets the history at once.
