@@ -4,7 +4,7 @@
 use crate::surface::count_surface_crossings;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
-use shm_types::services::{Stage, EPISODE_START, GRASP_PLAN, MAP_SNAPSHOT};
+use shm_types::services::{Stage, EPISODE_START, GRASP_PLAN, MAP_REQUEST, MAP_SNAPSHOT};
 use shm_types::stage::{Heartbeat, StageContext};
 use shm_types::time::monotonic_ns;
 use shm_types::{EpisodeStart, GraspPlan, MapSnapshot, Pose, RejectKind, Rejections};
@@ -23,6 +23,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     heartbeat.send(&ipc)?;
+    // Ask for the current map at once (matters when this process was restarted mid-episode).
+    let _ = ipc.request_notifier(MAP_REQUEST)?.notify();
 
     loop {
         if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {

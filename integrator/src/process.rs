@@ -12,7 +12,7 @@ use crate::volume::TsdfVolume;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
 use shm_types::sensor::Nguyen;
-use shm_types::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_SNAPSHOT};
+use shm_types::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
 use shm_types::stage::{Heartbeat, StageContext};
 use shm_types::time::{monotonic_ns, policy_period_index, PolicyClock};
 use shm_types::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
@@ -20,6 +20,35 @@ use shm_types::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
+
+/// Publishes the map in place as of world time `t` (the newest frame's).
+fn publish(
+    maps: &shm_types::ipc::Outbox<MapSnapshot>,
+    volume: &TsdfVolume,
+    check: &FrameCheck,
+    progress: &mut EpisodeProgress,
+    t: u64,
+    policy_period_ns: u64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    progress.published += 1;
+    let snapshot = MapHeader {
+        episode: check.episode(),
+        seq: progress.published,
+        world_time_ns: t,
+        frame_seq: progress.last_frame_seq,
+        frames_integrated: progress.frames_integrated,
+        // Views are policy periods of world time, so a restarted integrator keeps the count
+        // without remembering anything.
+        update_index: policy_period_index(t, policy_period_ns) as u32 + 1,
+        camera_pose: progress.camera_pose,
+        geometry: *volume.geometry(),
+        rejections: check.rejections,
+    };
+    let blocks = volume.blocks();
+    // SAFETY: `write_snapshot` writes every byte of the sample.
+    unsafe { maps.send_with_raw(|m| write_snapshot(m, &snapshot, blocks)) }?;
+    Ok(())
+}
 
 /// Everything of a MapSnapshot but its voxels.
 struct MapHeader {
@@ -104,6 +133,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _frame_guard = ws.attach_notification(frames.listener())?;
+    let requests = ipc.request_listener(MAP_REQUEST)?;
+    let _request_guard = ws.attach_notification(&requests)?;
 
     let mut volume = TsdfVolume::new(&cfg.integrator, [0.0; 3], [0.0; 3]);
     let mut check = FrameCheck::new(cfg.camera.width, cfg.camera.height);
@@ -136,6 +167,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         if wait_any(&ws, &[episodes.listener(), frames.listener()], MAX_WAIT) == Wake::Terminate {
             break;
         }
+        let mut requested = false;
+        let _ = requests.try_wait(|_| requested = true);
         take_episode(
             &episodes,
             &mut volume,
@@ -177,31 +210,29 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             progress.last_frame_seq = frame.header.seq;
             if clock.is_policy_frame(frame.header.world_time_ns) {
                 let start = monotonic_ns();
-                progress.published += 1;
-                // Views are policy periods of world time, so a restarted integrator keeps the
-                // count without remembering anything.
-                let update_index =
-                    policy_period_index(frame.header.world_time_ns, cfg.policy_period_ns()) as u32
-                        + 1;
-                let (episode, world_time) = (check.episode(), frame.header.world_time_ns);
-                let rejections = check.rejections;
-                let geometry = *volume.geometry();
-                let blocks = volume.blocks();
-                let snapshot = MapHeader {
-                    episode,
-                    seq: progress.published,
-                    world_time_ns: world_time,
-                    frame_seq: progress.last_frame_seq,
-                    frames_integrated: progress.frames_integrated,
-                    update_index,
-                    camera_pose: progress.camera_pose,
-                    geometry,
-                    rejections,
-                };
-                // SAFETY: `write_snapshot` writes every byte of the sample.
-                unsafe { maps.send_with_raw(|m| write_snapshot(m, &snapshot, blocks)) }?;
+                progress.last_time_ns = progress.last_time_ns.max(frame.header.world_time_ns);
+                publish(
+                    &maps,
+                    &volume,
+                    &check,
+                    &mut progress,
+                    frame.header.world_time_ns,
+                    cfg.policy_period_ns(),
+                )?;
                 latency.record_since(PUBLISH, start);
             }
+        }
+        // On request: the map as it is (an episode must have started).
+        if requested && check.episode() != 0 {
+            let t = progress.last_time_ns;
+            publish(
+                &maps,
+                &volume,
+                &check,
+                &mut progress,
+                t,
+                cfg.policy_period_ns(),
+            )?;
         }
         heartbeat.tick(&ipc)?;
     }

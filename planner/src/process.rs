@@ -6,7 +6,7 @@ use crate::fixed_order::FixedOrder;
 use shm_types::config::PlannerPolicy;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
-use shm_types::services::{Stage, EPISODE_START, MAP_SNAPSHOT, VIEW_PLAN};
+use shm_types::services::{Stage, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT, VIEW_PLAN};
 use shm_types::stage::{Heartbeat, StageContext};
 use shm_types::time::monotonic_ns;
 use shm_types::{EpisodeStart, MapSnapshot, Pose, RejectKind, Rejections, ViewCandidate, ViewPlan};
@@ -27,6 +27,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     heartbeat.send(&ipc)?;
+    // Ask for the current map at once (matters when this process was restarted mid-episode).
+    let _ = ipc.request_notifier(MAP_REQUEST)?.notify();
 
     loop {
         if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {

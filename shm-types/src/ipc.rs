@@ -151,6 +151,36 @@ impl Ipc {
             .map_err(|e| err(format!("opening event service {}", spec.name), e))
     }
 
+    fn plain_event(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>, IpcError> {
+        let service = ServiceName::new(name).map_err(|e| err(name, e))?;
+        self.node
+            .service_builder(&service)
+            .event()
+            .max_notifiers(8)
+            .max_listeners(2)
+            .open_or_create()
+            .map_err(|e| err(format!("opening event service {name}"), e))
+    }
+
+    /// The notifier of a plain event service (a request without payload).
+    pub fn request_notifier(&self, name: &str) -> Result<Notifier<Svc>, IpcError> {
+        self.plain_event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| err(format!("notifier of {name}"), e))
+    }
+
+    /// The listener of a plain event service.
+    pub fn request_listener(&self, name: &str) -> Result<Listener<Svc>, IpcError> {
+        self.plain_event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| err(format!("listener of {name}"), e))
+    }
+
     /// Creates the publishing end of a stream.
     pub fn outbox<T: Debug + ZeroCopySend + ZeroValid + 'static>(
         &self,

@@ -176,6 +176,10 @@ pub const STAGE_STATUS: StreamSpec = StreamSpec {
     max_publishers: 12,
 };
 
+/// Event service by which a consumer asks the integrator for the current map at once (a
+/// restarted planner or grasper does at start-up).
+pub const MAP_REQUEST: &str = "pcag/map_request";
+
 /// Every stream, for reports and clean-up checks.
 pub const ALL_STREAMS: [StreamSpec; 11] = [
     EPISODE_CMD,

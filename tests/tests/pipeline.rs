@@ -189,3 +189,8 @@ fn a_real_time_episode_follows_the_wall_clock_and_ends() {
     // 5 views are 0.8–1.0 s of world time; real time cannot run much faster than that.
     assert!(runinfo["wall_time_s"].as_f64().unwrap() > 0.8, "{runinfo}");
 }
+
+#[test]
+fn a_killed_planner_is_restarted_and_the_episode_ends() {
+    kill_stage_mid_episode("planner");
+}
