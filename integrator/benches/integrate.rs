@@ -29,6 +29,7 @@ fn frame(width: u32, height: u32) -> (Vec<f32>, FrameView<'static>, [f64; 3], [f
 }
 
 fn bench(c: &mut Criterion) {
+    let sigma = integrator::SigmaTable::for_sensor(&Nguyen);
     let mut config = Config::default();
     for threads in [1, 2] {
         config.integrator.threads = threads;
@@ -38,10 +39,25 @@ fn bench(c: &mut Criterion) {
             c.bench_function(
                 &format!("integrate {w}x{h} into 80^3, {threads} thread(s)"),
                 |b| {
-                    b.iter(|| volume.integrate(&view, &Nguyen));
+                    b.iter(|| volume.integrate(&view, &sigma));
                 },
             );
         }
+    }
+    for (w, h) in [(640, 480), (320, 240)] {
+        let (_, view, _, _) = frame(w, h);
+        let mut rows = vec![[0.0f32; 2]; (w * h) as usize];
+        let rect = integrator::frame::PixelRect::full(w as usize, h as usize);
+        c.bench_function(
+            &format!("prepare pixels {w}x{h} (normals, sigma), 1 thread"),
+            |b| {
+                // As inside `integrate`: subnormals flushed (see integrator::subnormal).
+                b.iter(|| {
+                    let _flush = integrator::flush_subnormals();
+                    integrator::frame::prepare_rows(&view, &sigma, rect, 0, &mut rows)
+                });
+            },
+        );
     }
     let volume = TsdfVolume::new(&config.integrator, [0.0; 3], [0.1; 3]);
     let mut target = vec![shm_types::grid::VoxelBlock::default(); volume.blocks().len()];

@@ -128,19 +128,89 @@ impl PixelRect {
 /// projective distance inside the truncation band and pull the far surface outwards.
 pub const MIN_COS_INCIDENCE: f32 = 0.2;
 
-/// Pixel distance of the neighbours a normal is estimated from.
+/// Pixel distance of the neighbours a normal is estimated from: a wider baseline keeps depth
+/// noise from tilting it.
 pub const NORMAL_STRIDE: usize = 3;
+
+/// Relative depth step between neighbours above which they lie on different surfaces.
+pub const DEPTH_JUMP: f32 = 0.05;
+
+/// σ_s² of a sensor model tabulated over depth and cos θ, built once: evaluating the model
+/// (an arccos, a square root, powers) per pixel cost more than fusing the pixel's voxels.
+/// Interpolated bilinearly between depth nodes 5 mm apart and 128 cos θ nodes between
+/// [`MIN_COS_INCIDENCE`] and 1.
+pub struct SigmaTable {
+    z0: f32,
+    inv_dz: f32,
+    nz: usize,
+    inv_dc: f32,
+    values: Vec<f32>,
+}
+
+const TABLE_COS_NODES: usize = 128;
+const TABLE_DEPTH_STEP: f32 = 0.005;
+
+impl SigmaTable {
+    /// Tabulates `sensor` for depths in `[z_min, z_max]` (clamped outside).
+    pub fn new(sensor: &dyn SensorModel, z_min: f32, z_max: f32) -> Self {
+        let nz = (((z_max - z_min) / TABLE_DEPTH_STEP).ceil() as usize + 2).max(2);
+        let dc = (1.0 - MIN_COS_INCIDENCE) / (TABLE_COS_NODES - 1) as f32;
+        let mut values = vec![0.0; nz * TABLE_COS_NODES];
+        for ic in 0..TABLE_COS_NODES {
+            let theta = ((MIN_COS_INCIDENCE + ic as f32 * dc) as f64)
+                .min(1.0)
+                .acos();
+            for iz in 0..nz {
+                let z = (z_min + iz as f32 * TABLE_DEPTH_STEP) as f64;
+                let sigma = sensor.axial_sigma(z, theta);
+                values[ic * nz + iz] = (sigma * sigma) as f32;
+            }
+        }
+        Self {
+            z0: z_min,
+            inv_dz: 1.0 / TABLE_DEPTH_STEP,
+            nz,
+            inv_dc: 1.0 / dc,
+            values,
+        }
+    }
+
+    /// The table of `sensor` over the depths a camera can measure (0.05 to 4 m).
+    pub fn for_sensor(sensor: &dyn SensorModel) -> Self {
+        Self::new(sensor, 0.05, 4.0)
+    }
+
+    /// σ_s² at depth `z` and incidence cos θ = `c` (≥ [`MIN_COS_INCIDENCE`]), bilinear.
+    #[inline]
+    pub fn sigma2(&self, z: f32, c: f32) -> f32 {
+        let fc = ((c - MIN_COS_INCIDENCE) * self.inv_dc).clamp(0.0, (TABLE_COS_NODES - 2) as f32);
+        let ic = fc as usize;
+        let tc = fc - ic as f32;
+        let fz = ((z - self.z0) * self.inv_dz).clamp(0.0, (self.nz - 2) as f32);
+        let iz = fz as usize;
+        let tz = fz - iz as f32;
+        let at = |row: usize| {
+            let r = &self.values[row * self.nz + iz..row * self.nz + iz + 2];
+            r[0] + (r[1] - r[0]) * tz
+        };
+        let (a, b) = (at(ic), at(ic + 1));
+        a + (b - a) * tc
+    }
+}
 
 /// Fills `rows` (one entry per pixel, row-major, starting at image row `first_row`) inside
 /// `rect` with (depth, σ_s²): the depth (NaN when it is no measurement) and the sensor variance
-/// from the depth and the incidence angle θ of the surface normal estimated from the
-/// neighbouring pixels on the same surface (no depth jump over 5 %). Pixels with cos θ below
-/// [`MIN_COS_INCIDENCE`] become NaN (no measurement).
-/// The values of a pixel sit side by side, so the voxel loop touches one cache line per pixel. Pixels outside `rect` are left untouched: callers read only pixels that
-/// voxels project to.
+/// at that depth and the incidence angle θ of the surface normal. The normal comes from
+/// neighbours [`NORMAL_STRIDE`] pixels away on the same surface (no relative depth step over
+/// [`DEPTH_JUMP`]), or the adjacent ones. A pixel is no measurement when a 4-neighbour inside
+/// the image is missing or on another surface (its ray may pass a silhouette by less than a
+/// pixel and would carve the limb of the nearer object), when no normal can be formed, or when
+/// cos θ < [`MIN_COS_INCIDENCE`]. The two values of a pixel sit side by side, so the voxel loop
+/// touches one cache line per pixel. Pixels outside `rect` are left untouched: callers read
+/// only pixels that voxels project to.
 pub fn prepare_rows(
     frame: &FrameView,
-    sensor: &dyn SensorModel,
+    sigma: &SigmaTable,
     rect: PixelRect,
     first_row: usize,
     rows: &mut [[f32; 2]],
@@ -149,6 +219,7 @@ pub fn prepare_rows(
     let k = frame.intrinsics;
     let (ifx, ify) = (1.0 / k.fx as f32, 1.0 / k.fy as f32);
     let (cx, cy) = (k.cx as f32, k.cy as f32);
+    let depth = frame.depth;
     let point = |u: usize, v: usize, d: f32| {
         Vector3::new(
             (u as f32 + 0.5 - cx) * ifx * d,
@@ -161,70 +232,98 @@ pub fn prepare_rows(
         for u in rect.u0..rect.u1.min(w) {
             let i = v * w + u;
             let out = i - first_row * w;
-            let d = frame.depth[i];
-            if !is_valid_depth(d) {
+            let d = depth[i];
+            let jump = DEPTH_JUMP * d;
+            let same = |j: usize| {
+                let dn = depth[j];
+                dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump
+            };
+            // NaN and non-positive depths, and pixels beside a depth edge.
+            let valid = d.is_finite()
+                && d > 0.0
+                && (u + 1 >= w || same(i + 1))
+                && (u == 0 || same(i - 1))
+                && (v + 1 >= h || same(i + w))
+                && (v == 0 || same(i - w));
+            if !valid {
                 rows[out] = [f32::NAN; 2];
                 continue;
             }
             let p = point(u, v, d);
-            let jump = 0.05 * d;
-            let neighbour = |uu: Option<usize>, vv: Option<usize>| {
-                let (uu, vv) = (uu?, vv?);
-                if uu >= w || vv >= h {
-                    return None;
-                }
-                let dn = frame.depth[vv * w + uu];
-                (is_valid_depth(dn) && (dn - d).abs() < jump).then(|| point(uu, vv, dn) - p)
+            let at = |uu: usize, vv: usize| {
+                let j = vv * w + uu;
+                same(j).then(|| point(uu, vv, depth[j]) - p)
             };
-            let (right, left) = (
-                neighbour(Some(u + 1), Some(v)),
-                neighbour(u.checked_sub(1), Some(v)),
-            );
-            let (down, up) = (
-                neighbour(Some(u), Some(v + 1)),
-                neighbour(Some(u), v.checked_sub(1)),
-            );
-            // A pixel beside a depth edge (a 4-neighbour inside the image that is missing or on
-            // another surface) is no measurement: its ray may pass a silhouette by less than a
-            // pixel, and fusing it would carve the limb of the nearer object.
-            let inside = [u + 1 < w, u > 0, v + 1 < h, v > 0];
-            let same = [
-                right.is_some(),
-                left.is_some(),
-                down.is_some(),
-                up.is_some(),
-            ];
-            let on_edge = inside.iter().zip(same).any(|(i, s)| *i && !s);
-            // The normal from neighbours NORMAL_STRIDE pixels away (the adjacent ones where those
-            // are not on the same surface): a wider baseline keeps depth noise from tilting it.
-            let wide = |du: isize, dv: isize| {
-                let uu = u.checked_add_signed(du * NORMAL_STRIDE as isize);
-                let vv = v.checked_add_signed(dv * NORMAL_STRIDE as isize);
-                neighbour(uu, vv)
+            let s = NORMAL_STRIDE;
+            let horizontal = if u + s < w { at(u + s, v) } else { None }
+                .or_else(|| {
+                    if u >= s {
+                        at(u - s, v).map(|x| -x)
+                    } else {
+                        None
+                    }
+                })
+                .or_else(|| if u + 1 < w { at(u + 1, v) } else { None })
+                .or_else(|| {
+                    if u >= 1 {
+                        at(u - 1, v).map(|x| -x)
+                    } else {
+                        None
+                    }
+                });
+            let vertical = if v + s < h { at(u, v + s) } else { None }
+                .or_else(|| {
+                    if v >= s {
+                        at(u, v - s).map(|x| -x)
+                    } else {
+                        None
+                    }
+                })
+                .or_else(|| if v + 1 < h { at(u, v + 1) } else { None })
+                .or_else(|| {
+                    if v >= 1 {
+                        at(u, v - 1).map(|x| -x)
+                    } else {
+                        None
+                    }
+                });
+            let (Some(a), Some(b)) = (horizontal, vertical) else {
+                rows[out] = [f32::NAN; 2];
+                continue;
             };
-            let pairs = [
-                (wide(1, 0), wide(0, 1)),
-                (wide(-1, 0), wide(0, -1)),
-                (wide(1, 0), wide(0, -1)),
-                (wide(-1, 0), wide(0, 1)),
-                (right, down),
-                (left, up),
-                (right, up),
-                (left, down),
-            ];
-            let normal = pairs.into_iter().find_map(|(a, b)| Some(a?.cross(&b?)));
-            let cos_theta = match normal {
-                Some(n) if !on_edge && n.norm() * p.norm() > 0.0 => {
-                    (n.dot(&p).abs() / (n.norm() * p.norm())).clamp(0.0, 1.0)
-                }
-                _ => 0.0,
+            let n = a.cross(&b);
+            let denom = (n.norm_squared() * p.norm_squared()).sqrt();
+            let cos_theta = if denom > 0.0 {
+                n.dot(&p).abs() / denom
+            } else {
+                0.0
             };
             if cos_theta < MIN_COS_INCIDENCE {
                 rows[out] = [f32::NAN; 2];
                 continue;
             }
-            let s = sensor.axial_sigma(d as f64, (cos_theta as f64).acos());
-            rows[out] = [d, (s * s) as f32];
+            rows[out] = [d, sigma.sigma2(d, cos_theta)];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::sensor::Nguyen;
+
+    #[test]
+    fn the_sigma_table_matches_the_model_within_half_a_percent() {
+        let table = SigmaTable::for_sensor(&Nguyen);
+        for z in [0.12f32, 0.4, 0.63, 1.0, 2.7] {
+            for c in [0.2f32, 0.5, 0.8, 0.99, 1.0] {
+                let exact = Nguyen.axial_sigma(z as f64, (c as f64).acos()).powi(2);
+                let got = table.sigma2(z, c) as f64;
+                assert!(
+                    ((got - exact) / exact).abs() < 0.005,
+                    "z {z} c {c}: {got} vs {exact}"
+                );
+            }
         }
     }
 }

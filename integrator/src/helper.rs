@@ -26,6 +26,8 @@ impl Helper {
         let thread = std::thread::Builder::new()
             .name("integrate-helper".into())
             .spawn(move || {
+                // This thread only integrates; see `subnormal`.
+                let _flush = crate::subnormal::FlushSubnormals::new();
                 while let Ok(task) = task_rx.recv() {
                     // SAFETY: `join` blocks until `done` arrives, so the closure is alive.
                     unsafe { (*task.0)() };

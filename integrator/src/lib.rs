@@ -11,8 +11,15 @@ pub mod frame;
 pub mod fusion;
 mod helper;
 pub mod process;
+mod subnormal;
 pub mod volume;
 
-pub use frame::{FrameCheck, FrameView};
+pub use frame::{FrameCheck, FrameView, SigmaTable};
 pub use fusion::FusionParams;
 pub use volume::{IntegrationStats, TsdfVolume};
+
+/// Flushes subnormal floats to zero on this thread until the returned guard is dropped (what
+/// [`TsdfVolume::integrate`] does around each frame); for benchmarks of the parts.
+pub fn flush_subnormals() -> impl Drop {
+    subnormal::FlushSubnormals::new()
+}

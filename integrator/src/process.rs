@@ -7,7 +7,7 @@
 //! so a garbage frame cannot stall a lockstep episode. Frames of another episode or with a stale
 //! sequence are counted and dropped.
 
-use crate::frame::FrameCheck;
+use crate::frame::{FrameCheck, SigmaTable};
 use crate::volume::TsdfVolume;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
@@ -142,7 +142,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut progress = EpisodeProgress::new();
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
-    let sensor = Nguyen;
+    let sigma = SigmaTable::for_sensor(&Nguyen);
     heartbeat.send(&ipc)?;
 
     let take_episode = |episodes: &shm_types::ipc::Inbox<EpisodeStart>,
@@ -195,7 +195,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 check.rejections.reject(RejectKind::StaleSequence);
                 Err(RejectKind::StaleSequence)
             } else {
-                volume.ingest(&mut check, &frame, &sensor)
+                volume.ingest(&mut check, &frame, &sigma)
             };
             match verdict {
                 Ok(_) => {

@@ -1,11 +1,10 @@
 //! The TSDF volume and the frustum-culled integration pass.
 
-use crate::frame::{prepare_rows, FrameView, PixelRect};
+use crate::frame::{prepare_rows, FrameView, PixelRect, SigmaTable};
 use crate::fusion::{fuse, FusionParams};
 use nalgebra::{Matrix3, Point3, Vector3};
 use shm_types::config::IntegratorConfig;
 use shm_types::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, BLOCK_SIDE, BLOCK_VOXELS};
-use shm_types::sensor::SensorModel;
 use shm_types::{MapGeometry, DEPTH_MAX_PIXELS};
 
 /// What one integration pass did.
@@ -102,13 +101,14 @@ impl TsdfVolume {
 
     /// Fuses one frame: one pass over the blocks in the camera frustum (blocks whose eight
     /// corners all lie behind the camera or outside the image are skipped). No allocation.
-    pub fn integrate(&mut self, frame: &FrameView, sensor: &dyn SensorModel) -> IntegrationStats {
+    pub fn integrate(&mut self, frame: &FrameView, sigma: &SigmaTable) -> IntegrationStats {
+        let _flush = crate::subnormal::FlushSubnormals::new();
         let projection = Projection::new(frame, &self.geometry, self.params);
         let rect = projection.grid_footprint(self.layout.side());
         let bps = self.layout.blocks_per_side();
         let n = frame.width * frame.height;
         let Some(helper) = &self.helper else {
-            prepare_rows(frame, sensor, rect, 0, &mut self.pixels[..n]);
+            prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
             return integrate_blocks(&projection, &self.pixels[..n], bps, 0, &mut self.blocks);
         };
         // Both steps split in two halves: rows of the footprint, then blocks (the lower and
@@ -116,8 +116,8 @@ impl TsdfVolume {
         let mid_row = (rect.v0 + rect.v1) / 2;
         let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
         helper.join(
-            &mut || prepare_rows(frame, sensor, rect, mid_row, bottom),
-            || prepare_rows(frame, sensor, rect, 0, top),
+            &mut || prepare_rows(frame, sigma, rect, mid_row, bottom),
+            || prepare_rows(frame, sigma, rect, 0, top),
         );
         let pixels = &self.pixels[..n];
         let half = self.blocks.len() / 2;
@@ -317,9 +317,9 @@ impl TsdfVolume {
         &mut self,
         check: &mut crate::frame::FrameCheck,
         frame: &shm_types::DepthFrame,
-        sensor: &dyn SensorModel,
+        sigma: &SigmaTable,
     ) -> Result<IntegrationStats, shm_types::RejectKind> {
         check.admit(frame)?;
-        Ok(self.integrate(&FrameView::of(frame), sensor))
+        Ok(self.integrate(&FrameView::of(frame), sigma))
     }
 }

@@ -83,6 +83,7 @@ fn a_plane_and_a_sphere_are_reconstructed_within_a_quarter_voxel() {
     let box_min = [-0.05, -0.05, 0.01];
     let box_max = [0.05, 0.05, 0.11];
     let mut volume = TsdfVolume::new(&config, box_min, box_max);
+    let sigma = integrator::SigmaTable::for_sensor(&Nguyen);
     let p = plane(table);
     let s = sphere(centre, radius);
     for pose in views(centre) {
@@ -94,7 +95,7 @@ fn a_plane_and_a_sphere_are_reconstructed_within_a_quarter_voxel() {
             camera_to_world: pose,
             depth: &depth,
         };
-        volume.integrate(&frame, &Nguyen);
+        volume.integrate(&frame, &sigma);
     }
     let voxel = volume.geometry().voxel_size;
     // Sphere crossings on the part the views see: above the equator (no camera looks from

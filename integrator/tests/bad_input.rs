@@ -50,6 +50,10 @@ fn map_bytes(v: &TsdfVolume) -> Vec<u8> {
         .collect()
 }
 
+fn sigma() -> integrator::SigmaTable {
+    integrator::SigmaTable::for_sensor(&Nguyen)
+}
+
 fn setup() -> (TsdfVolume, FrameCheck) {
     let config = IntegratorConfig {
         resolution: 40,
@@ -59,7 +63,7 @@ fn setup() -> (TsdfVolume, FrameCheck) {
     let mut check = FrameCheck::new(W, H);
     check.start_episode(1);
     volume
-        .ingest(&mut check, &good_frame(1), &Nguyen)
+        .ingest(&mut check, &good_frame(1), &sigma())
         .expect("a good frame is fused");
     (volume, check)
 }
@@ -74,7 +78,7 @@ fn invalid_pixels_are_skipped_and_counted() {
         *d = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.3][i % 5];
     }
     let stats = volume
-        .ingest(&mut check, &f, &Nguyen)
+        .ingest(&mut check, &f, &sigma())
         .expect("a frame of invalid pixels is still well formed");
     assert_eq!(stats.voxels_updated, 0);
     assert_eq!(
@@ -112,7 +116,7 @@ fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
     cases.push((good_frame(1), RejectKind::StaleSequence));
     for (frame, kind) in &cases {
         assert_eq!(
-            volume.ingest(&mut check, frame, &Nguyen).unwrap_err(),
+            volume.ingest(&mut check, frame, &sigma()).unwrap_err(),
             *kind
         );
         assert_eq!(map_bytes(&volume), before, "{kind:?} touched the map");
@@ -128,6 +132,6 @@ fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
         assert_eq!(check.rejections.count(kind), 1, "{kind:?}");
     }
     // The stream goes on: the next good frame is fused.
-    assert!(volume.ingest(&mut check, &good_frame(16), &Nguyen).is_ok());
+    assert!(volume.ingest(&mut check, &good_frame(16), &sigma()).is_ok());
     assert_ne!(map_bytes(&volume), before);
 }

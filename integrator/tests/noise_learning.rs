@@ -38,6 +38,7 @@ fn surface_noise_is_learned_per_voxel() {
     let plane = common::plane(height);
     let clean = common::render(&pose, &k, W, H, &[&plane]);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let sigma = integrator::SigmaTable::for_sensor(&Nguyen);
     let unit = Normal::new(0.0, 1.0).unwrap();
     let mut depth = clean.clone();
     for _ in 0..30 {
@@ -64,7 +65,7 @@ fn surface_noise_is_learned_per_voxel() {
                 camera_to_world: pose,
                 depth: &depth,
             },
-            &Nguyen,
+            &sigma,
         );
     }
 

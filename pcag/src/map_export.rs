@@ -36,6 +36,7 @@ pub fn export(
     let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
     let cam = world.camera;
     let mut depth = vec![0.0f32; cam.width * cam.height];
+    let sigma = integrator::SigmaTable::for_sensor(&Nguyen);
     for _ in 0..frames {
         world.render_depth(&mut depth);
         let view = FrameView {
@@ -45,7 +46,7 @@ pub fn export(
             camera_to_world: world.arm.camera_pose,
             depth: &depth,
         };
-        volume.integrate(&view, &Nguyen);
+        volume.integrate(&view, &sigma);
     }
     let points = surface_points(&volume);
     let file = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
