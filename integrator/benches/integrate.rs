@@ -36,6 +36,8 @@ fn bench(c: &mut Criterion) {
         for (w, h) in [(640, 480), (320, 240)] {
             let (_, view, tmin, tmax) = frame(w, h);
             let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
+            let stats = volume.integrate(&view, &sigma);
+            eprintln!("{w}x{h}: {stats:?}");
             c.bench_function(
                 &format!("integrate {w}x{h} into 80^3, {threads} thread(s)"),
                 |b| {

@@ -5,7 +5,7 @@ use crate::fusion::{fuse, FusionParams};
 use nalgebra::{Matrix3, Point3, Vector3};
 use shm_types::config::IntegratorConfig;
 use shm_types::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, BLOCK_SIDE, BLOCK_VOXELS};
-use shm_types::{MapGeometry, DEPTH_MAX_PIXELS};
+use shm_types::{MapGeometry, DEPTH_MAX_HEIGHT, DEPTH_MAX_PIXELS, DEPTH_MAX_WIDTH};
 
 /// What one integration pass did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -24,6 +24,7 @@ pub struct TsdfVolume {
     blocks: Vec<VoxelBlock>,
     pixels: Vec<[f32; 2]>,
     helper: Option<crate::helper::Helper>,
+    tiles: DepthTiles,
 }
 
 impl TsdfVolume {
@@ -39,6 +40,7 @@ impl TsdfVolume {
             blocks: vec![VoxelBlock::default(); layout.block_count()],
             pixels: vec![[f32::NAN; 2]; DEPTH_MAX_PIXELS],
             helper: (config.threads > 1).then(crate::helper::Helper::spawn),
+            tiles: DepthTiles::new(),
         };
         v.reset(config, target_min, target_max);
         v
@@ -109,7 +111,16 @@ impl TsdfVolume {
         let n = frame.width * frame.height;
         let Some(helper) = &self.helper else {
             prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
-            return integrate_blocks(&projection, &self.pixels[..n], bps, 0, &mut self.blocks);
+            self.tiles
+                .fill(&self.pixels[..n], frame.width, frame.height, rect);
+            return integrate_blocks(
+                &projection,
+                &self.pixels[..n],
+                &self.tiles,
+                bps,
+                0,
+                &mut self.blocks,
+            );
         };
         // Both steps split in two halves: rows of the footprint, then blocks (the lower and
         // upper half of the grid).
@@ -119,14 +130,16 @@ impl TsdfVolume {
             &mut || prepare_rows(frame, sigma, rect, mid_row, bottom),
             || prepare_rows(frame, sigma, rect, 0, top),
         );
-        let pixels = &self.pixels[..n];
+        self.tiles
+            .fill(&self.pixels[..n], frame.width, frame.height, rect);
+        let (pixels, tiles) = (&self.pixels[..n], &self.tiles);
         let half = self.blocks.len() / 2;
         let (a, b) = self.blocks.split_at_mut(half);
         let mut second = IntegrationStats::default();
         let mut first = IntegrationStats::default();
         helper.join(
-            &mut || second = integrate_blocks(&projection, pixels, bps, half, b),
-            || first = integrate_blocks(&projection, pixels, bps, 0, a),
+            &mut || second = integrate_blocks(&projection, pixels, tiles, bps, half, b),
+            || first = integrate_blocks(&projection, pixels, tiles, bps, 0, a),
         );
         IntegrationStats {
             blocks_visited: first.blocks_visited + second.blocks_visited,
@@ -214,11 +227,15 @@ impl Projection {
         }
     }
 
-    /// True unless all eight corners of the block at voxel `base` are behind the camera or all
-    /// project to the same side outside the image.
-    fn block_visible(&self, base: [usize; 3]) -> bool {
+    /// Whether the block at voxel `base` can receive a measurement: not when all eight corners
+    /// are behind the camera or all project to the same side outside the image, and not when
+    /// every pixel it projects to sees a surface more than the truncation in front of its
+    /// nearest corner (occluded: every voxel would get x < −truncation).
+    fn block_needs_work(&self, base: [usize; 3], tiles: &DepthTiles) -> bool {
         let n = BLOCK_SIDE as f64;
         let (mut left, mut right, mut above, mut below, mut behind) = (0, 0, 0, 0, 0);
+        let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        let mut z_near = f64::MAX;
         for corner in 0..8 {
             let pick =
                 |bit: usize, b: usize| b as f64 + if corner & bit == 0 { -0.5 } else { n - 0.5 };
@@ -227,13 +244,77 @@ impl Projection {
                 behind += 1;
                 continue;
             }
+            z_near = z_near.min(p[2]);
             let (u, v) = self.project(p);
             left += (u < 0.0) as i32;
             right += (u >= self.width as f64) as i32;
             above += (v < 0.0) as i32;
             below += (v >= self.height as f64) as i32;
+            (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
         }
-        behind < 8 && !(behind == 0 && (left == 8 || right == 8 || above == 8 || below == 8))
+        if behind == 8 || (behind == 0 && (left == 8 || right == 8 || above == 8 || below == 8)) {
+            return false;
+        }
+        if behind > 0 {
+            return true;
+        }
+        let far = tiles.max_depth(u0, u1, v0, v1);
+        far >= (z_near - self.params.truncation as f64) as f32
+    }
+}
+
+/// The largest prepared (valid) depth of each 8×8 pixel tile, for culling occluded blocks.
+pub(crate) struct DepthTiles {
+    tiles_w: usize,
+    tiles_h: usize,
+    max: Vec<f32>,
+}
+
+/// Pixels per side of a [`DepthTiles`] tile.
+const TILE: usize = 8;
+
+impl DepthTiles {
+    fn new() -> Self {
+        let (tw, th) = (
+            DEPTH_MAX_WIDTH.div_ceil(TILE),
+            DEPTH_MAX_HEIGHT.div_ceil(TILE),
+        );
+        Self {
+            tiles_w: tw,
+            tiles_h: th,
+            max: vec![f32::NEG_INFINITY; tw * th],
+        }
+    }
+
+    /// Recomputes the tiles over `rect` of the prepared pixels (NaN = no measurement).
+    fn fill(&mut self, pixels: &[[f32; 2]], width: usize, height: usize, rect: PixelRect) {
+        self.tiles_w = width.div_ceil(TILE);
+        self.tiles_h = height.div_ceil(TILE);
+        self.max[..self.tiles_w * self.tiles_h].fill(f32::NEG_INFINITY);
+        for v in rect.v0..rect.v1.min(height) {
+            let row = &mut self.max[(v / TILE) * self.tiles_w..(v / TILE + 1) * self.tiles_w];
+            for u in rect.u0..rect.u1.min(width) {
+                let d = pixels[v * width + u][0];
+                // NaN compares false and leaves the tile as it is.
+                if d > row[u / TILE] {
+                    row[u / TILE] = d;
+                }
+            }
+        }
+    }
+
+    /// The largest depth over the pixels of the rectangle (image coordinates, clipped).
+    fn max_depth(&self, u0: f64, u1: f64, v0: f64, v1: f64) -> f32 {
+        let clip = |x: f64, n: usize| (x.max(0.0) as usize / TILE).min(n - 1);
+        let (tu0, tu1) = (clip(u0, self.tiles_w), clip(u1, self.tiles_w));
+        let (tv0, tv1) = (clip(v0, self.tiles_h), clip(v1, self.tiles_h));
+        let mut m = f32::NEG_INFINITY;
+        for tv in tv0..=tv1 {
+            for &t in &self.max[tv * self.tiles_w + tu0..=tv * self.tiles_w + tu1] {
+                m = m.max(t);
+            }
+        }
+        m
     }
 }
 
@@ -242,6 +323,7 @@ impl Projection {
 fn integrate_blocks(
     p: &Projection,
     pixels: &[[f32; 2]],
+    tiles: &DepthTiles,
     blocks_per_side: usize,
     first_block: usize,
     blocks: &mut [VoxelBlock],
@@ -260,7 +342,7 @@ fn integrate_blocks(
             (index / b % b) * BLOCK_SIDE,
             (index / (b * b)) * BLOCK_SIDE,
         ];
-        if !p.block_visible(base) {
+        if !p.block_needs_work(base, tiles) {
             continue;
         }
         stats.blocks_visited += 1;
