@@ -249,26 +249,14 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
     /// Loans a sample, zeroes it in place, lets `fill` write it, sends it and wakes consumers.
     /// The value is never built on the stack, so multi-megabyte messages are safe.
     pub fn send_with(&self, fill: impl FnOnce(&mut T)) -> Result<(), IpcError> {
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| err(format!("loan on {}", self.name), e))?;
-        let ptr = sample.payload_mut().as_mut_ptr();
-        // SAFETY: T is ZeroValid, so the zeroed memory is a valid T; we own the loan.
-        let sample = unsafe {
-            core::ptr::write_bytes(ptr, 0, 1);
-            fill(&mut *ptr);
-            sample.assume_init()
-        };
-        sample
-            .send()
-            .map_err(|e| err(format!("send on {}", self.name), e))?;
-        self.sent.set(self.sent.get() + 1);
-        let c = &self.counters.sent[self.index];
-        c.set(c.get() + 1);
-        // A failed wake-up is not fatal: consumers also wake on their wait timeout.
-        let _ = self.notifier.notify();
-        Ok(())
+        // SAFETY: zeroing writes every byte, and T is ZeroValid, so the reference handed to
+        // `fill` points to a valid T.
+        unsafe {
+            self.send_with_raw(|ptr| {
+                core::ptr::write_bytes(ptr, 0, 1);
+                fill(&mut *ptr);
+            })
+        }
     }
 
     /// Loans a sample and lets `fill` initialise it through a raw pointer, then sends it and
