@@ -19,6 +19,11 @@
 //!   paper's form biased high by 1/W (a factor 2 at the second observation) — measured: τ̂
 //!   35 % too high after 30 frames. It runs only where x is not clipped (|x| < truncation): a
 //!   clipped free-space value carries no scatter information.
+//! - **Priors** τ₀ = 0.9, v₀ = 0.0375 (Table I) in `integrator.noise_unit_m` (default mm, so
+//!   τ₀ is comparable with σ_s ≈ 1–2 mm). With these the first β is about 0.003–0.03: the prior
+//!   is worth tens to hundreds of observations and τ̂ moves slowly within an episode, while 1/W
+//!   still grows faster on noisy surfaces (measured by `pcag map export`). A larger v₀ makes τ̂
+//!   adapt within tens of frames (the noise-learning test uses 100 mm⁴).
 //! - **Weight** ρ = 1/(σ_s² + τ̂²) (eq. 2) with the τ̂² before this measurement. Behind the
 //!   surface (x < −1 voxel) the weight falls linearly to 0 at −truncation (as Voxblox does):
 //!   there a projective distance is the distance to the *front* surface along the ray, which
