@@ -108,6 +108,13 @@ pub enum Command {
     },
     /// Print the default configuration (TOML, every key documented).
     Config,
+    /// Remove the shared memory of a run whose processes all died (for example after SIGKILL of
+    /// the launcher); refuses while a process of the prefix is alive.
+    Cleanup {
+        /// The run's iceoryx2 prefix (in its run.json, or the `pcag<pid>x…_` file names in /dev/shm).
+        #[arg(long)]
+        ipc_prefix: String,
+    },
     /// Work with fused maps.
     Map {
         /// What to do.
@@ -264,6 +271,18 @@ pub fn run(cli: Cli) -> Result<i32, String> {
                 target_noise * 1e3, s.target.0, s.target.1 * 1e3, s.others.0, s.others.1 * 1e3
             );
             Ok(0)
+        }
+        Command::Cleanup { ipc_prefix } => {
+            let (removed, failed, alive) =
+                shm_types::ipc::finish_domain(&ipc_prefix).map_err(|e| e.to_string())?;
+            let left = shm_types::ipc::leftover_files(&ipc_prefix);
+            println!("{ipc_prefix}: {removed} dead nodes removed, {failed} failed, {alive} alive, {} files left", left.len());
+            if alive > 0 {
+                return Err(format!(
+                    "{alive} processes of {ipc_prefix} are still alive; stop them first"
+                ));
+            }
+            Ok(if left.is_empty() && failed == 0 { 0 } else { 1 })
         }
         Command::Demo { seed, run } => run_episodes(plan_run(run, vec![seed], true)?),
         Command::Episodes { seeds, run } => {

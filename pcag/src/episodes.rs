@@ -101,6 +101,22 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
         println!("run folder: {}", out.display());
     }
     let prefix = plan.ipc_prefix.clone().unwrap_or_else(unique_prefix);
+    let result = run_with_prefix(&plan, &out, &config_path, &prefix);
+    // On every path, also an early error: by now the stages are stopped (the supervisor kills
+    // what is left when dropped) and the launcher's node is gone, so the domain can be cleaned.
+    if let Err(e) = finish_domain(&prefix) {
+        eprintln!("pcag: cleaning shared memory of {prefix}: {e}");
+    }
+    result
+}
+
+fn run_with_prefix(
+    plan: &EpisodePlan,
+    out: &std::path::Path,
+    config_path: &std::path::Path,
+    prefix: &str,
+) -> Result<i32, String> {
+    let prefix = prefix.to_string();
     let run_start = Instant::now();
 
     let ipc = Ipc::open(&prefix, "launcher").map_err(|e| e.to_string())?;
