@@ -150,7 +150,7 @@ fn run_with_prefix(
         grasps.listener(),
     ];
 
-    let mut supervisor = Supervisor::start(&config_path, &prefix, &out)?;
+    let mut supervisor = Supervisor::start(config_path, &prefix, out)?;
     let mut stage_counts = StageCounts::default();
     let mut restarts: Vec<Value> = Vec::new();
 
