@@ -51,7 +51,7 @@ fn bench(c: &mut Criterion) {
         let mut rows = vec![[0.0f32; 2]; (w * h) as usize];
         let rect = integrator::frame::PixelRect::full(w as usize, h as usize);
         c.bench_function(
-            &format!("prepare pixels {w}x{h} (normals, sigma), 1 thread"),
+            &format!("prepare pixels {w}x{h} (edges, frontal sigma), 1 thread"),
             |b| {
                 // As inside `integrate`: subnormals flushed (see integrator::subnormal).
                 b.iter(|| {

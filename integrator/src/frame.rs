@@ -199,15 +199,14 @@ impl SigmaTable {
 }
 
 /// Fills `rows` (one entry per pixel, row-major, starting at image row `first_row`) inside
-/// `rect` with (depth, σ_s²): the depth (NaN when it is no measurement) and the sensor variance
-/// at that depth and the incidence angle θ of the surface normal. The normal comes from
-/// neighbours [`NORMAL_STRIDE`] pixels away on the same surface (no relative depth step over
-/// [`DEPTH_JUMP`]), or the adjacent ones. A pixel is no measurement when a 4-neighbour inside
-/// the image is missing or on another surface (its ray may pass a silhouette by less than a
-/// pixel and would carve the limb of the nearer object), when no normal can be formed, or when
-/// cos θ < [`MIN_COS_INCIDENCE`]. The two values of a pixel sit side by side, so the voxel loop
-/// touches one cache line per pixel. Pixels outside `rect` are left untouched: callers read
-/// only pixels that voxels project to.
+/// `rect` with (depth, σ_s² at normal incidence): the depth is NaN when it is no measurement,
+/// and a pixel is no measurement when its depth is not a positive finite value or when a
+/// 4-neighbour inside the image is missing or on another surface (relative step over
+/// [`DEPTH_JUMP`]): its ray may pass a silhouette by less than a pixel and would carve the limb
+/// of the nearer object. The incidence angle is left to [`pixel_cos_incidence`], which the voxel
+/// loop calls only for voxels in the surface band (2–3 % of them), not for every pixel. The two
+/// values of a pixel sit side by side, so the voxel loop touches one cache line per pixel.
+/// Pixels outside `rect` are left untouched: callers read only pixels that voxels project to.
 pub fn prepare_rows(
     frame: &FrameView,
     sigma: &SigmaTable,
@@ -216,10 +215,42 @@ pub fn prepare_rows(
     rows: &mut [[f32; 2]],
 ) {
     let (w, h) = (frame.width, frame.height);
+    let depth = frame.depth;
+    let last_row = first_row + rows.len() / w.max(1);
+    for v in rect.v0.max(first_row)..rect.v1.min(h).min(last_row) {
+        for u in rect.u0..rect.u1.min(w) {
+            let i = v * w + u;
+            let d = depth[i];
+            let jump = DEPTH_JUMP * d;
+            let same = |j: usize| {
+                let dn = depth[j];
+                dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump
+            };
+            let valid = d.is_finite()
+                && d > 0.0
+                && (u + 1 >= w || same(i + 1))
+                && (u == 0 || same(i - 1))
+                && (v + 1 >= h || same(i + w))
+                && (v == 0 || same(i - w));
+            rows[i - first_row * w] = if valid {
+                [d, sigma.sigma2(d, 1.0)]
+            } else {
+                [f32::NAN; 2]
+            };
+        }
+    }
+}
+
+/// cos θ of the incidence angle at pixel (u, v) of a valid pixel: the normal from neighbours
+/// [`NORMAL_STRIDE`] pixels away on the same surface (or the adjacent ones), 0 when no normal
+/// can be formed.
+pub fn pixel_cos_incidence(frame: &FrameView, u: usize, v: usize) -> f32 {
+    let (w, h) = (frame.width, frame.height);
     let k = frame.intrinsics;
     let (ifx, ify) = (1.0 / k.fx as f32, 1.0 / k.fy as f32);
     let (cx, cy) = (k.cx as f32, k.cy as f32);
     let depth = frame.depth;
+    let d = depth[v * w + u];
     let point = |u: usize, v: usize, d: f32| {
         Vector3::new(
             (u as f32 + 0.5 - cx) * ifx * d,
@@ -227,86 +258,49 @@ pub fn prepare_rows(
             d,
         )
     };
-    let last_row = first_row + rows.len() / w.max(1);
-    for v in rect.v0.max(first_row)..rect.v1.min(h).min(last_row) {
-        for u in rect.u0..rect.u1.min(w) {
-            let i = v * w + u;
-            let out = i - first_row * w;
-            let d = depth[i];
-            let jump = DEPTH_JUMP * d;
-            let same = |j: usize| {
-                let dn = depth[j];
-                dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump
-            };
-            // NaN and non-positive depths, and pixels beside a depth edge.
-            let valid = d.is_finite()
-                && d > 0.0
-                && (u + 1 >= w || same(i + 1))
-                && (u == 0 || same(i - 1))
-                && (v + 1 >= h || same(i + w))
-                && (v == 0 || same(i - w));
-            if !valid {
-                rows[out] = [f32::NAN; 2];
-                continue;
-            }
-            let p = point(u, v, d);
-            let at = |uu: usize, vv: usize| {
-                let j = vv * w + uu;
-                same(j).then(|| point(uu, vv, depth[j]) - p)
-            };
-            let s = NORMAL_STRIDE;
-            let horizontal = if u + s < w { at(u + s, v) } else { None }
-                .or_else(|| {
-                    if u >= s {
-                        at(u - s, v).map(|x| -x)
-                    } else {
-                        None
-                    }
-                })
-                .or_else(|| if u + 1 < w { at(u + 1, v) } else { None })
-                .or_else(|| {
-                    if u >= 1 {
-                        at(u - 1, v).map(|x| -x)
-                    } else {
-                        None
-                    }
-                });
-            let vertical = if v + s < h { at(u, v + s) } else { None }
-                .or_else(|| {
-                    if v >= s {
-                        at(u, v - s).map(|x| -x)
-                    } else {
-                        None
-                    }
-                })
-                .or_else(|| if v + 1 < h { at(u, v + 1) } else { None })
-                .or_else(|| {
-                    if v >= 1 {
-                        at(u, v - 1).map(|x| -x)
-                    } else {
-                        None
-                    }
-                });
-            let (Some(a), Some(b)) = (horizontal, vertical) else {
-                rows[out] = [f32::NAN; 2];
-                continue;
-            };
-            let n = a.cross(&b);
-            let denom = (n.norm_squared() * p.norm_squared()).sqrt();
-            let cos_theta = if denom > 0.0 {
-                n.dot(&p).abs() / denom
-            } else {
-                0.0
-            };
-            if cos_theta < MIN_COS_INCIDENCE {
-                rows[out] = [f32::NAN; 2];
-                continue;
-            }
-            rows[out] = [d, sigma.sigma2(d, cos_theta)];
+    let p = point(u, v, d);
+    let jump = DEPTH_JUMP * d;
+    let at = |uu: usize, vv: usize, sign: f32| {
+        let dn = depth[vv * w + uu];
+        (dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump)
+            .then(|| (point(uu, vv, dn) - p) * sign)
+    };
+    let s = NORMAL_STRIDE;
+    let mut horizontal = None;
+    for (step, sign) in [(s, 1.0), (s, -1.0), (1, 1.0), (1, -1.0)] {
+        let uu = if sign > 0.0 {
+            u.checked_add(step).filter(|x| *x < w)
+        } else {
+            u.checked_sub(step)
+        };
+        if let Some(a) = uu.and_then(|uu| at(uu, v, sign)) {
+            horizontal = Some(a);
+            break;
         }
     }
+    let mut vertical = None;
+    for (step, sign) in [(s, 1.0), (s, -1.0), (1, 1.0), (1, -1.0)] {
+        let vv = if sign > 0.0 {
+            v.checked_add(step).filter(|x| *x < h)
+        } else {
+            v.checked_sub(step)
+        };
+        if let Some(b) = vv.and_then(|vv| at(u, vv, sign)) {
+            vertical = Some(b);
+            break;
+        }
+    }
+    let (Some(a), Some(b)) = (horizontal, vertical) else {
+        return 0.0;
+    };
+    let n = a.cross(&b);
+    let denom = (n.norm_squared() * p.norm_squared()).sqrt();
+    if denom > 0.0 {
+        (n.dot(&p).abs() / denom).min(1.0)
+    } else {
+        0.0
+    }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,9 @@
 //!   pixel) − (the voxel's depth along the optical axis). Voxels with x < −truncation are not
 //!   updated (they lie behind the surface); x is clipped to +truncation (free space, stored as
 //!   μ̂ = +truncation with W > 0). Pixels at grazing incidence (θ > 78°) or on depth edges are
-//!   no measurement (see `frame::MIN_COS_INCIDENCE`). Scaling x by cos θ towards a Euclidean
+//!   no measurement for the band and behind it (see `frame::MIN_COS_INCIDENCE`); free-space
+//!   measurements use σ_s at normal incidence, since the angle term matters only near grazing
+//!   and computing normals for every pixel cost more than all the fusion. Scaling x by cos θ towards a Euclidean
 //!   distance was tried and measured worse on a sphere: it pulls far-side voxels into the band.
 //! - **Unobserved voxels** have W = 0; their τ̂², v hold the priors τ₀², v₀ so that the first
 //!   update needs no branch on initialisation.

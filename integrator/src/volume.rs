@@ -1,6 +1,8 @@
 //! The TSDF volume and the frustum-culled integration pass.
 
-use crate::frame::{prepare_rows, FrameView, PixelRect, SigmaTable};
+use crate::frame::{
+    pixel_cos_incidence, prepare_rows, FrameView, PixelRect, SigmaTable, MIN_COS_INCIDENCE,
+};
 use crate::fusion::{fuse, FusionParams};
 use nalgebra::{Matrix3, Point3, Vector3};
 use shm_types::config::IntegratorConfig;
@@ -113,14 +115,13 @@ impl TsdfVolume {
             prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
             self.tiles
                 .fill(&self.pixels[..n], frame.width, frame.height, rect);
-            return integrate_blocks(
-                &projection,
-                &self.pixels[..n],
-                &self.tiles,
-                bps,
-                0,
-                &mut self.blocks,
-            );
+            let inputs = FrameInputs {
+                frame,
+                sigma,
+                pixels: &self.pixels[..n],
+                tiles: &self.tiles,
+            };
+            return integrate_blocks(&projection, &inputs, bps, 0, &mut self.blocks);
         };
         // Both steps split in two halves: rows of the footprint, then blocks (the lower and
         // upper half of the grid).
@@ -132,14 +133,19 @@ impl TsdfVolume {
         );
         self.tiles
             .fill(&self.pixels[..n], frame.width, frame.height, rect);
-        let (pixels, tiles) = (&self.pixels[..n], &self.tiles);
+        let inputs = FrameInputs {
+            frame,
+            sigma,
+            pixels: &self.pixels[..n],
+            tiles: &self.tiles,
+        };
         let half = self.blocks.len() / 2;
         let (a, b) = self.blocks.split_at_mut(half);
         let mut second = IntegrationStats::default();
         let mut first = IntegrationStats::default();
         helper.join(
-            &mut || second = integrate_blocks(&projection, pixels, tiles, bps, half, b),
-            || first = integrate_blocks(&projection, pixels, tiles, bps, 0, a),
+            &mut || second = integrate_blocks(&projection, &inputs, bps, half, b),
+            || first = integrate_blocks(&projection, &inputs, bps, 0, a),
         );
         IntegrationStats {
             blocks_visited: first.blocks_visited + second.blocks_visited,
@@ -320,14 +326,29 @@ impl DepthTiles {
 
 /// Integrates the blocks `first_block..first_block + blocks.len()` (block-major indices);
 /// `pixels` holds (depth, σ_s²) per pixel.
+/// What the voxel loop reads of one frame besides the projection.
+#[derive(Clone, Copy)]
+struct FrameInputs<'a> {
+    frame: &'a FrameView<'a>,
+    sigma: &'a SigmaTable,
+    /// (depth, frontal σ_s²) per pixel.
+    pixels: &'a [[f32; 2]],
+    tiles: &'a DepthTiles,
+}
+
 fn integrate_blocks(
     p: &Projection,
-    pixels: &[[f32; 2]],
-    tiles: &DepthTiles,
+    inputs: &FrameInputs,
     blocks_per_side: usize,
     first_block: usize,
     blocks: &mut [VoxelBlock],
 ) -> IntegrationStats {
+    let FrameInputs {
+        frame,
+        sigma,
+        pixels,
+        tiles,
+    } = *inputs;
     let mut stats = IntegrationStats::default();
     let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
     let [sx, sy, sz] = [f(p.steps[0]), f(p.steps[1]), f(p.steps[2])];
@@ -371,7 +392,7 @@ fn integrate_blocks(
                         continue;
                     }
                     let pixel = v as usize * w + u as usize;
-                    let [d, sigma2] = pixels[pixel];
+                    let [d, frontal_sigma2] = pixels[pixel];
                     // No measurement is NaN here (see `frame::prepare_rows`).
                     if d.is_nan() || d <= 0.0 {
                         continue;
@@ -380,6 +401,18 @@ fn integrate_blocks(
                     if x < -trunc {
                         continue;
                     }
+                    // Free space takes the frontal σ_s² (the angle term matters only near
+                    // grazing incidence); the surface band and behind it take the pixel's
+                    // incidence angle, and a grazing pixel is no measurement there.
+                    let sigma2 = if x >= trunc {
+                        frontal_sigma2
+                    } else {
+                        let c = pixel_cos_incidence(frame, u as usize, v as usize);
+                        if c < MIN_COS_INCIDENCE {
+                            continue;
+                        }
+                        sigma.sigma2(d, c)
+                    };
                     fuse(&mut block.voxels[row_start + ix], x, sigma2, &p.params);
                     stats.voxels_updated += 1;
                 }
