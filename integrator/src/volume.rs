@@ -377,15 +377,21 @@ fn integrate_blocks(
                     b0[2] + sy[2] * fy + sz[2] * fz,
                 ];
                 let row_start = (iz * BLOCK_SIDE + iy) * BLOCK_SIDE;
+                // Project the row's eight voxels first, branch-free, so the compiler can do it
+                // in SIMD lanes; a voxel behind the camera gets a NaN pixel position.
+                let mut us = [0.0f32; BLOCK_SIDE];
+                let mut vs = [0.0f32; BLOCK_SIDE];
+                let mut zs = [0.0f32; BLOCK_SIDE];
                 for ix in 0..BLOCK_SIDE {
                     let fx = ix as f32;
                     let pz = row[2] + sx[2] * fx;
-                    if pz <= 1e-3 {
-                        continue;
-                    }
-                    let inv_z = 1.0 / pz;
-                    let u = p.fx * (row[0] + sx[0] * fx) * inv_z + p.cx;
-                    let v = p.fy * (row[1] + sx[1] * fx) * inv_z + p.cy;
+                    let inv_z = if pz > 1e-3 { 1.0 / pz } else { f32::NAN };
+                    us[ix] = p.fx * (row[0] + sx[0] * fx) * inv_z + p.cx;
+                    vs[ix] = p.fy * (row[1] + sx[1] * fx) * inv_z + p.cy;
+                    zs[ix] = pz;
+                }
+                for ix in 0..BLOCK_SIDE {
+                    let (u, v, pz) = (us[ix], vs[ix], zs[ix]);
                     // Inside the image (NaN fails too); the casts below then truncate exactly
                     // like floor.
                     if !(u >= 0.0 && v >= 0.0 && u < wf && v < hf) {
