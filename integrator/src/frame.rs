@@ -180,6 +180,16 @@ impl SigmaTable {
         Self::new(sensor, 0.05, 4.0)
     }
 
+    /// σ_s² at depth `z` at normal incidence (cos θ = 1), linear in depth.
+    #[inline]
+    pub fn frontal_sigma2(&self, z: f32) -> f32 {
+        let fz = ((z - self.z0) * self.inv_dz).clamp(0.0, (self.nz - 2) as f32);
+        let iz = fz as usize;
+        let row = (TABLE_COS_NODES - 1) * self.nz + iz;
+        let (a, b) = (self.values[row], self.values[row + 1]);
+        a + (b - a) * (fz - iz as f32)
+    }
+
     /// σ_s² at depth `z` and incidence cos θ = `c` (≥ [`MIN_COS_INCIDENCE`]), bilinear.
     #[inline]
     pub fn sigma2(&self, z: f32, c: f32) -> f32 {
@@ -233,7 +243,7 @@ pub fn prepare_rows(
                 && (v + 1 >= h || same(i + w))
                 && (v == 0 || same(i - w));
             rows[i - first_row * w] = if valid {
-                [d, sigma.sigma2(d, 1.0)]
+                [d, sigma.frontal_sigma2(d)]
             } else {
                 [f32::NAN; 2]
             };
