@@ -90,3 +90,81 @@ impl StageContext {
         }
     }
 }
+
+/// A stage that turns each MapSnapshot into one plan (the planner and the grasper).
+pub trait MapConsumer {
+    /// What it publishes.
+    type Plan: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + crate::ZeroValid + 'static;
+
+    /// A new episode started.
+    fn start_episode(&mut self, start: &crate::EpisodeStart);
+
+    /// Computes and publishes the plan for a map of the current episode whose geometry and
+    /// camera pose are valid; `rejections` are this stage's counters for the episode.
+    fn consume(
+        &mut self,
+        map: &crate::MapSnapshot,
+        rejections: &crate::Rejections,
+        out: &Outbox<Self::Plan>,
+    ) -> Result<(), IpcError>;
+}
+
+/// Runs a [`MapConsumer`] as the process `stage` until SIGINT/SIGTERM: waits on maps and
+/// episode starts, rejects maps of another episode or with a bad geometry or pose (counted),
+/// asks the integrator for the current map at start-up (a restarted process needs it at once),
+/// and records `<stage>.map_latency` and `<stage>.<compute_metric>`.
+pub fn run_map_consumer<C: MapConsumer>(
+    ctx: &StageContext,
+    stage: Stage,
+    output: &crate::services::StreamSpec,
+    compute_metric: &'static str,
+    consumer: &mut C,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use crate::ipc::{wait_any, waitset, Wake, MAX_WAIT};
+    use crate::services::{EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
+    use crate::{EpisodeStart, MapSnapshot, RejectKind, Rejections};
+
+    let ipc = Ipc::open(&ctx.prefix, stage.name())?;
+    let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;
+    let maps = ipc.inbox::<MapSnapshot>(&MAP_SNAPSHOT)?;
+    let plans = ipc.outbox::<C::Plan>(output)?;
+    let mut heartbeat = Heartbeat::new(&ipc, stage)?;
+    let ws = waitset()?;
+    let _episode_guard = ws.attach_notification(episodes.listener())?;
+    let _map_guard = ws.attach_notification(maps.listener())?;
+    let mut latency = LatencyRecorder::new(stage.name(), &["map_latency", compute_metric]);
+    let mut episode = 0u32;
+    let mut rejections = Rejections::default();
+    heartbeat.send(&ipc)?;
+    let _ = ipc.request_notifier(MAP_REQUEST)?.notify();
+
+    loop {
+        if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {
+            break;
+        }
+        if let Some(start) = episodes.receive_newest()? {
+            if start.header.episode != episode {
+                episode = start.header.episode;
+                rejections = Rejections::default();
+                consumer.start_episode(&start);
+            }
+        }
+        if let Some(map) = maps.receive_newest()? {
+            latency.record_since(0, map.header.sent_mono_ns);
+            if map.header.episode != episode {
+                rejections.reject(RejectKind::WrongEpisode);
+            } else if map.geometry.layout().is_none() {
+                rejections.reject(RejectKind::BadCount);
+            } else if !map.camera_pose.is_rigid() {
+                rejections.reject(RejectKind::NonFinitePose);
+            } else {
+                let start = monotonic_ns();
+                consumer.consume(&map, &rejections, &plans)?;
+                latency.record_since(1, start);
+            }
+        }
+        heartbeat.tick(&ipc)?;
+    }
+    ctx.write_histograms(&latency);
+    Ok(())
+}
