@@ -208,15 +208,16 @@ impl Controller {
         let measured_linear = Vector3::new(state.twist[0], state.twist[1], state.twist[2]);
         let measured_angular = Vector3::new(state.twist[3], state.twist[4], state.twist[5]);
         let dt = self.control_dt;
+        // Holding still (no plan yet) and the safety stop both decelerate within the limits.
+        let stop = decelerate(
+            &measured_linear,
+            &measured_angular,
+            &position,
+            dt,
+            &self.config,
+        );
         let Some(view) = self.current else {
-            let out = decelerate(
-                &measured_linear,
-                &measured_angular,
-                &position,
-                dt,
-                &self.config,
-            );
-            return self.output(out, ControllerPhase::Idle);
+            return self.output(stop, ControllerPhase::Idle);
         };
         if view.view_index >= self.config.max_views {
             return self.output(zero, ControllerPhase::Aborted);
@@ -227,14 +228,7 @@ impl Controller {
             .saturating_sub(view.world_time_ns)
             > self.timeout_ns
         {
-            let out = decelerate(
-                &measured_linear,
-                &measured_angular,
-                &position,
-                dt,
-                &self.config,
-            );
-            return self.output(out, ControllerPhase::SafetyStop);
+            return self.output(stop, ControllerPhase::SafetyStop);
         }
         let rotation = state.camera_pose.to_isometry().rotation;
         let (v, w) = explore_twist(
