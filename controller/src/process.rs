@@ -102,6 +102,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let mut latency =
         LatencyRecorder::new("controller", &["state_latency", "tick", "period_jitter"]);
     let mut controller = Controller::new(cfg);
+    crate::realtime::apply(&cfg.controller);
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
     heartbeat.send(&ipc)?;

@@ -1,0 +1,76 @@
+//! The controller's real-time options: locked memory, SCHED_FIFO priority and CPU pinning.
+//! Each is applied only when configured, and each degrades to a warning on stderr (and a line in
+//! the returned report) when the process is not permitted to use it.
+
+use shm_types::config::ControllerConfig;
+
+/// What was applied and what was refused, one line each.
+pub fn apply(config: &ControllerConfig) -> Vec<String> {
+    let mut report = Vec::new();
+    if config.lock_memory {
+        // SAFETY: mlockall takes flags only.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        report.push(if rc == 0 {
+            "memory locked (mlockall)".to_string()
+        } else {
+            format!(
+                "warning: mlockall refused ({}); memory can be paged",
+                std::io::Error::last_os_error()
+            )
+        });
+    }
+    if config.sched_fifo_priority > 0 {
+        let param = libc::sched_param {
+            sched_priority: config.sched_fifo_priority as libc::c_int,
+        };
+        // SAFETY: sched_setscheduler on this process with a parameter we own.
+        let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        report.push(if rc == 0 {
+            format!("SCHED_FIFO priority {}", config.sched_fifo_priority)
+        } else {
+            format!(
+                "warning: SCHED_FIFO {} refused ({}); normal scheduling",
+                config.sched_fifo_priority,
+                std::io::Error::last_os_error()
+            )
+        });
+    }
+    if config.cpu >= 0 {
+        let id = config.cpu as usize;
+        let available = core_affinity::get_core_ids().unwrap_or_default();
+        let pinned = available.iter().any(|c| c.id == id)
+            && core_affinity::set_for_current(core_affinity::CoreId { id });
+        report.push(if pinned {
+            format!("pinned to CPU {id}")
+        } else {
+            format!(
+                "warning: cannot pin to CPU {id} ({} CPUs usable); not pinned",
+                available.len()
+            )
+        });
+    }
+    for line in &report {
+        eprintln!("controller: {line}");
+    }
+    report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nothing_is_applied_by_default_and_a_missing_cpu_degrades_to_a_warning() {
+        assert!(apply(&ControllerConfig::default()).is_empty());
+        let config = ControllerConfig {
+            cpu: 1000,
+            ..ControllerConfig::default()
+        };
+        let report = apply(&config);
+        assert_eq!(report.len(), 1);
+        assert!(
+            report[0].starts_with("warning: cannot pin to CPU 1000"),
+            "{report:?}"
+        );
+    }
+}
