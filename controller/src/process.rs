@@ -105,6 +105,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     crate::realtime::apply(&cfg.controller);
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
+    let mut last_reply: Option<((u32, u64), Command)> = None;
     heartbeat.send(&ipc)?;
 
     match cfg.clock.mode {
@@ -135,7 +136,17 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     }
                     // Plans published before this state are in the queues now.
                     take_inputs(&ports, &mut controller, max_opening)?;
-                    let cmd = controller.update(&state);
+                    // A state the sim re-sent (our reply was late) gets the same reply again:
+                    // updating twice would change the controller's state and counters.
+                    let cmd = match last_reply {
+                        Some((answered, cmd))
+                            if answered == (state.header.episode, state.header.seq) =>
+                        {
+                            cmd
+                        }
+                        _ => controller.update(&state),
+                    };
+                    last_reply = Some(((state.header.episode, state.header.seq), cmd));
                     seq += 1;
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                     latency.record_since(TICK, start);

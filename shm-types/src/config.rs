@@ -67,7 +67,7 @@ impl Default for ClockConfig {
             camera_rate_hz: 10.0,
             policy_rate_hz: 5.0,
             lockstep_policy_budget_s: 0.04,
-            lockstep_reply_timeout_s: 0.25,
+            lockstep_reply_timeout_s: 2.0,
             stall_limit_s: 20.0,
             max_episode_time_s: 60.0,
         }
