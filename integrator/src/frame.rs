@@ -45,6 +45,7 @@ pub struct FrameCheck {
     height: u32,
     episode: u32,
     last_seq: Option<u64>,
+    last_time_ns: Option<u64>,
     /// Counters of this episode.
     pub rejections: Rejections,
 }
@@ -57,6 +58,7 @@ impl FrameCheck {
             height,
             episode: 0,
             last_seq: None,
+            last_time_ns: None,
             rejections: Rejections::default(),
         }
     }
@@ -65,6 +67,7 @@ impl FrameCheck {
     pub fn start_episode(&mut self, episode: u32) {
         self.episode = episode;
         self.last_seq = None;
+        self.last_time_ns = None;
         self.rejections = Rejections::default();
     }
 
@@ -79,6 +82,7 @@ impl FrameCheck {
         match verdict {
             Ok(()) => {
                 self.last_seq = Some(frame.header.seq);
+                self.last_time_ns = Some(frame.header.world_time_ns);
                 self.rejections.invalid_pixels += FrameView::of(frame).invalid_pixels();
             }
             Err(kind) => self.rejections.reject(kind),
@@ -90,7 +94,11 @@ impl FrameCheck {
         if frame.header.episode != self.episode {
             return Err(RejectKind::WrongEpisode);
         }
-        if self.last_seq.is_some_and(|last| frame.header.seq <= last) {
+        let stale_seq = self.last_seq.is_some_and(|last| frame.header.seq <= last);
+        let stale_time = self
+            .last_time_ns
+            .is_some_and(|last| frame.header.world_time_ns < last);
+        if stale_seq || stale_time {
             return Err(RejectKind::StaleSequence);
         }
         frame.check(self.width, self.height)
@@ -275,32 +283,19 @@ pub fn pixel_cos_incidence(frame: &FrameView, u: usize, v: usize) -> f32 {
         (dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump)
             .then(|| (point(uu, vv, dn) - p) * sign)
     };
-    let s = NORMAL_STRIDE;
-    let mut horizontal = None;
-    for (step, sign) in [(s, 1.0), (s, -1.0), (1, 1.0), (1, -1.0)] {
-        let uu = if sign > 0.0 {
-            u.checked_add(step).filter(|x| *x < w)
-        } else {
-            u.checked_sub(step)
-        };
-        if let Some(a) = uu.and_then(|uu| at(uu, v, sign)) {
-            horizontal = Some(a);
-            break;
-        }
-    }
-    let mut vertical = None;
-    for (step, sign) in [(s, 1.0), (s, -1.0), (1, 1.0), (1, -1.0)] {
-        let vv = if sign > 0.0 {
-            v.checked_add(step).filter(|x| *x < h)
-        } else {
-            v.checked_sub(step)
-        };
-        if let Some(b) = vv.and_then(|vv| at(u, vv, sign)) {
-            vertical = Some(b);
-            break;
-        }
-    }
-    let (Some(a), Some(b)) = (horizontal, vertical) else {
+    // The first neighbour on the same surface along one image axis: the stride ahead, the
+    // stride behind, then the adjacent ones; the difference always points along +axis.
+    let s = NORMAL_STRIDE as isize;
+    let along = |du: isize, dv: isize| {
+        [(s, 1.0), (-s, -1.0), (1, 1.0), (-1, -1.0)]
+            .into_iter()
+            .find_map(|(k, sign)| {
+                let uu = u.checked_add_signed(du * k).filter(|x| *x < w)?;
+                let vv = v.checked_add_signed(dv * k).filter(|x| *x < h)?;
+                at(uu, vv, sign)
+            })
+    };
+    let (Some(a), Some(b)) = (along(1, 0), along(0, 1)) else {
         return 0.0;
     };
     let n = a.cross(&b);

@@ -188,16 +188,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     &mut progress,
                 )?;
             }
-            let stale_time = progress.frames_integrated > 0
-                && frame.header.world_time_ns < progress.last_time_ns;
             let start = monotonic_ns();
-            let verdict = if stale_time {
-                check.rejections.reject(RejectKind::StaleSequence);
-                Err(RejectKind::StaleSequence)
-            } else {
-                volume.ingest(&mut check, &frame, &sigma)
-            };
-            match verdict {
+            match volume.ingest(&mut check, &frame, &sigma) {
                 Ok(_) => {
                     latency.record_since(INTEGRATE, start);
                     progress.frames_integrated += 1;

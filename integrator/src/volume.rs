@@ -111,26 +111,19 @@ impl TsdfVolume {
         let rect = projection.grid_footprint(self.layout.side());
         let bps = self.layout.blocks_per_side();
         let n = frame.width * frame.height;
-        let Some(helper) = &self.helper else {
-            prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
-            self.tiles
-                .fill(&self.pixels[..n], frame.width, frame.height, rect);
-            let inputs = FrameInputs {
-                frame,
-                sigma,
-                pixels: &self.pixels[..n],
-                tiles: &self.tiles,
-            };
-            return integrate_blocks(&projection, &inputs, bps, 0, &mut self.blocks);
-        };
-        // Both steps split in two halves: rows of the footprint, then blocks (the lower and
-        // upper half of the grid).
-        let mid_row = (rect.v0 + rect.v1) / 2;
-        let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
-        helper.join(
-            &mut || prepare_rows(frame, sigma, rect, mid_row, bottom),
-            || prepare_rows(frame, sigma, rect, 0, top),
-        );
+        // With the helper, both steps run in two halves: rows of the footprint, then blocks
+        // (the lower and upper half of the grid).
+        match &self.helper {
+            None => prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]),
+            Some(helper) => {
+                let mid_row = (rect.v0 + rect.v1) / 2;
+                let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
+                helper.join(
+                    &mut || prepare_rows(frame, sigma, rect, mid_row, bottom),
+                    || prepare_rows(frame, sigma, rect, 0, top),
+                );
+            }
+        }
         self.tiles
             .fill(&self.pixels[..n], frame.width, frame.height, rect);
         let inputs = FrameInputs {
@@ -138,6 +131,9 @@ impl TsdfVolume {
             sigma,
             pixels: &self.pixels[..n],
             tiles: &self.tiles,
+        };
+        let Some(helper) = &self.helper else {
+            return integrate_blocks(&projection, &inputs, bps, 0, &mut self.blocks);
         };
         let half = self.blocks.len() / 2;
         let (a, b) = self.blocks.split_at_mut(half);

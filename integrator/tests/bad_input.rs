@@ -1,6 +1,6 @@
 //! Bad frames never touch the map: invalid depth pixels (NaN, ±inf, 0, negative) are skipped
 //! one by one, and a frame of the wrong size, with bad intrinsics, a non-finite or non-rigid
-//! pose, a stale sequence or from another episode is rejected and counted, the map unchanged
+//! pose, a stale sequence or world time, or from another episode is rejected and counted, the map unchanged
 //! bit for bit.
 
 mod common;
@@ -114,6 +114,9 @@ fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
     f.header.episode = 7;
     cases.push((f, RejectKind::WrongEpisode));
     cases.push((good_frame(1), RejectKind::StaleSequence));
+    let mut f = good_frame(18);
+    f.header.world_time_ns = 500; // before the accepted frame's 1000 ns
+    cases.push((f, RejectKind::StaleSequence));
     for (frame, kind) in &cases {
         assert_eq!(
             volume.ingest(&mut check, frame, &sigma()).unwrap_err(),
@@ -121,14 +124,14 @@ fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
         );
         assert_eq!(map_bytes(&volume), before, "{kind:?} touched the map");
     }
-    for kind in [RejectKind::FrameSize, RejectKind::NonFinitePose] {
-        assert_eq!(check.rejections.count(kind), 2, "{kind:?}");
-    }
     for kind in [
-        RejectKind::FrameIntrinsics,
-        RejectKind::WrongEpisode,
+        RejectKind::FrameSize,
+        RejectKind::NonFinitePose,
         RejectKind::StaleSequence,
     ] {
+        assert_eq!(check.rejections.count(kind), 2, "{kind:?}");
+    }
+    for kind in [RejectKind::FrameIntrinsics, RejectKind::WrongEpisode] {
         assert_eq!(check.rejections.count(kind), 1, "{kind:?}");
     }
     // The stream goes on: the next good frame is fused.
