@@ -116,10 +116,9 @@ fn run_with_prefix(
     config_path: &std::path::Path,
     prefix: &str,
 ) -> Result<i32, String> {
-    let prefix = prefix.to_string();
     let run_start = Instant::now();
 
-    let ipc = Ipc::open(&prefix, "launcher").map_err(|e| e.to_string())?;
+    let ipc = Ipc::open(prefix, "launcher").map_err(|e| e.to_string())?;
     let commands = ipc
         .outbox::<EpisodeCmd>(&EPISODE_CMD)
         .map_err(|e| e.to_string())?;
@@ -150,7 +149,7 @@ fn run_with_prefix(
         grasps.listener(),
     ];
 
-    let mut supervisor = Supervisor::start(config_path, &prefix, out)?;
+    let mut supervisor = Supervisor::start(config_path, prefix, out)?;
     let mut stage_counts = StageCounts::default();
     let mut restarts: Vec<Value> = Vec::new();
 
@@ -322,8 +321,8 @@ fn run_with_prefix(
     drop(_guards);
     drop((commands, results, status, views, grasps, ws));
     drop(ipc);
-    let (cleaned, failed, alive) = finish_domain(&prefix).map_err(|e| e.to_string())?;
-    let leftovers: Vec<String> = leftover_files(&prefix)
+    let (cleaned, failed, alive) = finish_domain(prefix).map_err(|e| e.to_string())?;
+    let leftovers: Vec<String> = leftover_files(prefix)
         .iter()
         .map(|p| p.display().to_string())
         .collect();

@@ -3,6 +3,7 @@
 
 use crate::candidates::ViewSphere;
 use crate::fixed_order::FixedOrder;
+use nalgebra::Isometry3;
 use shm_types::config::{PlannerConfig, PlannerPolicy};
 use shm_types::ipc::{IpcError, Outbox};
 use shm_types::services::{Stage, VIEW_PLAN};
@@ -14,13 +15,28 @@ use shm_types::{EpisodeStart, MapSnapshot, Pose, Rejections, ViewCandidate, View
 struct Planner {
     config: PlannerConfig,
     fixed_order: FixedOrder,
+    /// The episode's view sphere and candidates: they depend on the target box alone, so they
+    /// are built once an episode, not once a map.
+    views: Option<(ViewSphere, Vec<Isometry3<f64>>)>,
+}
+
+/// The view sphere and candidates of a target box.
+fn views_for(
+    config: &PlannerConfig,
+    min: [f64; 3],
+    max: [f64; 3],
+) -> (ViewSphere, Vec<Isometry3<f64>>) {
+    let sphere = ViewSphere::around_box(min, max, config.radius_margin_m);
+    let poses = sphere.candidates(config);
+    (sphere, poses)
 }
 
 impl MapConsumer for Planner {
     type Plan = ViewPlan;
 
-    fn start_episode(&mut self, _start: &EpisodeStart) {
+    fn start_episode(&mut self, start: &EpisodeStart) {
         self.fixed_order.reset();
+        self.views = Some(views_for(&self.config, start.target_min, start.target_max));
     }
 
     fn consume(
@@ -30,14 +46,15 @@ impl MapConsumer for Planner {
         out: &Outbox<ViewPlan>,
     ) -> Result<(), IpcError> {
         let g = &map.geometry;
-        let sphere =
-            ViewSphere::around_box(g.target_min, g.target_max, self.config.radius_margin_m);
-        let poses = sphere.candidates(&self.config);
+        let config = &self.config;
+        let (sphere, poses) = self
+            .views
+            .get_or_insert_with(|| views_for(config, g.target_min, g.target_max));
         let camera = map.camera_pose.translation();
-        let chosen = match self.config.policy {
+        let chosen = match config.policy {
             PlannerPolicy::FixedOrder => {
                 self.fixed_order
-                    .choose(&sphere, &poses, &camera, self.config.reached_tolerance_m)
+                    .choose(sphere, poses, &camera, config.reached_tolerance_m)
             }
         };
         out.send_with(|p| {
@@ -48,12 +65,12 @@ impl MapConsumer for Planner {
             p.view_index = map.update_index;
             p.candidate_count = poses.len() as u32;
             p.chosen = chosen as u32;
-            p.policy = self.config.policy as u32;
+            p.policy = config.policy as u32;
             p.look_at = sphere.centre.into();
             p.radius = sphere.radius;
             p.rejections = *rejections;
             p.map_rejections = map.rejections;
-            for (slot, pose) in p.candidates.iter_mut().zip(&poses) {
+            for (slot, pose) in p.candidates.iter_mut().zip(poses.iter()) {
                 *slot = ViewCandidate {
                     pose: Pose::from_isometry(pose),
                     gain: 0.0,
@@ -71,6 +88,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = Planner {
         config: ctx.config.planner.clone(),
         fixed_order: FixedOrder::default(),
+        views: None,
     };
     run_map_consumer(ctx, Stage::Planner, &VIEW_PLAN, "plan", &mut planner)
 }
