@@ -10,7 +10,7 @@
 //! limit; every clamp, stop and rejected input is counted.
 
 use crate::gate::PlanGate;
-use crate::motion::{decelerate, explore_twist, limit, Limited};
+use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limited};
 use nalgebra::Vector3;
 use shm_types::config::Config;
 use shm_types::{
@@ -239,7 +239,7 @@ impl Controller {
             view.radius,
             &self.config,
         );
-        let out = limit(
+        let mut out = limit(
             v,
             w,
             &measured_linear,
@@ -248,6 +248,15 @@ impl Controller {
             dt,
             &self.config,
         );
+        let (linear, pushed) = keep_outside_sphere(
+            out.linear,
+            &position,
+            &Vector3::from(view.look_at),
+            view.radius,
+            dt,
+        );
+        out.linear = linear;
+        out.clamped |= pushed;
         self.output(out, ControllerPhase::Explore)
     }
 }
@@ -288,6 +297,9 @@ mod tests {
             policy: 0,
             look_at: [0.0, 0.0, 0.05],
             radius: 0.35,
+            box_entropy: 0.0,
+            rays: 0,
+            voxels: 0,
             rejections: Rejections::default(),
             map_rejections: Rejections::default(),
             candidates,

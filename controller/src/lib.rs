@@ -6,12 +6,14 @@
 //!   maximum number of views) producing one command per control step.
 //! - [`process`]: the thin shell (lockstep: one reply per RobotState; real time: own timer).
 //!
+//! - [`logger`]: the loop's records go over a bounded channel to a histogram thread.
 //! - [`realtime`]: memory locking, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //!
 //! Grasp execution (pre-grasp, approach, close, lift) is not built yet.
 
 pub mod episode;
 pub mod gate;
+pub mod logger;
 pub mod motion;
 pub mod process;
 pub mod realtime;

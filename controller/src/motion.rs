@@ -2,13 +2,20 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use shm_types::config::ControllerConfig;
-use shm_types::pose::look_at;
 
 /// Gain of the outward push when the camera is inside the view sphere (peer: 6).
 pub const SPHERE_PUSH_GAIN: f64 = 6.0;
 
-/// The peer's exploration law: v = k·(x_d − x) + 6·[r < R]·e_n (e_n the outward normal of the
-/// sphere), and ω turning the camera to look at the centre. Limits are applied separately.
+/// The exploration law: the camera moves towards the target view along the view sphere, and
+/// turns to keep looking at the centre. Limits are applied separately ([`limit`], then
+/// [`keep_outside_sphere`]).
+///
+/// With u the camera's direction from the centre, r its distance and u_d the target's
+/// direction: v = k·(r·θ·t + (max(r_d, R) − r)·u), θ the angle between u and u_d and t the unit
+/// tangent of the great circle from u to u_d. The first term moves along the sphere at the
+/// camera's distance; the second approaches the sphere from outside (never aiming inside it).
+/// Inside the sphere the peer's outward push 6·e_n is added. For a target directly opposite,
+/// the great circle goes over the top (or, from the top, along +x).
 pub fn explore_twist(
     camera_position: &Vector3<f64>,
     camera_rotation: &UnitQuaternion<f64>,
@@ -17,16 +24,98 @@ pub fn explore_twist(
     radius: f64,
     config: &ControllerConfig,
 ) -> (Vector3<f64>, Vector3<f64>) {
-    let mut v = (target_position - camera_position) * config.position_gain_per_s;
+    let k = config.position_gain_per_s;
     let offset = camera_position - centre;
-    let r = offset.norm();
+    let goal = target_position - centre;
+    let (r, r_goal) = (offset.norm(), goal.norm());
+    let mut v = if r < 1e-9 || r_goal < 1e-9 {
+        (target_position - camera_position) * k
+    } else {
+        let (u, u_goal) = (offset / r, goal / r_goal);
+        let cos = u.dot(&u_goal).clamp(-1.0, 1.0);
+        let theta = cos.acos();
+        let along = u_goal - u * cos;
+        let tangent = if along.norm() > 1e-9 {
+            along.normalize()
+        } else if cos < 0.0 {
+            great_circle_over_the_top(&u)
+        } else {
+            Vector3::zeros()
+        };
+        (tangent * (r * theta) + u * (r_goal.max(radius) - r)) * k
+    };
     if r < radius && r > 1e-9 {
         v += offset / r * SPHERE_PUSH_GAIN;
     }
-    let desired = look_at(camera_position, centre).rotation;
-    let error = desired * camera_rotation.inverse();
-    let w = error.scaled_axis() * config.orientation_gain_per_s;
+    // Feed-forward: the turn rate that keeps the centre in view while moving at the speed the
+    // limits will allow, v × d / |d|² with d the direction to the centre.
+    let to_centre = centre - camera_position;
+    let (v_allowed, _) = clamp_norm(v, config.max_linear_speed_m_s);
+    let feed_forward = if to_centre.norm() > 1e-9 {
+        v_allowed.cross(&to_centre) / to_centre.norm_squared()
+    } else {
+        Vector3::zeros()
+    };
+    let w = pointing_error(camera_position, camera_rotation, centre)
+        * config.orientation_gain_per_s
+        + feed_forward;
     (v, w)
+}
+
+/// The rotation (scaled axis, world) that turns the optical axis onto the centre by the
+/// shortest way. The roll about the axis is left as it is: a "keep the image upright" frame
+/// flips by 180° when the camera passes over the top, and chasing it would swing the axis.
+fn pointing_error(
+    camera_position: &Vector3<f64>,
+    camera_rotation: &UnitQuaternion<f64>,
+    centre: &Vector3<f64>,
+) -> Vector3<f64> {
+    let to_centre = centre - camera_position;
+    if to_centre.norm() < 1e-9 {
+        return Vector3::zeros();
+    }
+    let axis = camera_rotation * Vector3::z();
+    UnitQuaternion::rotation_between(&axis, &to_centre)
+        .map(|q| q.scaled_axis())
+        .unwrap_or_else(|| {
+            // Looking exactly away: turn about the camera's x axis.
+            camera_rotation * Vector3::x() * std::f64::consts::PI
+        })
+}
+
+/// A unit tangent at direction `u` that heads over the top of the sphere (towards +z), or along
+/// +x when `u` is vertical.
+fn great_circle_over_the_top(u: &Vector3<f64>) -> Vector3<f64> {
+    let up = Vector3::z() - u * u.z;
+    if up.norm() > 1e-9 {
+        up.normalize()
+    } else {
+        (Vector3::x() - u * u.x).normalize()
+    }
+}
+
+/// Removes the part of an inward radial velocity that would take the camera inside the sphere
+/// within `dt`. Returns the velocity and whether it changed.
+pub fn keep_outside_sphere(
+    linear: Vector3<f64>,
+    position: &Vector3<f64>,
+    centre: &Vector3<f64>,
+    radius: f64,
+    dt: f64,
+) -> (Vector3<f64>, bool) {
+    let offset = position - centre;
+    let r = offset.norm();
+    if r < 1e-9 || r < radius {
+        return (linear, false);
+    }
+    let u = offset / r;
+    let radial = linear.dot(&u);
+    let allowed = -(r - radius) / dt;
+    if radial < allowed {
+        (linear + u * (allowed - radial), true)
+    } else {
+        (linear, false)
+    }
 }
 
 /// Result of limiting a command.
@@ -123,6 +212,7 @@ pub fn decelerate(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shm_types::pose::look_at;
 
     #[test]
     fn speed_acceleration_and_workspace_are_respected() {

@@ -9,9 +9,9 @@
 //! At each episode start it opens the gripper fully.
 
 use crate::episode::{Command, Controller};
+use crate::logger::{TickLogger, TickRecord};
 use shm_types::config::Mode;
 use shm_types::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
-use shm_types::latency::LatencyRecorder;
 use shm_types::services::*;
 use shm_types::stage::{Heartbeat, StageContext};
 use shm_types::time::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
@@ -19,10 +19,6 @@ use shm_types::*;
 
 /// Real time: control periods without a new RobotState after which the command is zero.
 pub const STATE_TIMEOUT_PERIODS: u64 = 10;
-
-const STATE_LATENCY: usize = 0;
-const TICK: usize = 1;
-const PERIOD_JITTER: usize = 2;
 
 struct Ports {
     episodes: Inbox<EpisodeStart>,
@@ -99,8 +95,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
         grippers: ipc.outbox(&GRIPPER_CMD)?,
     };
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?;
-    let mut latency =
-        LatencyRecorder::new("controller", &["state_latency", "tick", "period_jitter"]);
+    let mut log = TickLogger::start()?;
     let mut controller = Controller::new(cfg);
     crate::realtime::apply(&cfg.controller);
     let max_opening = cfg.grasper.max_opening_m;
@@ -129,8 +124,8 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 }
                 take_inputs(&ports, &mut controller, max_opening)?;
                 while let Some(state) = ports.states.receive()? {
-                    latency.record_since(STATE_LATENCY, state.header.sent_mono_ns);
                     let start = monotonic_ns();
+                    let state_latency_ns = Some(start.saturating_sub(state.header.sent_mono_ns));
                     if state.header.episode > controller.episode() {
                         take_inputs(&ports, &mut controller, max_opening)?;
                     }
@@ -149,7 +144,11 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     last_reply = Some(((state.header.episode, state.header.seq), cmd));
                     seq += 1;
                     send_command(&ports, &controller, &state, &cmd, seq)?;
-                    latency.record_since(TICK, start);
+                    log.log(TickRecord {
+                        wake_late_ns: None,
+                        tick_ns: monotonic_ns().saturating_sub(start),
+                        state_latency_ns,
+                    });
                 }
                 if heartbeat.tick(&ipc)? {
                     ports.grippers.refresh();
@@ -166,12 +165,13 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             while !signals::termination_requested() {
                 sleep_until_mono_ns(deadline);
                 let woke = monotonic_ns();
-                latency.record_us(PERIOD_JITTER, woke.saturating_sub(deadline) / 1000);
+                let wake_late_ns = Some(woke.saturating_sub(deadline));
                 deadline += period;
                 tick += 1;
                 take_inputs(&ports, &mut controller, max_opening)?;
+                let mut state_latency_ns = None;
                 if let Some(s) = ports.states.receive_newest()? {
-                    latency.record_since(STATE_LATENCY, s.header.sent_mono_ns);
+                    state_latency_ns = Some(monotonic_ns().saturating_sub(s.header.sent_mono_ns));
                     newest = Some(*s);
                     last_state_tick = tick;
                 }
@@ -184,13 +184,23 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     seq += 1;
                     send_command(&ports, &controller, &state, &cmd, seq)?;
                 }
-                latency.record_since(TICK, woke);
+                log.log(TickRecord {
+                    wake_late_ns,
+                    tick_ns: monotonic_ns().saturating_sub(woke),
+                    state_latency_ns,
+                });
                 if heartbeat.tick(&ipc)? {
                     ports.grippers.refresh();
                 }
             }
         }
     }
-    ctx.write_histograms(&latency);
+    let dropped = log.dropped();
+    if dropped > 0 {
+        eprintln!("controller: the logger channel was full; {dropped} tick records dropped");
+    }
+    if let Some(latency) = log.finish() {
+        ctx.write_histograms(&latency);
+    }
     Ok(())
 }

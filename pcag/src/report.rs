@@ -67,6 +67,13 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
             "force_n": g.force,
             "probability": g.probability,
         },
+        "exploration": {
+            "plans": r.exploration.plans,
+            "distinct_views": r.exploration.distinct_views(),
+            "view_changes": r.exploration.view_changes,
+            "first_box_entropy": r.exploration.first_box_entropy,
+            "last_box_entropy": r.exploration.last_box_entropy,
+        },
         "scene": { "target_index": r.target_index, "objects": objects },
         "rejected": {
             "sim": rejections_json(&r.sim_rejections),

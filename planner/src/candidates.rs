@@ -29,21 +29,33 @@ impl ViewSphere {
     /// Candidate poses: for each polar angle (0 = above the centre) `azimuth_count` azimuths
     /// evenly spaced from 0, each on the sphere and looking at the centre.
     pub fn candidates(&self, config: &PlannerConfig) -> Vec<Isometry3<f64>> {
-        let mut out =
-            Vec::with_capacity(config.polar_angles_deg.len() * config.azimuth_count as usize);
-        for polar in &config.polar_angles_deg {
-            let theta = polar.to_radians();
-            for k in 0..config.azimuth_count {
-                let phi = std::f64::consts::TAU * k as f64 / config.azimuth_count as f64;
-                let dir = Vector3::new(
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                );
-                out.push(look_at(&(self.centre + dir * self.radius), &self.centre));
-            }
-        }
-        out
+        config
+            .polar_angles_deg
+            .iter()
+            .flat_map(|polar| self.ring(*polar, config.azimuth_count))
+            .collect()
+    }
+
+    /// One ring of `count` poses at polar angle `polar_deg`, azimuths evenly spaced from 0.
+    pub fn ring(&self, polar_deg: f64, count: u32) -> Vec<Isometry3<f64>> {
+        let theta = polar_deg.to_radians();
+        (0..count)
+            .map(|k| {
+                let phi = std::f64::consts::TAU * k as f64 / count as f64;
+                self.pose_at(theta, phi)
+            })
+            .collect()
+    }
+
+    /// The pose on the sphere at polar angle `theta` and azimuth `phi` (rad), looking at the
+    /// centre.
+    pub fn pose_at(&self, theta: f64, phi: f64) -> Isometry3<f64> {
+        let dir = Vector3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
+        );
+        look_at(&(self.centre + dir * self.radius), &self.centre)
     }
 
     /// Central angle (rad) between two positions as seen from the centre (eq. 9): the motion

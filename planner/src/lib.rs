@@ -2,10 +2,17 @@
 //!
 //! - [`candidates`]: view candidates on the upper hemisphere around the target box, each
 //!   looking at its centre, and the central-angle motion cost (eq. 9).
-//! - [`fixed_order`]: the provisional policy until information gain lands: visit the
-//!   candidates in a fixed order, advancing when the camera reaches the current one.
+//! - [`raycast`]: voxel-exact ray traversal of the grid.
+//! - [`gain`]: information gain of a candidate by raycasting the map (eq. 7 and ablations).
+//! - [`utility`]: utility (eq. 8) and the next-best view (eq. 10).
+//! - [`circular`]: the circular-trajectory baseline.
+//! - [`nbv`]: the policies, one plan per map.
 //! - [`process`]: the thin shell that reads each MapSnapshot in place and publishes a ViewPlan.
 
 pub mod candidates;
-pub mod fixed_order;
+pub mod circular;
+pub mod gain;
+pub mod nbv;
 pub mod process;
+pub mod raycast;
+pub mod utility;

@@ -32,9 +32,18 @@ pub enum NoiseModel {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlannerPolicy {
-    /// Provisional: visit the candidates in a fixed order, advancing when the camera reaches
-    /// the current one (no information gain).
-    FixedOrder,
+    /// Next-best view by the average entropy of the visible voxels (the paper, eq. 7).
+    AverageEntropy,
+    /// Ablation: summed instead of average entropy.
+    SummedEntropy,
+    /// Ablation: unobserved voxels behind the first surface (Breyer et al.'s rear side).
+    RearSide,
+    /// Baseline: stay at the initial view.
+    InitialView,
+    /// Baseline: go to the view straight above the target and stay.
+    TopView,
+    /// Baseline: go round one ring of the view sphere (`circular_polar_deg`).
+    Circular,
 }
 
 /// `[clock]`: time, rates and lockstep waits.
@@ -196,19 +205,37 @@ pub struct PlannerConfig {
     pub radius_margin_m: f64,
     /// Weight γ of the motion cost in the utility (eq. 8).
     pub gamma: f64,
-    /// Fixed-order policy: distance at which the current candidate counts as reached, m.
+    /// Circular baseline: distance at which a waypoint counts as reached, m.
     pub reached_tolerance_m: f64,
+    /// Circular baseline: polar angle of its ring, degrees.
+    pub circular_polar_deg: f64,
+    /// Rays per row of the virtual image the gain is raycast from.
+    pub ray_width: u32,
+    /// Rows of rays of that image (its field of view is the camera's).
+    pub ray_height: u32,
+    /// Length unit of σ in the voxel entropy, m.
+    pub entropy_unit_m: f64,
+    /// Prior standard deviation of an unobserved voxel in the entropy, m.
+    pub unobserved_std_m: f64,
+    /// Observed voxels with μ̂ ≥ this fraction of the truncation count as free space.
+    pub free_space_margin: f64,
 }
 
 impl Default for PlannerConfig {
     fn default() -> Self {
         Self {
-            policy: PlannerPolicy::FixedOrder,
+            policy: PlannerPolicy::AverageEntropy,
             polar_angles_deg: vec![15.0, 30.0],
             azimuth_count: 8,
             radius_margin_m: 0.3,
             gamma: 0.05,
             reached_tolerance_m: 0.02,
+            circular_polar_deg: 30.0,
+            ray_width: 80,
+            ray_height: 60,
+            entropy_unit_m: 0.001,
+            unobserved_std_m: 0.015 / 3f64.sqrt(),
+            free_space_margin: 0.98,
         }
     }
 }
@@ -362,12 +389,18 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("integrator.threads", "threads that integrate a frame, 1..=2"),
     ("integrator.free_space_variance_factor", "variance factor of clipped free-space measurements, ≥ 1 (1 = plain update)"),
     ("integrator.noise_unit_m", "length unit of τ₀ and v₀ [m]; Table I gives none, 0.001 (mm) matches σ_s"),
-    ("planner.policy", "\"fixed-order\" (provisional until the planner issue: candidates in order, no gain)"),
+    ("planner.policy", "\"average-entropy\" (paper), \"summed-entropy\", \"rear-side\" (ablations), \"initial-view\", \"top-view\", \"circular\" (baselines)"),
     ("planner.polar_angles_deg", "polar angles of the candidate rings, 0 = above the box [deg] (peer: 15, 30)"),
     ("planner.azimuth_count", "candidates per ring, evenly spaced in azimuth (peer: 8)"),
     ("planner.radius_margin_m", "view-sphere radius beyond half the box height [m] (peer: 0.3)"),
     ("planner.gamma", "weight γ of the motion cost in the utility, eq. 8 (paper: 0.05)"),
-    ("planner.reached_tolerance_m", "fixed-order policy: distance at which a candidate counts as reached [m]"),
+    ("planner.reached_tolerance_m", "circular baseline: distance at which a waypoint counts as reached [m]"),
+    ("planner.circular_polar_deg", "circular baseline: polar angle of its ring [deg]"),
+    ("planner.ray_width", "rays per row of the virtual image the gain is raycast from (only those in the projected box are cast)"),
+    ("planner.ray_height", "rows of that image; its field of view is the camera's"),
+    ("planner.entropy_unit_m", "length unit of σ in the voxel entropy, eq. 7 [m] (ours: 0.001, as the noise unit)"),
+    ("planner.unobserved_std_m", "prior σ of an unobserved voxel in the entropy [m] (ours: truncation/√3, uniform over the band)"),
+    ("planner.free_space_margin", "observed voxels with μ̂ ≥ this fraction of the truncation are free space, not counted"),
     ("grasper.probability_threshold", "grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85)"),
     ("grasper.max_opening_m", "largest finger opening [m] (Panda: 0.08)"),
     ("grasper.friction_cone_deg", "friction-cone half-angle arctan(f) [deg] (Table I: 20)"),
@@ -593,6 +626,17 @@ impl Config {
             0.001,
             0.2,
         )?;
+        check_range(
+            "planner.circular_polar_deg",
+            p.circular_polar_deg,
+            0.0,
+            85.0,
+        )?;
+        check_range("planner.ray_width", p.ray_width as f64, 1.0, 640.0)?;
+        check_range("planner.ray_height", p.ray_height as f64, 1.0, 480.0)?;
+        check_range("planner.entropy_unit_m", p.entropy_unit_m, 1e-6, 1.0)?;
+        check_range("planner.unobserved_std_m", p.unobserved_std_m, 0.0, 1.0)?;
+        check_range("planner.free_space_margin", p.free_space_margin, 0.5, 1.0)?;
 
         let g = &self.grasper;
         check_range(

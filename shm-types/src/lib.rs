@@ -11,6 +11,7 @@ pub mod config;
 pub mod grid;
 pub mod ipc;
 pub mod latency;
+pub mod map_view;
 pub mod messages;
 pub mod pose;
 pub mod sensor;

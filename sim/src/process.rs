@@ -137,6 +137,8 @@ struct Observed {
     integrator_rejections: Rejections,
     planner_rejections: Rejections,
     grasper_rejections: Rejections,
+    exploration: Exploration,
+    newest_recorded_plan: Option<u64>,
 }
 
 impl Observed {
@@ -144,6 +146,13 @@ impl Observed {
         while let Some(v) = ports.views.receive()? {
             if v.header.episode == episode {
                 self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
+                if self
+                    .newest_recorded_plan
+                    .is_none_or(|s| v.map_frame_seq > s)
+                {
+                    self.newest_recorded_plan = Some(v.map_frame_seq);
+                    self.exploration.record(v.box_entropy, v.chosen);
+                }
                 if self.awaiting == POLICY_SEQ_ANY || v.map_frame_seq == self.awaiting {
                     self.planner_rejections = v.rejections;
                     self.integrator_rejections = v.map_rejections;
@@ -489,6 +498,7 @@ fn publish_result(
         r.integrator_rejections = obs.integrator_rejections;
         r.planner_rejections = obs.planner_rejections;
         r.grasper_rejections = obs.grasper_rejections;
+        r.exploration = obs.exploration;
         r.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())

@@ -272,9 +272,51 @@ pub struct ExecutedGrasp {
     pub probability: f64,
 }
 
+/// How the exploration went, as the sim saw the view plans.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct Exploration {
+    /// Mean entropy of the target box in the episode's first view plan (nats).
+    pub first_box_entropy: f64,
+    /// The same in its last view plan.
+    pub last_box_entropy: f64,
+    /// Bit i set: candidate i was chosen at least once (candidates ≥ 64 are not recorded).
+    pub chosen_views: u64,
+    /// View plans received in the episode.
+    pub plans: u32,
+    /// Times the chosen candidate differed from the previous plan's.
+    pub view_changes: u32,
+    /// The last plan's chosen candidate.
+    pub last_chosen: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+}
+
+impl Exploration {
+    /// Records a plan's box entropy and chosen candidate; plans arrive in order.
+    pub fn record(&mut self, box_entropy: f64, chosen: u32) {
+        if self.plans == 0 {
+            self.first_box_entropy = box_entropy;
+        } else if chosen != self.last_chosen {
+            self.view_changes += 1;
+        }
+        self.last_box_entropy = box_entropy;
+        self.plans += 1;
+        if chosen < 64 {
+            self.chosen_views |= 1 << chosen;
+        }
+        self.last_chosen = chosen;
+    }
+
+    /// Distinct candidates chosen.
+    pub fn distinct_views(&self) -> u32 {
+        self.chosen_views.count_ones()
+    }
+}
+
 /// The end of an episode, published by the sim.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.EpisodeResult.v1")]
+#[type_name("pcag.EpisodeResult.v2")]
 #[repr(C)]
 pub struct EpisodeResult {
     /// `episode` = the finished episode; world time at the end.
@@ -307,6 +349,8 @@ pub struct EpisodeResult {
     pub frames: u64,
     /// Control steps simulated.
     pub control_steps: u64,
+    /// The exploration as seen in the view plans.
+    pub exploration: Exploration,
     /// The sim's counters (rejected commands, lockstep timeouts).
     pub sim_rejections: Rejections,
     /// The controller's counters, as of its last command.

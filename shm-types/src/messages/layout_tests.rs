@@ -162,6 +162,9 @@ fn plan_messages_layout() {
         policy: u32,
         look_at: [f64; 3],
         radius: f64,
+        box_entropy: f64,
+        rays: u32,
+        voxels: u32,
         rejections: Rejections,
         map_rejections: Rejections,
         candidates: [ViewCandidate; MAX_VIEW_CANDIDATES],
@@ -234,11 +237,21 @@ fn episode_messages_layout() {
         objects: [ObjectRecord; MAX_SCENE_OBJECTS],
         frames: u64,
         control_steps: u64,
+        exploration: Exploration,
         sim_rejections: Rejections,
         controller_rejections: Rejections,
         integrator_rejections: Rejections,
         planner_rejections: Rejections,
         grasper_rejections: Rejections,
+    });
+    let _ = assert_packed!(Exploration {
+        first_box_entropy: f64,
+        last_box_entropy: f64,
+        chosen_views: u64,
+        plans: u32,
+        view_changes: u32,
+        last_chosen: u32,
+        reserved: u32
     });
     let _ = assert_packed!(StageStatus {
         header: Header,

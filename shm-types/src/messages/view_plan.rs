@@ -21,7 +21,7 @@ pub struct ViewCandidate {
 
 /// The next-best view and the score of every candidate, published by the planner once per map.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.ViewPlan.v1")]
+#[type_name("pcag.ViewPlan.v2")]
 #[repr(C)]
 pub struct ViewPlan {
     /// Episode; `seq` = the map's frame sequence; world time of that frame.
@@ -40,6 +40,13 @@ pub struct ViewPlan {
     pub look_at: [f64; 3],
     /// View sphere radius, metres.
     pub radius: f64,
+    /// Mean entropy of the target box's voxels that are not free space (nats): how uncertain
+    /// the box still is; falls as the episode explores.
+    pub box_entropy: f64,
+    /// Rays cast for this plan, over all candidates.
+    pub rays: u32,
+    /// Voxels counted by the gains, over all candidates.
+    pub voxels: u32,
     /// The planner's counters for this episode.
     pub rejections: Rejections,
     /// The integrator's counters, as carried by the map this plan was computed from.

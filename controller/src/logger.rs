@@ -1,0 +1,111 @@
+//! The control loop's logger: the loop hands one small record per tick over a bounded channel
+//! and never blocks or allocates for it; a separate thread turns records into latency
+//! histograms. A record that finds the channel full is dropped and counted.
+
+use crossbeam_channel::{bounded, Sender, TrySendError};
+use shm_types::latency::LatencyRecorder;
+use std::thread::JoinHandle;
+
+/// Records the channel holds: about 2 s at 1 kHz, so a logger descheduled for a while loses
+/// nothing.
+pub const CHANNEL_CAPACITY: usize = 2048;
+
+/// What one control tick reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickRecord {
+    /// Real time: how late the timer woke, ns (`None` in lockstep).
+    pub wake_late_ns: Option<u64>,
+    /// Time from wake-up (or the state's arrival) to the command sent, ns.
+    pub tick_ns: u64,
+    /// Age of the newest RobotState when it was received, ns (`None` if none arrived).
+    pub state_latency_ns: Option<u64>,
+}
+
+/// Indices of the controller's histograms.
+const STATE_LATENCY: usize = 0;
+const TICK: usize = 1;
+const PERIOD_JITTER: usize = 2;
+
+/// The loop's end of the logger.
+pub struct TickLogger {
+    sender: Option<Sender<TickRecord>>,
+    thread: Option<JoinHandle<LatencyRecorder>>,
+    dropped: u64,
+}
+
+impl TickLogger {
+    /// Starts the logger thread.
+    pub fn start() -> std::io::Result<Self> {
+        let (sender, receiver) = bounded::<TickRecord>(CHANNEL_CAPACITY);
+        let thread = std::thread::Builder::new()
+            .name("controller-log".into())
+            .spawn(move || {
+                let mut latency =
+                    LatencyRecorder::new("controller", &["state_latency", "tick", "period_jitter"]);
+                for r in receiver {
+                    if let Some(ns) = r.state_latency_ns {
+                        latency.record_us(STATE_LATENCY, ns / 1000);
+                    }
+                    latency.record_us(TICK, r.tick_ns / 1000);
+                    if let Some(ns) = r.wake_late_ns {
+                        latency.record_us(PERIOD_JITTER, ns / 1000);
+                    }
+                }
+                latency
+            })?;
+        Ok(Self {
+            sender: Some(sender),
+            thread: Some(thread),
+            dropped: 0,
+        })
+    }
+
+    /// Hands a record to the logger without blocking; a full channel drops it (counted).
+    #[inline]
+    pub fn log(&mut self, record: TickRecord) {
+        if let Some(sender) = &self.sender {
+            if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
+                sender.try_send(record)
+            {
+                self.dropped += 1;
+            }
+        }
+    }
+
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Stops the logger thread once it has drained the channel and returns its histograms.
+    pub fn finish(mut self) -> Option<LatencyRecorder> {
+        self.sender = None;
+        self.thread.take()?.join().ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_record_sent_reaches_the_histograms() {
+        let mut log = TickLogger::start().unwrap();
+        for k in 0..1000u64 {
+            log.log(TickRecord {
+                wake_late_ns: (k % 2 == 0).then_some(5_000),
+                tick_ns: 20_000,
+                state_latency_ns: Some(3_000),
+            });
+            if k % 200 == 0 {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+        }
+        let dropped = log.dropped();
+        let latency = log.finish().unwrap();
+        let tick = latency.histogram(TICK).unwrap();
+        assert_eq!(tick.len() + dropped, 1000);
+        let jitter = latency.histogram(PERIOD_JITTER).unwrap();
+        assert_eq!(jitter.value_at_quantile(0.5), 5);
+    }
+}

@@ -1,0 +1,229 @@
+//! Information gain of a view candidate (paper §V, eq. 7) by raycasting the map.
+//!
+//! Rays come from a virtual pinhole image of `ray_width × ray_height` pixels with the camera's
+//! field of view; only pixels inside the projected target box are cast, and only rays that hit
+//! the box. Each ray is traversed voxel by voxel from where it enters the grid to where it
+//! leaves the target box.
+//!
+//! Which voxels a ray sees (the *visible set*, each voxel counted once per view):
+//! - an observed voxel with μ̂ ≤ 0 is a surface crossing: it is seen and the ray stops there;
+//! - an observed voxel with μ̂ ≥ `free_space_margin`·trunc is free space: the ray passes and it
+//!   is not counted (rounding puts free space just below +trunc, so the paper's |μ̂| < trunc
+//!   needs a margin);
+//! - an unobserved voxel in the target box is seen and ends the ray (**ours**): what lies behind
+//!   unknown space cannot be assumed visible, and letting rays pass would add a whole column of
+//!   never-observable object interior to the set of every ray that meets an unknown patch, so
+//!   that the average would no longer tell a mostly known view from a mostly unknown one;
+//!   unobserved voxels outside the box are passed (the ray has not reached the target yet);
+//! - other observed voxels (near a surface) are seen if they lie in the target box.
+//!
+//! Entropy of a voxel (eq. 7): H = ½ ln(2πe(σ² + ε)) with ε = 1/(2πe), i.e. ½ ln(2πe σ² + 1),
+//! σ² = 1/W in `entropy_unit_m`² (with metres, every σ² is tiny and H is linear in it). An
+//! unobserved voxel has the prior variance `unobserved_std_m`² (**ours**: the paper does not say
+//! how unknown space counts; with a prior as wide as the truncation band it attracts views).
+
+use crate::raycast::{intersect_box, traverse};
+use core::ops::ControlFlow;
+use nalgebra::{Isometry3, Point3, Vector3};
+use shm_types::grid::Voxel;
+use shm_types::map_view::MapView;
+
+/// How a candidate's gain is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainKind {
+    /// Mean entropy of the visible set (the paper's eq. 7).
+    AverageEntropy,
+    /// Sum of the entropies of the visible set (ablation).
+    SummedEntropy,
+    /// Unobserved voxels in the box behind the first surface a ray meets (Breyer et al.'s
+    /// rear-side count, ablation).
+    RearSide,
+}
+
+/// Parameters of the gain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GainParams {
+    /// Rays per image row.
+    pub ray_width: usize,
+    /// Ray rows.
+    pub ray_height: usize,
+    /// Vertical field of view of the ray image, rad.
+    pub vertical_fov_rad: f64,
+    /// Length unit of σ in the entropy, m.
+    pub entropy_unit_m: f64,
+    /// Prior standard deviation of an unobserved voxel, m.
+    pub unobserved_std_m: f64,
+    /// Observed voxels with μ̂ at or above this fraction of the truncation are free space.
+    pub free_space_margin: f64,
+}
+
+/// What one candidate's raycast found.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ViewGain {
+    /// The gain (meaning set by [`GainKind`]).
+    pub gain: f64,
+    /// Voxels in the visible set (or rear-side voxels for [`GainKind::RearSide`]).
+    pub voxels: u32,
+    /// Rays cast (those hitting the target box).
+    pub rays: u32,
+    /// Voxel steps taken.
+    pub steps: u64,
+}
+
+/// Evaluates candidates against a map; holds the per-view scratch so that evaluation does not
+/// allocate once warm.
+#[derive(Debug, Default)]
+pub struct GainEvaluator {
+    /// Per-voxel stamp of the view that last counted it (dedup of the visible set).
+    stamps: Vec<u32>,
+    view: u32,
+}
+
+/// A voxel's entropy in nats, with `unit2` the squared length unit.
+#[inline]
+pub(crate) fn entropy(variance_m2: f64, unit2: f64) -> f64 {
+    0.5 * (2.0 * core::f64::consts::PI * core::f64::consts::E * variance_m2 / unit2).ln_1p()
+}
+
+impl GainEvaluator {
+    /// Starts a new view: stamps of earlier views no longer count.
+    fn next_view(&mut self, voxel_count: usize) {
+        if self.stamps.len() != voxel_count || self.view == u32::MAX {
+            self.stamps.clear();
+            self.stamps.resize(voxel_count, 0);
+            self.view = 0;
+        }
+        self.view += 1;
+    }
+
+    /// The gain of a camera at `pose` (optical frame: z forward, x right, y down).
+    pub fn evaluate(
+        &mut self,
+        map: &MapView,
+        pose: &Isometry3<f64>,
+        kind: GainKind,
+        params: &GainParams,
+    ) -> ViewGain {
+        let layout = map.layout();
+        self.next_view(layout.voxel_count());
+        let view = self.view;
+        let g = map.geometry();
+        let side = map.side();
+        let box_range = map.target_range();
+        let box_lo = map.to_grid(g.target_min);
+        let box_hi = map.to_grid(g.target_max);
+        let grid_hi = [side as f64; 3];
+        let free_mu = (params.free_space_margin * g.truncation) as f32;
+        let unit2 = params.entropy_unit_m * params.entropy_unit_m;
+        let prior_h = entropy(params.unobserved_std_m.powi(2), unit2);
+        let origin = map.to_grid(pose.translation.vector.into());
+
+        let (w, h) = (params.ray_width, params.ray_height);
+        let f = 0.5 * h as f64 / (0.5 * params.vertical_fov_rad).tan();
+        let (cx, cy) = (0.5 * w as f64, 0.5 * h as f64);
+        let (u_range, v_range) = projected_box(pose, g.target_min, g.target_max, f, cx, cy, w, h);
+
+        let mut out = ViewGain::default();
+        let mut sum = 0.0;
+        let voxels = map.voxels();
+        for v in v_range.0..v_range.1 {
+            for u in u_range.0..u_range.1 {
+                let cam = Vector3::new((u as f64 + 0.5 - cx) / f, (v as f64 + 0.5 - cy) / f, 1.0);
+                let d = pose.rotation * cam.normalize();
+                let dir = [d.x, d.y, d.z];
+                let Some((_, t_box_exit)) = intersect_box(origin, dir, box_lo, box_hi) else {
+                    continue;
+                };
+                let Some((t0, t1)) = intersect_box(origin, dir, [0.0; 3], grid_hi) else {
+                    continue;
+                };
+                out.rays += 1;
+                let mut behind = false;
+                traverse(origin, dir, t0, t1.min(t_box_exit), side, |p| {
+                    out.steps += 1;
+                    let i = layout.flat_index(p[0], p[1], p[2]);
+                    let voxel: &Voxel = &voxels[i];
+                    let observed = voxel.is_observed();
+                    let surface = observed && voxel.mu <= 0.0;
+                    let in_box = box_range.contains(p);
+                    match kind {
+                        GainKind::AverageEntropy | GainKind::SummedEntropy => {
+                            let counts = !observed || voxel.mu < free_mu;
+                            if in_box && counts && self.stamps[i] != view {
+                                self.stamps[i] = view;
+                                out.voxels += 1;
+                                sum += if observed {
+                                    entropy(1.0 / voxel.weight as f64, unit2)
+                                } else {
+                                    prior_h
+                                };
+                            }
+                            if surface || (in_box && !observed) {
+                                return ControlFlow::Break(());
+                            }
+                        }
+                        GainKind::RearSide => {
+                            if surface {
+                                behind = true;
+                            } else if behind && !observed && in_box && self.stamps[i] != view {
+                                self.stamps[i] = view;
+                                out.voxels += 1;
+                            }
+                        }
+                    }
+                    ControlFlow::Continue(())
+                });
+            }
+        }
+        out.gain = match kind {
+            GainKind::AverageEntropy if out.voxels > 0 => sum / out.voxels as f64,
+            GainKind::AverageEntropy => 0.0,
+            GainKind::SummedEntropy => sum,
+            GainKind::RearSide => out.voxels as f64,
+        };
+        out
+    }
+}
+
+/// Pixel ranges `(u0, u1), (v0, v1)` (half-open) covering the target box's projection; the whole
+/// image when a corner lies behind the camera.
+#[allow(clippy::too_many_arguments)]
+fn projected_box(
+    pose: &Isometry3<f64>,
+    min: [f64; 3],
+    max: [f64; 3],
+    f: f64,
+    cx: f64,
+    cy: f64,
+    w: usize,
+    h: usize,
+) -> ((usize, usize), (usize, usize)) {
+    let inverse = pose.inverse();
+    let (mut u0, mut u1, mut v0, mut v1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for k in 0..8 {
+        let corner = Point3::new(
+            if k & 1 == 0 { min[0] } else { max[0] },
+            if k & 2 == 0 { min[1] } else { max[1] },
+            if k & 4 == 0 { min[2] } else { max[2] },
+        );
+        let c = inverse * corner;
+        if c.z <= 1e-6 {
+            return ((0, w), (0, h));
+        }
+        let (u, v) = (f * c.x / c.z + cx, f * c.y / c.z + cy);
+        u0 = u0.min(u);
+        u1 = u1.max(u);
+        v0 = v0.min(v);
+        v1 = v1.max(v);
+    }
+    let clip = |a: f64, n: usize| a.clamp(0.0, n as f64);
+    (
+        (clip(u0.floor(), w) as usize, clip(u1.ceil(), w) as usize),
+        (clip(v0.floor(), h) as usize, clip(v1.ceil(), h) as usize),
+    )
+}

@@ -1,0 +1,221 @@
+//! The planner's policies: one plan per map.
+//!
+//! - Gain policies (average entropy, summed entropy, rear side) score the view candidates by
+//!   raycasting the map ([`crate::gain`]), weigh gain against the motion cost (eq. 8) and choose
+//!   the argmax (eq. 10), afresh at every policy update.
+//! - Baselines need no gain: the initial view (the camera pose of the episode's first map), the
+//!   top view (straight above the box centre), and a circular trajectory round one ring.
+
+use crate::candidates::ViewSphere;
+use crate::circular::Circular;
+use crate::gain::{GainEvaluator, GainKind, GainParams, ViewGain};
+use crate::utility::{argmax, utilities};
+use nalgebra::Isometry3;
+use shm_types::config::{Config, PlannerConfig, PlannerPolicy};
+use shm_types::map_view::MapView;
+
+/// One scored candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScoredView {
+    /// Camera pose of the candidate.
+    pub pose: Isometry3<f64>,
+    /// Information gain (0 for the baselines).
+    pub gain: f64,
+    /// Central angle from the camera, rad (eq. 9).
+    pub cost: f64,
+    /// Utility (eq. 8; 0 for the baselines).
+    pub utility: f64,
+}
+
+/// A plan: the scored candidates and the chosen one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan<'a> {
+    /// The view sphere.
+    pub sphere: ViewSphere,
+    /// Candidates with their scores.
+    pub views: &'a [ScoredView],
+    /// Index of the next-best view in `views`.
+    pub chosen: usize,
+    /// Rays cast, voxels counted and voxel steps, summed over the candidates.
+    pub totals: ViewGain,
+    /// Mean entropy of the target box's non-free voxels: how uncertain the box still is.
+    pub box_entropy: f64,
+}
+
+/// Which views a policy works with in one episode.
+#[derive(Debug, Clone)]
+struct EpisodeViews {
+    sphere: ViewSphere,
+    poses: Vec<Isometry3<f64>>,
+}
+
+/// The planner's state: configuration, scratch, and the episode's views.
+#[derive(Debug)]
+pub struct NextBestView {
+    config: PlannerConfig,
+    params: GainParams,
+    evaluator: GainEvaluator,
+    circular: Circular,
+    episode: Option<EpisodeViews>,
+    scored: Vec<ScoredView>,
+    gains: Vec<f64>,
+    costs: Vec<f64>,
+    utilities: Vec<f64>,
+}
+
+impl NextBestView {
+    /// A planner with the run's configuration (planner section and camera field of view).
+    pub fn new(config: &Config) -> Self {
+        let p = &config.planner;
+        Self {
+            params: GainParams {
+                ray_width: p.ray_width as usize,
+                ray_height: p.ray_height as usize,
+                vertical_fov_rad: config.camera.vertical_fov_deg.to_radians(),
+                entropy_unit_m: p.entropy_unit_m,
+                unobserved_std_m: p.unobserved_std_m,
+                free_space_margin: p.free_space_margin,
+            },
+            config: p.clone(),
+            evaluator: GainEvaluator::default(),
+            circular: Circular::default(),
+            episode: None,
+            scored: Vec::new(),
+            gains: Vec::new(),
+            costs: Vec::new(),
+            utilities: Vec::new(),
+        }
+    }
+
+    /// The gain parameters in use.
+    pub fn params(&self) -> &GainParams {
+        &self.params
+    }
+
+    /// Starts an episode with its target box; the first map then fixes the initial view.
+    pub fn start_episode(&mut self, target_min: [f64; 3], target_max: [f64; 3]) {
+        self.circular.reset();
+        let sphere = ViewSphere::around_box(target_min, target_max, self.config.radius_margin_m);
+        let poses = match self.config.policy {
+            PlannerPolicy::AverageEntropy
+            | PlannerPolicy::SummedEntropy
+            | PlannerPolicy::RearSide => sphere.candidates(&self.config),
+            PlannerPolicy::TopView => vec![sphere.pose_at(0.0, 0.0)],
+            PlannerPolicy::Circular => {
+                sphere.ring(self.config.circular_polar_deg, self.config.azimuth_count)
+            }
+            PlannerPolicy::InitialView => Vec::new(),
+        };
+        self.episode = Some(EpisodeViews { sphere, poses });
+    }
+
+    /// The plan for a map seen from `camera`. An episode that was not started takes its target
+    /// box from the map.
+    pub fn plan(&mut self, map: &MapView, camera: &Isometry3<f64>) -> Plan<'_> {
+        let g = map.geometry();
+        if self.episode.is_none() {
+            self.start_episode(g.target_min, g.target_max);
+        }
+        let Some(episode) = self.episode.as_mut() else {
+            unreachable!("started above")
+        };
+        if episode.poses.is_empty() {
+            // Initial view: the pose of the first map, kept for the episode.
+            episode.poses.push(*camera);
+        }
+        let sphere = episode.sphere;
+        let position = camera.translation.vector;
+        let kind = match self.config.policy {
+            PlannerPolicy::AverageEntropy => Some(GainKind::AverageEntropy),
+            PlannerPolicy::SummedEntropy => Some(GainKind::SummedEntropy),
+            PlannerPolicy::RearSide => Some(GainKind::RearSide),
+            _ => None,
+        };
+        let mut totals = ViewGain::default();
+        self.gains.clear();
+        self.costs.clear();
+        for pose in &episode.poses {
+            let gain = match kind {
+                Some(kind) => {
+                    let g = self.evaluator.evaluate(map, pose, kind, &self.params);
+                    totals.rays += g.rays;
+                    totals.voxels += g.voxels;
+                    totals.steps += g.steps;
+                    g.gain
+                }
+                None => 0.0,
+            };
+            self.gains.push(gain);
+            self.costs
+                .push(sphere.central_angle(&position, &pose.translation.vector));
+        }
+        let chosen = match self.config.policy {
+            PlannerPolicy::Circular => self.circular.choose(
+                &sphere,
+                &episode.poses,
+                &position,
+                self.config.reached_tolerance_m,
+            ),
+            _ if kind.is_some() => {
+                utilities(
+                    &self.gains,
+                    &self.costs,
+                    self.config.gamma,
+                    &mut self.utilities,
+                );
+                argmax(&self.utilities).unwrap_or(0)
+            }
+            _ => 0,
+        };
+        if kind.is_none() {
+            self.utilities.clear();
+            self.utilities.resize(episode.poses.len(), 0.0);
+        }
+        self.scored.clear();
+        for (i, pose) in episode.poses.iter().enumerate() {
+            self.scored.push(ScoredView {
+                pose: *pose,
+                gain: self.gains[i],
+                cost: self.costs[i],
+                utility: self.utilities[i],
+            });
+        }
+        Plan {
+            sphere,
+            views: &self.scored,
+            chosen,
+            totals,
+            box_entropy: box_entropy(map, &self.params),
+        }
+    }
+}
+
+/// Mean entropy over the target box's voxels that are not free space (the visible-set rule of
+/// [`crate::gain`] applied to the whole box, without occlusion).
+pub fn box_entropy(map: &MapView, params: &GainParams) -> f64 {
+    let range = map.target_range();
+    let free_mu = (params.free_space_margin * map.geometry().truncation) as f32;
+    let unit2 = params.entropy_unit_m * params.entropy_unit_m;
+    let prior = crate::gain::entropy(params.unobserved_std_m.powi(2), unit2);
+    let (mut sum, mut count) = (0.0, 0u32);
+    for z in range.lo[2]..range.hi[2] {
+        for y in range.lo[1]..range.hi[1] {
+            for x in range.lo[0]..range.hi[0] {
+                let v = map.voxel(x, y, z);
+                if !v.is_observed() {
+                    sum += prior;
+                } else if v.mu < free_mu {
+                    sum += crate::gain::entropy(1.0 / v.weight as f64, unit2);
+                } else {
+                    continue;
+                }
+                count += 1;
+            }
+        }
+    }
+    if count == 0 {
+        0.0
+    } else {
+        sum / count as f64
+    }
+}
