@@ -41,7 +41,7 @@ pub fn traverse(
     side: usize,
     mut visit: impl FnMut([usize; 3]) -> ControlFlow<()>,
 ) {
-    if !(t0 <= t1) || side == 0 {
+    if t0.is_nan() || t1.is_nan() || t0 > t1 || side == 0 {
         return;
     }
     let n = side as i64;

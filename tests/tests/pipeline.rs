@@ -194,3 +194,23 @@ fn a_real_time_episode_follows_the_wall_clock_and_ends() {
 fn a_killed_planner_is_restarted_and_the_episode_ends() {
     kill_stage_mid_episode("planner");
 }
+
+#[test]
+fn a_clutter_episode_explores_several_views_and_the_box_entropy_falls() {
+    let mut run = Launch::start(&["demo", "--seed", "2", "--quiet"], &small_config(60, ""));
+    assert!(run.finish(EPISODE_TIMEOUT).success());
+    let r = run.json("result.json");
+    assert_eq!(r["settings"]["planner"]["policy"], "average-entropy");
+    let e = &r["exploration"];
+    assert_eq!(e["plans"], 60, "{e}");
+    assert!(e["distinct_views"].as_u64().unwrap() >= 2, "{e}");
+    assert!(e["view_changes"].as_u64().unwrap() >= 1, "{e}");
+    let (first, last) = (
+        e["first_box_entropy"].as_f64().unwrap(),
+        e["last_box_entropy"].as_f64().unwrap(),
+    );
+    assert!(last < first - 0.2, "box entropy {first} → {last}");
+    // The camera went somewhere: at 5 cm/s, 12 s of world time allow up to 0.6 m.
+    let distance = r["distance_m"].as_f64().unwrap();
+    assert!(distance > 0.1 && distance < 0.65, "distance {distance}");
+}
