@@ -134,6 +134,9 @@ pub struct SimConfig {
     pub start_perturbation_m: f64,
     /// Fault injection: publish a malformed frame after every N good ones (0 = never).
     pub inject_bad_frame_every: u32,
+    /// Single setup: a folder of mesh folders (OBJ + model.urdf), or empty for the built-in
+    /// procedural objects.
+    pub single_mesh_dir: String,
 }
 
 impl Default for SimConfig {
@@ -147,6 +150,7 @@ impl Default for SimConfig {
             arm_max_angular_accel_rad_s2: 20.0,
             start_perturbation_m: 0.02,
             inject_bad_frame_every: 0,
+            single_mesh_dir: String::new(),
         }
     }
 }
@@ -379,6 +383,7 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("sim.arm_max_linear_accel_m_s2", "arm's linear acceleration limit [m/s²]"),
     ("sim.arm_max_angular_accel_rad_s2", "arm's angular acceleration limit [rad/s²]"),
     ("sim.start_perturbation_m", "seeded perturbation of the start position, per axis [m]"),
+    ("sim.single_mesh_dir", "single setup: a folder of mesh folders (OBJ, one convex hull per part, model.urdf for scale/mass/friction); \"\" = built-in bottle, can, mug, bowl, banana"),
     ("sim.inject_bad_frame_every", "fault injection: a malformed frame after every N good ones (0 = off)"),
     ("integrator.volume_side_m", "side of the cubic TSDF volume [m] (paper: 0.3)"),
     ("integrator.resolution", "voxels per side, a multiple of 8, ≤ 80 (paper: 80)"),

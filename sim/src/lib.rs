@@ -2,14 +2,20 @@
 //!
 //! - [`scene`]: the clutter setup generated from a seed (upright boxes and cylinders on a
 //!   table, resampled on collision; the target is the visible object with the fewest pixels).
-//! - [`render`]: a pinhole depth camera rendered by analytic raycasting of the scene.
+//! - [`convex`]: convex parts, the geometry of meshes and built-in objects.
+//! - [`procedural`]: the built-in household objects (bottle, can, mug, bowl, banana).
+//! - [`mesh`]: OBJ mesh folders (one convex hull per part) with their URDF values.
+//! - [`render`]: a pinhole depth camera rendered by raycasting the scene.
 //! - [`noise`]: the sensor noise applied to rendered depth.
 //! - [`arm`]: the free-flying eye-in-hand camera that follows velocity commands within limits.
 //! - [`world`]: one episode's world: scene, arm, camera, and the result record.
 //! - [`process`]: the sim process (lockstep and real-time loops).
 
 pub mod arm;
+pub mod convex;
+pub mod mesh;
 pub mod noise;
+pub mod procedural;
 pub mod process;
 pub mod render;
 pub mod scene;

@@ -165,12 +165,17 @@ pub fn cast(
         let inv = obj.pose.inverse();
         let o_local = (inv * origin).coords;
         let d_local = inv.rotation * dir;
-        let hit = match obj.shape {
-            Shape::Box { half } => ray_box(&o_local, &d_local, &half),
+        let hit = match &obj.shape {
+            Shape::Box { half } => ray_box(&o_local, &d_local, half),
             Shape::Cylinder {
                 radius,
                 half_height,
-            } => ray_cylinder(&o_local, &d_local, radius, half_height),
+            } => ray_cylinder(&o_local, &d_local, *radius, *half_height),
+            Shape::Parts(p) => p
+                .parts
+                .iter()
+                .filter_map(|part| part.ray(&o_local, &d_local))
+                .min_by(|a, b| a.0.total_cmp(&b.0)),
         };
         if let Some((t, n_local)) = hit {
             if best.is_none_or(|(bt, _, _)| t < bt) {

@@ -5,10 +5,13 @@
 //! each resampled on collision up to 10 times (an object that still collides is left out).
 //! Objects are kept apart by their bounding circles plus a 5 mm margin, so they never intersect.
 
+use crate::convex::{bounds, ConvexPart};
+use crate::procedural::BuiltinObject;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use shm_types::{ObjectRecord, Pose, ShapeKind};
+use shm_types::{ObjectRecord, Pose, ShapeKind, MESH_PATH_BYTES};
+use std::sync::Arc;
 
 /// Tries per object before it is left out.
 pub const PLACEMENT_TRIES: usize = 10;
@@ -17,8 +20,56 @@ pub const PLACEMENT_MARGIN: f64 = 0.005;
 /// Half the side of the square table top, m.
 pub const TABLE_HALF_SIDE: f64 = 0.5;
 
+/// Where a shape made of convex parts comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PartsSource {
+    /// A built-in procedural object.
+    Builtin(BuiltinObject),
+    /// An OBJ mesh, scaled per axis.
+    Mesh {
+        /// The OBJ file.
+        path: String,
+        /// Scale per axis.
+        scale: Vector3<f64>,
+    },
+}
+
+/// A shape made of convex parts, re-centred so that its frame's origin is the centre of its
+/// bounds (mesh origins are inconsistent; objects are placed from their vertex bounds).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartsShape {
+    /// The parts, in the centred frame.
+    pub parts: Vec<ConvexPart>,
+    /// Half extents of the bounds, m.
+    pub half: Vector3<f64>,
+    /// Largest horizontal distance of a vertex from the z axis, m.
+    pub footprint: f64,
+    /// Where it comes from.
+    pub source: PartsSource,
+}
+
+impl PartsShape {
+    /// Centres `parts` on their bounds.
+    pub fn new(parts: Vec<ConvexPart>, source: PartsSource) -> Self {
+        let (lo, hi) = bounds(&parts);
+        let centre = (lo + hi) * 0.5;
+        let parts: Vec<ConvexPart> = parts.iter().map(|p| p.translated(&-centre)).collect();
+        let footprint = parts
+            .iter()
+            .flat_map(|p| p.vertices.iter())
+            .map(|v| v.x.hypot(v.y))
+            .fold(0.0, f64::max);
+        Self {
+            parts,
+            half: (hi - lo) * 0.5,
+            footprint,
+            source,
+        }
+    }
+}
+
 /// An object's shape in its own frame (origin at the centre, z up).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
     /// A box with these half extents.
     Box {
@@ -32,6 +83,8 @@ pub enum Shape {
         /// Half height, m.
         half_height: f64,
     },
+    /// Convex parts (a mesh or a built-in object).
+    Parts(Arc<PartsShape>),
 }
 
 impl Shape {
@@ -40,6 +93,7 @@ impl Shape {
         match self {
             Shape::Box { half } => half.z,
             Shape::Cylinder { half_height, .. } => *half_height,
+            Shape::Parts(p) => p.half.z,
         }
     }
 
@@ -48,6 +102,7 @@ impl Shape {
         match self {
             Shape::Box { half } => half.x.hypot(half.y),
             Shape::Cylinder { radius, .. } => *radius,
+            Shape::Parts(p) => p.footprint,
         }
     }
 
@@ -59,6 +114,7 @@ impl Shape {
                 radius,
                 half_height,
             } => std::f64::consts::PI * radius * radius * 2.0 * half_height,
+            Shape::Parts(p) => p.parts.iter().map(|q| q.volume).sum(),
         }
     }
 }
@@ -82,7 +138,7 @@ impl SceneObject {
     /// The world axis-aligned bounding box (min, max).
     pub fn aabb(&self) -> ([f64; 3], [f64; 3]) {
         let c = self.pose.translation.vector;
-        let (hx, hy) = match self.shape {
+        let (hx, hy) = match &self.shape {
             Shape::Box { half } => {
                 let r = self.pose.rotation.to_rotation_matrix();
                 let m = r.matrix();
@@ -91,7 +147,17 @@ impl SceneObject {
                     m[(1, 0)].abs() * half.x + m[(1, 1)].abs() * half.y,
                 )
             }
-            Shape::Cylinder { radius, .. } => (radius, radius),
+            Shape::Cylinder { radius, .. } => (*radius, *radius),
+            Shape::Parts(p) => {
+                let mut lo = Vector3::repeat(f64::INFINITY);
+                let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+                for v in p.parts.iter().flat_map(|q| q.vertices.iter()) {
+                    let w = self.pose.rotation * v.coords;
+                    lo = lo.inf(&w);
+                    hi = hi.sup(&w);
+                }
+                return ((c + lo).into(), (c + hi).into());
+            }
         };
         let hz = self.shape.half_height();
         (
@@ -102,25 +168,44 @@ impl SceneObject {
 
     /// The wire record of the object.
     pub fn record(&self, is_target: bool) -> ObjectRecord {
-        let (kind, size) = match self.shape {
-            Shape::Box { half } => (ShapeKind::Box, [2.0 * half.x, 2.0 * half.y, 2.0 * half.z]),
+        let mut mesh_path = [0u8; MESH_PATH_BYTES];
+        let (kind, size, scale) = match &self.shape {
+            Shape::Box { half } => (
+                ShapeKind::Box,
+                [2.0 * half.x, 2.0 * half.y, 2.0 * half.z],
+                1.0,
+            ),
             Shape::Cylinder {
                 radius,
                 half_height,
             } => (
                 ShapeKind::Cylinder,
                 [2.0 * radius, 2.0 * radius, 2.0 * half_height],
+                1.0,
             ),
+            Shape::Parts(p) => {
+                let (kind, name, scale) = match &p.source {
+                    PartsSource::Builtin(b) => {
+                        (ShapeKind::Builtin, format!("builtin:{}", b.name()), 1.0)
+                    }
+                    PartsSource::Mesh { path, scale } => (ShapeKind::Mesh, path.clone(), scale.x),
+                };
+                let bytes = name.as_bytes();
+                let n = bytes.len().min(MESH_PATH_BYTES - 1);
+                mesh_path[..n].copy_from_slice(&bytes[..n]);
+                (kind, (p.half * 2.0).into(), scale)
+            }
         };
         ObjectRecord {
             kind: kind as u32,
             is_target: is_target as u32,
             size,
-            scale: 1.0,
+            scale,
             pose: Pose::from_isometry(&self.pose),
             mass: self.mass,
             friction: self.friction,
             surface_noise: self.surface_noise,
+            mesh_path,
             ..ObjectRecord::default()
         }
     }
@@ -158,6 +243,82 @@ pub fn random_object_shape(rng: &mut ChaCha8Rng) -> Shape {
     }
 }
 
+/// Surface-noise levels σ_m of the clutter objects, m, drawn uniformly: most surfaces are
+/// matte, some glossy, some hard for the camera (the noise the method exists to handle).
+pub const CLUTTER_SURFACE_NOISE: [f64; 4] = [0.0, 0.0, 0.001, 0.003];
+
+fn random_surface_noise(rng: &mut ChaCha8Rng) -> f64 {
+    CLUTTER_SURFACE_NOISE[rng.random_range(0..CLUTTER_SURFACE_NOISE.len())]
+}
+
+/// Where the single setup's objects come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SingleObjects {
+    /// The built-in procedural set.
+    Builtin,
+    /// Mesh folders under this directory (see [`crate::mesh`]).
+    Meshes(std::path::PathBuf),
+}
+
+/// The single setup's object: one drawn from `source`, at a random position and yaw in the
+/// square, resting on the table.
+pub fn single_object(
+    rng: &mut ChaCha8Rng,
+    source: &SingleObjects,
+    workspace_side: f64,
+) -> Result<SceneObject, String> {
+    let (shape, mass, friction, surface_noise) = match source {
+        SingleObjects::Builtin => {
+            let set = crate::procedural::BUILTIN_OBJECTS;
+            let object = set[rng.random_range(0..set.len())];
+            let parts = object.parts().map_err(|e| e.0)?;
+            let shape = PartsShape::new(parts, PartsSource::Builtin(object));
+            let volume: f64 = shape.parts.iter().map(|p| p.volume).sum();
+            (
+                shape,
+                object.density() * volume,
+                PROCEDURAL_FRICTION,
+                object.surface_noise(),
+            )
+        }
+        SingleObjects::Meshes(root) => {
+            let dirs = crate::mesh::mesh_folders(root).map_err(|e| e.0)?;
+            let dir = &dirs[rng.random_range(0..dirs.len())];
+            let m = crate::mesh::load_mesh_folder(dir).map_err(|e| e.0)?;
+            let volume: f64 = m.parts.iter().map(|p| p.volume).sum();
+            let source = PartsSource::Mesh {
+                path: m.path.display().to_string(),
+                scale: m.scale,
+            };
+            (
+                PartsShape::new(m.parts, source),
+                m.mass.unwrap_or(PROCEDURAL_DENSITY * volume),
+                m.friction.unwrap_or(PROCEDURAL_FRICTION),
+                0.0,
+            )
+        }
+    };
+    let half = 0.5 * workspace_side;
+    let pose = Isometry3::from_parts(
+        Translation3::new(
+            rng.random_range(-half..half),
+            rng.random_range(-half..half),
+            shape.half.z,
+        ),
+        UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            rng.random_range(0.0..std::f64::consts::TAU),
+        ),
+    );
+    Ok(SceneObject {
+        shape: Shape::Parts(Arc::new(shape)),
+        pose,
+        mass,
+        friction,
+        surface_noise,
+    })
+}
+
 /// Places `count` objects in a square of side `workspace_side` centred at the origin. The
 /// target is not chosen here (see [`Scene::choose_target`]); it is 0 until then.
 pub fn clutter_objects(
@@ -173,6 +334,7 @@ pub fn clutter_objects(
             let (x, y) = (rng.random_range(-half..half), rng.random_range(-half..half));
             let yaw = rng.random_range(0.0..std::f64::consts::TAU);
             let r = shape.footprint_radius();
+            let shape = shape.clone();
             let collides = objects.iter().any(|o| {
                 let d = (o.pose.translation.vector.xy() - Vector3::new(x, y, 0.0).xy()).norm();
                 d < r + o.shape.footprint_radius() + PLACEMENT_MARGIN
@@ -184,12 +346,13 @@ pub fn clutter_objects(
                 Translation3::new(x, y, shape.half_height()),
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
             );
+            let mass = PROCEDURAL_DENSITY * shape.volume();
             objects.push(SceneObject {
                 shape,
                 pose,
-                mass: PROCEDURAL_DENSITY * shape.volume(),
+                mass,
                 friction: PROCEDURAL_FRICTION,
-                surface_noise: 0.0,
+                surface_noise: random_surface_noise(rng),
             });
             break;
         }

@@ -4,11 +4,8 @@
 use crate::arm::{Arm, ArmLimits};
 use crate::noise;
 use crate::render::{render, visible_pixels, Camera, Hit};
-use crate::scene::{
-    clutter_objects, random_object_shape, Scene, SceneObject, PROCEDURAL_DENSITY,
-    PROCEDURAL_FRICTION,
-};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
+use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shm_types::config::{Config, NoiseModel};
@@ -86,26 +83,15 @@ impl World {
                 config.sim.workspace_side_m,
             ),
             Setup::Single => {
-                let shape = random_object_shape(&mut rng);
-                let half = 0.5 * config.sim.workspace_side_m;
-                let pose = Isometry3::from_parts(
-                    Translation3::new(
-                        rng.random_range(-half..half),
-                        rng.random_range(-half..half),
-                        shape.half_height(),
-                    ),
-                    UnitQuaternion::from_axis_angle(
-                        &Vector3::z_axis(),
-                        rng.random_range(0.0..std::f64::consts::TAU),
-                    ),
-                );
-                vec![SceneObject {
-                    shape,
-                    pose,
-                    mass: PROCEDURAL_DENSITY * shape.volume(),
-                    friction: PROCEDURAL_FRICTION,
-                    surface_noise: 0.0,
-                }]
+                let source = if config.sim.single_mesh_dir.is_empty() {
+                    SingleObjects::Builtin
+                } else {
+                    SingleObjects::Meshes(config.sim.single_mesh_dir.clone().into())
+                };
+                vec![
+                    single_object(&mut rng, &source, config.sim.workspace_side_m)
+                        .map_err(|e| WorldError(format!("seed {seed}: {e}")))?,
+                ]
             }
         };
         let objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();

@@ -191,6 +191,9 @@ pub enum ShapeKind {
     Cylinder = 1,
     /// A mesh from `mesh_path`, scaled by `scale`; `size` = scaled extents.
     Mesh = 2,
+    /// A built-in procedural object named in `mesh_path` (`builtin:<name>`, fixed dimensions);
+    /// `size` = extents.
+    Builtin = 3,
 }
 
 impl ShapeKind {
@@ -200,6 +203,7 @@ impl ShapeKind {
             0 => Some(ShapeKind::Box),
             1 => Some(ShapeKind::Cylinder),
             2 => Some(ShapeKind::Mesh),
+            3 => Some(ShapeKind::Builtin),
             _ => None,
         }
     }
@@ -210,6 +214,7 @@ impl ShapeKind {
             ShapeKind::Box => "box",
             ShapeKind::Cylinder => "cylinder",
             ShapeKind::Mesh => "mesh",
+            ShapeKind::Builtin => "builtin",
         }
     }
 }
