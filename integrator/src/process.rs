@@ -11,7 +11,6 @@ use crate::frame::{FrameCheck, SigmaTable};
 use crate::volume::TsdfVolume;
 use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use shm_types::latency::LatencyRecorder;
-use shm_types::sensor::Nguyen;
 use shm_types::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
 use shm_types::stage::{Heartbeat, StageContext};
 use shm_types::time::{monotonic_ns, policy_period_index, PolicyClock};
@@ -142,7 +141,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut progress = EpisodeProgress::new();
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
-    let sigma = SigmaTable::for_sensor(&Nguyen);
+    let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
     heartbeat.send(&ipc)?;
 
     let take_episode = |episodes: &shm_types::ipc::Inbox<EpisodeStart>,

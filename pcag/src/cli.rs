@@ -59,7 +59,8 @@ pub struct RunArgs {
     /// Folder for result.json and the histograms (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Folder of OBJ meshes for the single setup (not supported yet).
+    /// Single setup: a folder of mesh folders (OBJ + model.urdf), e.g. ../shared/data/ycb;
+    /// sets `[sim] single_mesh_dir`. Default: the built-in objects.
     #[arg(long)]
     pub objects: Option<PathBuf>,
     /// Print no progress lines.
@@ -217,10 +218,14 @@ fn run_stage(stage: Stage, args: StageArgs) -> Result<i32, String> {
 }
 
 fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<EpisodePlan, String> {
-    if run.objects.is_some() {
-        return Err("--objects: mesh scenes are not built yet (simulator issue); the single setup uses a procedural object".into());
-    }
     let mut config = load_config(&run.config)?;
+    if let Some(dir) = &run.objects {
+        let dir = dir
+            .canonicalize()
+            .map_err(|e| format!("--objects {}: {e}", dir.display()))?;
+        sim::mesh::mesh_folders(&dir).map_err(|e| format!("--objects: {}", e.0))?;
+        config.sim.single_mesh_dir = dir.display().to_string();
+    }
     if let Some(m) = run.mode {
         config.clock.mode = match m {
             ModeArg::Lockstep => Mode::Lockstep,

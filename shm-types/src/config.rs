@@ -24,8 +24,21 @@ pub enum Mode {
 pub enum NoiseModel {
     /// Noise-free depth.
     None,
-    /// Nguyen et al. 2012 axial noise (Kinect fit).
+    /// Nguyen et al. 2012 (Kinect fit): axial with the incidence term, lateral pixel jitter.
     Nguyen,
+    /// A RealSense D435 fit (axial, quadratic in depth; unverified) with Nguyen's lateral term.
+    D435,
+}
+
+impl NoiseModel {
+    /// The sensor model behind it; `None` (noise-free rendering) still needs a σ_s for fusion,
+    /// and gets Nguyen's.
+    pub fn sensor(self) -> &'static dyn crate::sensor::SensorModel {
+        match self {
+            NoiseModel::None | NoiseModel::Nguyen => &crate::sensor::Nguyen,
+            NoiseModel::D435 => &crate::sensor::D435,
+        }
+    }
 }
 
 /// The view planner's policy.
@@ -99,6 +112,8 @@ pub struct CameraConfig {
     pub max_range_m: f64,
     /// Sensor noise model.
     pub noise: NoiseModel,
+    /// Dropout probability per pixel = this × (1 − cos θ); 0 = none.
+    pub grazing_dropout: f64,
 }
 
 impl Default for CameraConfig {
@@ -110,6 +125,7 @@ impl Default for CameraConfig {
             min_range_m: 0.1,
             max_range_m: 2.0,
             noise: NoiseModel::Nguyen,
+            grazing_dropout: 0.5,
         }
     }
 }
@@ -375,7 +391,8 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("camera.vertical_fov_deg", "vertical field of view [deg] (peer: 55)"),
     ("camera.min_range_m", "nearest measurable depth [m]"),
     ("camera.max_range_m", "farthest measurable depth [m]"),
-    ("camera.noise", "sensor noise: \"none\" or \"nguyen\" (Nguyen et al. 2012 axial model)"),
+    ("camera.noise", "sensor noise: \"none\", \"nguyen\" (Nguyen et al. 2012: axial + lateral) or \"d435\" (RealSense D435 axial fit)"),
+    ("camera.grazing_dropout", "probability of a missing pixel = this × (1 − cos θ), θ the incidence angle (vcpd: 1; ours: 0.5)"),
     ("sim.clutter_objects", "objects in the clutter setup (paper: 4), 1..=8"),
     ("sim.workspace_side_m", "side of the square the objects are placed in [m] (peer: 0.3)"),
     ("sim.arm_max_linear_speed_m_s", "arm's camera speed limit [m/s]"),
@@ -541,6 +558,7 @@ impl Config {
         check_range("camera.vertical_fov_deg", cam.vertical_fov_deg, 10.0, 120.0)?;
         check_range("camera.min_range_m", cam.min_range_m, 0.01, 5.0)?;
         check_range("camera.max_range_m", cam.max_range_m, cam.min_range_m, 20.0)?;
+        check_range("camera.grazing_dropout", cam.grazing_dropout, 0.0, 1.0)?;
 
         let s = &self.sim;
         check_range("sim.clutter_objects", s.clutter_objects as f64, 1.0, 8.0)?;

@@ -1,8 +1,14 @@
-//! Sensor noise applied to rendered depth: the configured axial model at each pixel's depth and
-//! incidence angle, plus the hit object's extra surface noise σ_m (the τ of eq. 1).
+//! Sensor noise applied to rendered depth, per pixel, seeded:
 //!
-//! Lateral jitter and grazing-angle dropouts belong to the simulator issue and are not applied
-//! yet.
+//! 1. **Lateral**: the pixel reports the surface seen through a pixel displaced by Gaussian
+//!    jitter of the model's lateral σ_L (pixels, rounded to the nearest pixel): edges fray as
+//!    on a real structured-light camera.
+//! 2. **Dropout**: with probability `grazing_dropout`·(1 − cos θ) the pixel is missing (NaN),
+//!    θ the incidence angle of the surface it sees.
+//! 3. **Axial**: Gaussian depth noise of σ = √(σ_z(z, θ)² + σ_m²), σ_z from the sensor model
+//!    and σ_m the hit object's extra surface noise (the τ of eq. 1).
+//!
+//! Random numbers are drawn in a fixed order per pixel, so a seed gives the same image.
 
 use crate::render::{Camera, Hit};
 use nalgebra::Isometry3;
@@ -11,28 +17,62 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use shm_types::sensor::SensorModel;
 
-/// Adds noise to `depth` in place. `hits` are the noise-free hits of the same render; `sigma_m`
-/// gives each object's extra surface noise (m).
+/// What noise to apply.
+pub struct NoiseSettings<'a> {
+    /// Axial and lateral model.
+    pub sensor: &'a dyn SensorModel,
+    /// Dropout factor on (1 − cos θ).
+    pub grazing_dropout: f64,
+}
+
+/// Incidence angle (rad) of the ray of pixel (u, v) on `hit`'s surface.
+fn incidence(camera: &Camera, pose: &Isometry3<f64>, u: usize, v: usize, hit: &Hit) -> f64 {
+    let ray = (pose.rotation * camera.pixel_ray(u, v)).normalize();
+    (-ray.dot(&hit.normal)).clamp(-1.0, 1.0).acos()
+}
+
+/// Writes noisy depth into `depth` from the noise-free `hits` of the same render;
+/// `sigma_m` gives each object's extra surface noise (m).
 pub fn apply(
     camera: &Camera,
     camera_to_world: &Isometry3<f64>,
     hits: &[Option<Hit>],
     sigma_m: &dyn Fn(usize) -> f64,
-    sensor: &dyn SensorModel,
+    settings: &NoiseSettings,
     rng: &mut ChaCha8Rng,
     depth: &mut [f32],
 ) {
+    let (w, h) = (camera.width as i64, camera.height as i64);
     for v in 0..camera.height {
         for u in 0..camera.width {
             let i = v * camera.width + u;
-            let Some(hit) = hits[i] else { continue };
-            let ray = (camera_to_world.rotation * camera.pixel_ray(u, v)).normalize();
-            let theta = (-ray.dot(&hit.normal)).clamp(-1.0, 1.0).acos();
-            let axial = sensor.axial_sigma(hit.depth, theta);
-            let extra = hit.object.map_or(0.0, sigma_m);
-            let sigma = (axial * axial + extra * extra).sqrt();
-            let n: f64 = rng.sample(StandardNormal);
-            depth[i] = (hit.depth + sigma * n) as f32;
+            let (du, dv, drop, axial): (f64, f64, f64, f64) = (
+                rng.sample(StandardNormal),
+                rng.sample(StandardNormal),
+                rng.random(),
+                rng.sample(StandardNormal),
+            );
+            let Some(own) = hits[i] else {
+                depth[i] = f32::NAN;
+                continue;
+            };
+            let theta = incidence(camera, camera_to_world, u, v, &own);
+            let lateral = settings.sensor.lateral_sigma_px(own.depth, theta);
+            let su = (u as i64 + (du * lateral).round() as i64).clamp(0, w - 1) as usize;
+            let sv = (v as i64 + (dv * lateral).round() as i64).clamp(0, h - 1) as usize;
+            let Some(seen) = hits[sv * camera.width + su] else {
+                depth[i] = f32::NAN;
+                continue;
+            };
+            let theta = incidence(camera, camera_to_world, su, sv, &seen);
+            if drop < settings.grazing_dropout * (1.0 - theta.cos()) {
+                depth[i] = f32::NAN;
+                continue;
+            }
+            let sz = settings.sensor.axial_sigma(seen.depth, theta);
+            let extra = seen.object.map_or(0.0, sigma_m);
+            let sigma = (sz * sz + extra * extra).sqrt();
+            depth[i] = (seen.depth + sigma * axial) as f32;
         }
     }
 }

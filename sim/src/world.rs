@@ -10,7 +10,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shm_types::config::{Config, NoiseModel};
 use shm_types::pose::look_at;
-use shm_types::sensor::Nguyen;
 use shm_types::{
     EpisodeResult, Outcome, OutcomeReason, Pose, Rejections, Setup, MAX_SCENE_OBJECTS,
 };
@@ -48,6 +47,7 @@ pub struct World {
     /// Camera path length so far, m.
     pub distance: f64,
     noise: NoiseModel,
+    grazing_dropout: f64,
     noise_rng: ChaCha8Rng,
     hits: Vec<Option<Hit>>,
 }
@@ -112,6 +112,7 @@ impl World {
             time_ns: 0,
             distance: 0.0,
             noise: config.camera.noise,
+            grazing_dropout: config.camera.grazing_dropout,
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
             hits: vec![None; camera.width * camera.height],
         })
@@ -127,15 +128,19 @@ impl World {
             depth,
             Some(&mut self.hits),
         );
-        if self.noise == NoiseModel::Nguyen {
+        if self.noise != NoiseModel::None {
             let objects = &self.scene.objects;
             let sigma_m = |i: usize| objects[i].surface_noise;
+            let settings = noise::NoiseSettings {
+                sensor: self.noise.sensor(),
+                grazing_dropout: self.grazing_dropout,
+            };
             noise::apply(
                 &self.camera,
                 &pose,
                 &self.hits,
                 &sigma_m,
-                &Nguyen,
+                &settings,
                 &mut self.noise_rng,
                 depth,
             );
@@ -256,30 +261,23 @@ mod tests {
     }
 
     #[test]
-    fn noisy_depth_scatters_around_the_noise_free_render() {
+    fn noisy_depth_is_reproducible_per_seed_and_differs_from_the_clean_render() {
         let c = Config::default();
-        let mut w = World::new(&c, Setup::Clutter, 3, 1).unwrap();
-        let n = w.camera.width * w.camera.height;
-        let mut clean = vec![0.0; n];
+        let mut a = World::new(&c, Setup::Clutter, 3, 1).unwrap();
+        let mut b = World::new(&c, Setup::Clutter, 3, 2).unwrap();
+        let n = a.camera.width * a.camera.height;
+        let (mut da, mut db, mut clean) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        a.render_depth(&mut da);
+        b.render_depth(&mut db);
         render(
-            &w.camera,
-            &w.scene.objects,
-            &w.arm.camera_pose,
+            &a.camera,
+            &a.scene.objects,
+            &a.arm.camera_pose,
             &mut clean,
             None,
         );
-        let mut noisy = vec![0.0; n];
-        w.render_depth(&mut noisy);
-        let diffs: Vec<f64> = clean
-            .iter()
-            .zip(&noisy)
-            .filter(|(a, _)| a.is_finite())
-            .map(|(a, b)| (*b - *a) as f64)
-            .collect();
-        let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
-        let sd =
-            (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / diffs.len() as f64).sqrt();
-        assert!(mean.abs() < 2e-4, "mean {mean}");
-        assert!(sd > 1e-3 && sd < 5e-3, "sd {sd}");
+        assert!(da.iter().zip(&db).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let changed = da.iter().zip(&clean).filter(|(x, y)| x != y).count();
+        assert!(changed > n / 2, "{changed} of {n} pixels noisy");
     }
 }
