@@ -45,8 +45,15 @@ fn attribute<'a>(text: &'a str, tag: &str, name: &str) -> Option<&'a str> {
     Some(&element[at..at + element[at..].find('"')?])
 }
 
-/// What a URDF says about its collision mesh: (file name, scale), mass, lateral friction.
-fn read_urdf(text: &str) -> (Option<(String, Vector3<f64>)>, Option<f64>, Option<f64>) {
+/// What a URDF says: the collision mesh (file name, scale), mass, lateral friction.
+#[derive(Debug, Default)]
+struct UrdfValues {
+    mesh: Option<(String, Vector3<f64>)>,
+    mass: Option<f64>,
+    friction: Option<f64>,
+}
+
+fn read_urdf(text: &str) -> UrdfValues {
     let collision = text.find("<collision").map(|i| &text[i..]);
     let mesh = collision.and_then(|c| {
         let file = attribute(c, "mesh", "filename")?.to_string();
@@ -66,13 +73,21 @@ fn read_urdf(text: &str) -> (Option<(String, Vector3<f64>)>, Option<f64>, Option
         Some((file, scale))
     });
     let number = |tag: &str| attribute(text, tag, "value").and_then(|v| v.trim().parse().ok());
-    (mesh, number("mass"), number("lateral_friction"))
+    UrdfValues {
+        mesh,
+        mass: number("mass"),
+        friction: number("lateral_friction"),
+    }
 }
 
 /// Loads the mesh object in `dir`.
 pub fn load_mesh_folder(dir: &Path) -> Result<MeshObject, MeshError> {
     let urdf = std::fs::read_to_string(dir.join("model.urdf")).ok();
-    let (mesh, mass, friction) = urdf.as_deref().map(read_urdf).unwrap_or((None, None, None));
+    let UrdfValues {
+        mesh,
+        mass,
+        friction,
+    } = urdf.as_deref().map(read_urdf).unwrap_or_default();
     let (file, scale) =
         mesh.unwrap_or_else(|| ("collision_vhacd.obj".into(), Vector3::repeat(1.0)));
     let path = dir.join(file);
@@ -141,12 +156,12 @@ mod tests {
             <visual><geometry><mesh filename="v.obj" scale="2 2 2"/></geometry></visual>
             <collision><geometry><mesh filename="c.obj" scale="0.7 0.7 0.8"/></geometry></collision>
             </link></robot>"#;
-        let (mesh, mass, friction) = read_urdf(text);
-        let (file, scale) = mesh.unwrap();
+        let values = read_urdf(text);
+        let (file, scale) = values.mesh.unwrap();
         assert_eq!(file, "c.obj");
         assert_eq!(scale, Vector3::new(0.7, 0.7, 0.8));
-        assert_eq!(mass, Some(0.404));
-        assert_eq!(friction, Some(0.5));
+        assert_eq!(values.mass, Some(0.404));
+        assert_eq!(values.friction, Some(0.5));
     }
 
     #[test]

@@ -206,7 +206,6 @@ impl SceneObject {
             friction: self.friction,
             surface_noise: self.surface_noise,
             mesh_path,
-            ..ObjectRecord::default()
         }
     }
 }

@@ -214,3 +214,24 @@ fn a_clutter_episode_explores_several_views_and_the_box_entropy_falls() {
     let distance = r["distance_m"].as_f64().unwrap();
     assert!(distance > 0.1 && distance < 0.65, "distance {distance}");
 }
+
+#[test]
+fn a_single_episode_runs_with_a_ycb_mesh_and_with_a_builtin_object() {
+    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb");
+    let ycb = ycb.to_str().unwrap();
+    for (args, kind) in [(vec!["--objects", ycb], "mesh"), (vec![], "builtin")] {
+        let mut all = vec!["demo", "--setup", "single", "--seed", "5", "--quiet"];
+        all.extend(args);
+        let mut run = Launch::start(&all, &small_config(5, ""));
+        assert!(run.finish(EPISODE_TIMEOUT).success());
+        let r = run.json("result.json");
+        assert_eq!(r["setup"], "single");
+        assert_eq!(r["reason"], "max_views", "{r}");
+        let object = &r["scene"]["objects"][0];
+        assert_eq!(object["kind"], kind, "{object}");
+        assert!(object["mass_kg"].as_f64().unwrap() > 0.0);
+        if kind == "mesh" {
+            assert!(object["mesh_path"].as_str().unwrap().contains("ycb"));
+        }
+    }
+}
