@@ -2,36 +2,22 @@
 //! observed and whose distance estimates have opposite signs (μ̂₁·μ̂₂ < 0).
 
 use shm_types::grid::Voxel;
+use shm_types::map_view::{MapView, VoxelRange};
 use shm_types::MapGeometry;
 
 /// Counts the crossings along +x, +y and +z whose first voxel's centre lies inside the target
 /// box. `voxels` is the map's flat block-ordered voxel slice.
 pub fn count_surface_crossings(geometry: &MapGeometry, voxels: &[Voxel]) -> u32 {
-    let Some(layout) = geometry.layout() else {
+    let Some(map) = MapView::new(geometry, voxels) else {
         return 0;
     };
-    if voxels.len() < layout.voxel_count() {
-        return 0;
-    }
-    let n = layout.side();
-    let to_index = |w: f64, axis: usize| {
-        ((w - geometry.origin[axis]) / geometry.voxel_size - 0.5)
-            .ceil()
-            .max(0.0) as usize
-    };
-    let lo: [usize; 3] = core::array::from_fn(|a| to_index(geometry.target_min[a], a).min(n));
-    let hi: [usize; 3] = core::array::from_fn(|a| {
-        (((geometry.target_max[a] - geometry.origin[a]) / geometry.voxel_size - 0.5)
-            .floor()
-            .max(-1.0)
-            + 1.0)
-            .min(n as f64) as usize
-    });
+    let n = map.side();
+    let VoxelRange { lo, hi } = map.target_range();
     let mut count = 0;
     for z in lo[2]..hi[2] {
         for y in lo[1]..hi[1] {
             for x in lo[0]..hi[0] {
-                let a = &voxels[layout.flat_index(x, y, z)];
+                let a = map.voxel(x, y, z);
                 if !a.is_observed() {
                     continue;
                 }
@@ -40,7 +26,7 @@ pub fn count_surface_crossings(geometry: &MapGeometry, voxels: &[Voxel]) -> u32 
                     if nx >= n || ny >= n || nz >= n {
                         continue;
                     }
-                    let b = &voxels[layout.flat_index(nx, ny, nz)];
+                    let b = map.voxel(nx, ny, nz);
                     if b.is_observed() && a.mu * b.mu < 0.0 {
                         count += 1;
                     }
