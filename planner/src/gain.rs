@@ -81,8 +81,41 @@ pub struct GainEvaluator {
 
 /// A voxel's entropy in nats, with `unit2` the squared length unit.
 #[inline]
-pub(crate) fn entropy(variance_m2: f64, unit2: f64) -> f64 {
+fn entropy(variance_m2: f64, unit2: f64) -> f64 {
     0.5 * (2.0 * core::f64::consts::PI * core::f64::consts::E * variance_m2 / unit2).ln_1p()
+}
+
+/// The entropy rule of the visible set for one voxel: `None` for free space, the prior entropy
+/// for an unobserved voxel, H(1/W) otherwise.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct VoxelEntropy {
+    free_mu: f32,
+    unit2: f64,
+    prior: f64,
+}
+
+impl VoxelEntropy {
+    /// The rule for a map of truncation `truncation`.
+    pub(crate) fn new(params: &GainParams, truncation: f64) -> Self {
+        let unit2 = params.entropy_unit_m * params.entropy_unit_m;
+        Self {
+            free_mu: (params.free_space_margin * truncation) as f32,
+            unit2,
+            prior: entropy(params.unobserved_std_m.powi(2), unit2),
+        }
+    }
+
+    /// The voxel's entropy, or `None` if it is free space.
+    #[inline]
+    pub(crate) fn of(&self, voxel: &Voxel) -> Option<f64> {
+        if !voxel.is_observed() {
+            Some(self.prior)
+        } else if voxel.mu < self.free_mu {
+            Some(entropy(1.0 / voxel.weight as f64, self.unit2))
+        } else {
+            None
+        }
+    }
 }
 
 impl GainEvaluator {
@@ -113,9 +146,7 @@ impl GainEvaluator {
         let box_lo = map.to_grid(g.target_min);
         let box_hi = map.to_grid(g.target_max);
         let grid_hi = [side as f64; 3];
-        let free_mu = (params.free_space_margin * g.truncation) as f32;
-        let unit2 = params.entropy_unit_m * params.entropy_unit_m;
-        let prior_h = entropy(params.unobserved_std_m.powi(2), unit2);
+        let rule = VoxelEntropy::new(params, g.truncation);
         let origin = map.to_grid(pose.translation.vector.into());
 
         let (w, h) = (params.ray_width, params.ray_height);
@@ -148,15 +179,12 @@ impl GainEvaluator {
                     let in_box = box_range.contains(p);
                     match kind {
                         GainKind::AverageEntropy | GainKind::SummedEntropy => {
-                            let counts = !observed || voxel.mu < free_mu;
-                            if in_box && counts && self.stamps[i] != view {
-                                self.stamps[i] = view;
-                                out.voxels += 1;
-                                sum += if observed {
-                                    entropy(1.0 / voxel.weight as f64, unit2)
-                                } else {
-                                    prior_h
-                                };
+                            if in_box && self.stamps[i] != view {
+                                if let Some(h) = rule.of(voxel) {
+                                    self.stamps[i] = view;
+                                    out.voxels += 1;
+                                    sum += h;
+                                }
                             }
                             if surface || (in_box && !observed) {
                                 return ControlFlow::Break(());

@@ -194,22 +194,15 @@ impl NextBestView {
 /// [`crate::gain`] applied to the whole box, without occlusion).
 pub fn box_entropy(map: &MapView, params: &GainParams) -> f64 {
     let range = map.target_range();
-    let free_mu = (params.free_space_margin * map.geometry().truncation) as f32;
-    let unit2 = params.entropy_unit_m * params.entropy_unit_m;
-    let prior = crate::gain::entropy(params.unobserved_std_m.powi(2), unit2);
+    let rule = crate::gain::VoxelEntropy::new(params, map.geometry().truncation);
     let (mut sum, mut count) = (0.0, 0u32);
     for z in range.lo[2]..range.hi[2] {
         for y in range.lo[1]..range.hi[1] {
             for x in range.lo[0]..range.hi[0] {
-                let v = map.voxel(x, y, z);
-                if !v.is_observed() {
-                    sum += prior;
-                } else if v.mu < free_mu {
-                    sum += crate::gain::entropy(1.0 / v.weight as f64, unit2);
-                } else {
-                    continue;
+                if let Some(h) = rule.of(map.voxel(x, y, z)) {
+                    sum += h;
+                    count += 1;
                 }
-                count += 1;
             }
         }
     }
