@@ -7,6 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+mod physics;
+pub use physics::{FrictionCombine, PhysicsConfig, PhysicsPreset};
+
 /// How time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -352,6 +355,8 @@ pub struct Config {
     pub grasper: GrasperConfig,
     /// Velocity control.
     pub controller: ControllerConfig,
+    /// Grasp physics of the simulator.
+    pub physics: PhysicsConfig,
 }
 
 /// A configuration that cannot be used, naming the key.
@@ -439,6 +444,23 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("controller.lock_memory", "real time: mlockall the controller; warns when not permitted"),
     ("controller.sched_fifo_priority", "real time: SCHED_FIFO priority, 0 = normal scheduling; warns when not permitted"),
     ("controller.cpu", "real time: CPU to pin the control thread to, -1 = none"),
+    ("physics.preset", "\"pcag\" (objects' own friction, pads 1.0, 20 N) or \"paper\" (objects 0.2, fingers 0.5, 10 N); keys given explicitly override it"),
+    ("physics.friction_combine", "how object and finger friction combine: \"multiply\" (PyBullet), \"average\" (rapier's default), \"min\", \"max\""),
+    ("physics.finger_friction", "friction coefficient of the finger pads (paper: 0.5)"),
+    ("physics.override_object_friction", "give every object `object_friction` instead of its own (paper: true)"),
+    ("physics.object_friction", "object friction when overridden (paper: 0.2)"),
+    ("physics.finger_force_n", "squeezing force per finger [N] (paper: 10)"),
+    ("physics.mass_scale", "factor on every object's mass (from its density or URDF)"),
+    ("physics.finger_mass_kg", "mass of one finger [kg]"),
+    ("physics.step_rate_hz", "physics steps per second [Hz] (PyBullet: 240)"),
+    ("physics.substeps", "solver substeps per step, 1..=16"),
+    ("physics.inner_iterations", "solver iterations per substep, 1..=16 (1 lets cylinders squeeze out)"),
+    ("physics.length_unit_m", "rapier's length unit [m]: scales allowed penetration and prediction distance"),
+    ("physics.contact_frequency_hz", "natural frequency of contact softness [Hz] (rapier's 30 lets fingers sink 7 mm)"),
+    ("physics.contact_recycling", "rapier's contact recycling (froze finger–cylinder contacts: off)"),
+    ("physics.closing_speed_m_s", "closing speed of each finger [m/s]"),
+    ("physics.contact_tolerance_m", "a contact closer than this counts as touching [m]"),
+    ("physics.success_rise_m", "success: the target rose at least this much and both fingers still hold it [m]"),
 ];
 
 fn bad(key: &str, message: impl Into<String>) -> ConfigError {
@@ -459,7 +481,13 @@ fn check_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
 impl Config {
     /// Parses TOML text and validates it. Keys left out take their defaults.
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|e| {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e: toml::de::Error| ConfigError {
+                key: String::new(),
+                message: e.to_string().trim().to_string(),
+            })?;
+        physics::apply_preset(&mut table).map_err(|m| bad("physics.preset", m))?;
+        let config: Config = table.try_into().map_err(|e: toml::de::Error| {
             let message = e.message().to_string();
             // toml names the unknown key in the message; report it as the key too.
             let key = message
@@ -733,6 +761,35 @@ impl Config {
             99.0,
         )?;
         check_range("controller.cpu", k.cpu as f64, -1.0, 1023.0)?;
+        let p = &self.physics;
+        check_range("physics.finger_friction", p.finger_friction, 0.0, 10.0)?;
+        check_range("physics.object_friction", p.object_friction, 0.0, 10.0)?;
+        check_range("physics.finger_force_n", p.finger_force_n, 0.1, 1000.0)?;
+        check_range("physics.mass_scale", p.mass_scale, 0.001, 1000.0)?;
+        check_range("physics.finger_mass_kg", p.finger_mass_kg, 0.001, 10.0)?;
+        check_range("physics.step_rate_hz", p.step_rate_hz, 60.0, 10_000.0)?;
+        check_range("physics.substeps", p.substeps as f64, 1.0, 16.0)?;
+        check_range(
+            "physics.inner_iterations",
+            p.inner_iterations as f64,
+            1.0,
+            16.0,
+        )?;
+        check_range("physics.length_unit_m", p.length_unit_m, 0.001, 10.0)?;
+        check_range(
+            "physics.contact_frequency_hz",
+            p.contact_frequency_hz,
+            1.0,
+            10_000.0,
+        )?;
+        check_range("physics.closing_speed_m_s", p.closing_speed_m_s, 0.001, 1.0)?;
+        check_range(
+            "physics.contact_tolerance_m",
+            p.contact_tolerance_m,
+            0.0,
+            0.01,
+        )?;
+        check_range("physics.success_rise_m", p.success_rise_m, 0.001, 1.0)?;
         Ok(())
     }
 
@@ -816,6 +873,22 @@ mod tests {
     fn printed_defaults_parse_back_to_the_defaults() {
         let text = Config::default().documented_toml();
         assert_eq!(Config::from_toml_str(&text).unwrap(), Config::default());
+    }
+
+    #[test]
+    fn the_paper_preset_is_the_base_and_explicit_keys_override_it() {
+        let paper = Config::from_toml_str("[physics]\npreset = \"paper\"\n").unwrap();
+        assert_eq!(paper.physics, PhysicsConfig::preset(PhysicsPreset::Paper));
+        // Under the paper's values, 2·μ·F/g is 0.2 kg (NOTES §7).
+        let mu = paper.physics.effective_friction(0.9);
+        assert!((mu - 0.1).abs() < 1e-12);
+        assert!((paper.physics.liftable_mass_kg(mu) - 0.2039).abs() < 1e-3);
+        let mixed = Config::from_toml_str("[physics]\npreset = \"paper\"\nfinger_force_n = 30.0\n")
+            .unwrap();
+        assert_eq!(mixed.physics.finger_force_n, 30.0);
+        assert_eq!(mixed.physics.object_friction, 0.2);
+        let err = Config::from_toml_str("[physics]\npreset = \"pybullet\"\n").unwrap_err();
+        assert_eq!(err.key, "physics.preset");
     }
 
     #[test]

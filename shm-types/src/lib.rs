@@ -9,6 +9,7 @@
 
 pub mod config;
 pub mod grid;
+pub mod hand;
 pub mod ipc;
 pub mod latency;
 pub mod map_view;

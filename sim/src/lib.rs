@@ -15,6 +15,7 @@ pub mod arm;
 pub mod convex;
 pub mod mesh;
 pub mod noise;
+pub mod physics;
 pub mod procedural;
 pub mod process;
 pub mod render;

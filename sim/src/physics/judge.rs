@@ -1,0 +1,102 @@
+//! The outcome rules of a grasp, applied to a [`GraspWorld`] as the grasp goes on.
+//!
+//! - Collision on approach: the palm or a finger touches anything (table or object) at the
+//!   pre-grasp pose or on the way to the grasp pose, before closing.
+//! - No contact: the fingers closed without touching any object.
+//! - Held (success): after the lift the target has risen by `success_rise_m` and both fingers
+//!   still touch it.
+//! - Wrong object: another object is held instead, or the fingers closed on other objects only.
+//! - Slipped: a finger touched the target while closing but it is not held after the lift (it
+//!   slid out of the fingers, was squeezed out, or fell).
+
+use super::engine::{Body, GraspWorld};
+use shm_types::config::PhysicsConfig;
+use shm_types::{Outcome, OutcomeReason};
+
+/// A decided grasp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    /// Success or failure.
+    pub outcome: Outcome,
+    /// Why.
+    pub reason: OutcomeReason,
+    /// How far the target rose, m.
+    pub target_rise: f64,
+}
+
+/// Follows one grasp and decides it.
+#[derive(Debug, Clone)]
+pub struct Judge {
+    target: usize,
+    touched_at_close: Vec<Body>,
+}
+
+impl Judge {
+    /// A judge for a grasp on object `target`.
+    pub fn new(target: usize) -> Self {
+        Self {
+            target,
+            touched_at_close: Vec::new(),
+        }
+    }
+
+    fn fail(&self, w: &GraspWorld, reason: OutcomeReason) -> Verdict {
+        Verdict {
+            outcome: Outcome::Failure,
+            reason,
+            target_rise: w.rise(self.target),
+        }
+    }
+
+    /// Before closing (pre-grasp and approach): a collision verdict once the hand touches
+    /// anything.
+    pub fn approach(&self, w: &GraspWorld) -> Option<Verdict> {
+        (!w.hand_contacts().is_empty()).then(|| self.fail(w, OutcomeReason::CollisionOnApproach))
+    }
+
+    /// Once the fingers have stopped: records the objects they touched while closing or touch
+    /// now; a no-contact verdict when there are none.
+    pub fn closed(&mut self, w: &GraspWorld) -> Option<Verdict> {
+        let [a, b] = w.finger_contacts();
+        self.touched_at_close = w
+            .closing_contacts()
+            .iter()
+            .copied()
+            .chain(a)
+            .chain(b)
+            .filter(|b| matches!(b, Body::Object(_)))
+            .collect();
+        self.touched_at_close
+            .is_empty()
+            .then(|| self.fail(w, OutcomeReason::NoContact))
+    }
+
+    /// After the lift and hold: the final verdict.
+    pub fn lifted(&self, w: &GraspWorld, cfg: &PhysicsConfig) -> Verdict {
+        let [a, b] = w.finger_contacts();
+        let held = |i: usize| {
+            let o = Body::Object(i);
+            a.contains(&o) && b.contains(&o) && w.rise(i) >= cfg.success_rise_m
+        };
+        if held(self.target) {
+            return Verdict {
+                outcome: Outcome::Success,
+                reason: OutcomeReason::Held,
+                target_rise: w.rise(self.target),
+            };
+        }
+        let other_held = a
+            .iter()
+            .any(|b| matches!(*b, Body::Object(i) if i != self.target && held(i)));
+        let reason = if other_held {
+            OutcomeReason::WrongObject
+        } else if self.touched_at_close.contains(&Body::Object(self.target)) {
+            OutcomeReason::Slipped
+        } else if self.touched_at_close.is_empty() {
+            OutcomeReason::NoContact
+        } else {
+            OutcomeReason::WrongObject
+        };
+        self.fail(w, reason)
+    }
+}
