@@ -23,8 +23,11 @@ const SIGMA_M: f64 = 0.003;
 
 #[test]
 fn surface_noise_is_learned_per_voxel() {
-    let mut config = IntegratorConfig::default();
-    config.v0 = 100.0; // mm⁴: a weak prior (Table I: 0.0375)
+    // v0 in mm⁴: a weak prior (Table I: 0.0375).
+    let config = IntegratorConfig {
+        v0: 100.0,
+        ..IntegratorConfig::default()
+    };
     let k = Intrinsics::from_vertical_fov(W as u32, H as u32, 55f64.to_radians());
     // The plane z = 0.05 seen from straight above; x < 0 is the noisy half.
     let height = 0.05;

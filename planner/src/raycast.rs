@@ -113,7 +113,7 @@ mod tests {
     fn a_diagonal_ray_visits_face_connected_voxels_that_it_really_crosses() {
         let origin = [-1.0, 0.3, 0.2];
         let d = [1.0, 0.7, 0.45];
-        let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64;
+        let norm: f64 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let dir = d.map(|x| x / norm.sqrt());
         let v = collect(origin, dir, 16);
         assert!(v.len() > 16);

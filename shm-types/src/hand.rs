@@ -90,7 +90,7 @@ mod tests {
         let g = finger(0.06, -1.0);
         assert!((g.centre[1] + g.half[1] + 0.03).abs() < 1e-12);
         // The palm ends behind the TCP.
-        assert!(PALM.centre[2] + PALM.half[2] < -0.03);
+        const { assert!(PALM.centre[2] + PALM.half[2] < -0.03) };
     }
 
     #[test]

@@ -69,31 +69,6 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn one_policy_frame_per_period_even_with_several_frames_in_it() {
-        let period = period_ns(5.0);
-        let camera = period_ns(15.0); // 3 frames a period
-        let mut clock = PolicyClock::new(period);
-        let flags: Vec<bool> = (0..9).map(|i| clock.is_policy_frame(i * camera)).collect();
-        assert_eq!(
-            flags,
-            [true, false, false, true, false, false, true, false, false]
-        );
-    }
-
-    #[test]
-    fn a_skipped_period_still_starts_a_new_one() {
-        let mut clock = PolicyClock::new(100);
-        assert!(clock.is_policy_frame(10));
-        assert!(clock.is_policy_frame(350));
-        assert!(!clock.is_policy_frame(399));
-    }
-}
-
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, so periodic loops do not
 /// drift); returns early on a signal.
 pub fn sleep_until_mono_ns(deadline_ns: u64) {
@@ -118,5 +93,30 @@ pub fn set_minimal_timer_slack() {
     // SAFETY: prctl with integer arguments.
     unsafe {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_policy_frame_per_period_even_with_several_frames_in_it() {
+        let period = period_ns(5.0);
+        let camera = period_ns(15.0); // 3 frames a period
+        let mut clock = PolicyClock::new(period);
+        let flags: Vec<bool> = (0..9).map(|i| clock.is_policy_frame(i * camera)).collect();
+        assert_eq!(
+            flags,
+            [true, false, false, true, false, false, true, false, false]
+        );
+    }
+
+    #[test]
+    fn a_skipped_period_still_starts_a_new_one() {
+        let mut clock = PolicyClock::new(100);
+        assert!(clock.is_policy_frame(10));
+        assert!(clock.is_policy_frame(350));
+        assert!(!clock.is_policy_frame(399));
     }
 }

@@ -111,7 +111,7 @@ fn map_snapshot_layout_holds_80_cubed_voxels_in_blocks() {
         rejections: Rejections,
         blocks: [VoxelBlock; MAX_BLOCKS],
     });
-    assert!(MAX_BLOCKS * BLOCK_VOXELS >= 80 * 80 * 80);
+    const { assert!(MAX_BLOCKS * BLOCK_VOXELS >= 80 * 80 * 80) };
     assert!(size > 8_192_000 && size < 8_200_000, "size {size}");
     assert_eq!(align_of::<MapSnapshot>(), 8);
 }
