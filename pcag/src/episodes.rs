@@ -197,6 +197,7 @@ fn run_with_prefix(
             pids.join(" "),
             plan.config.clock.mode
         );
+        println!("{}", plan.config.physics.summary());
     }
     write_json(
         &out.join("processes.json"),

@@ -82,6 +82,7 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
             "grasper": rejections_json(&r.grasper_rejections),
             "controller": rejections_json(&r.controller_rejections),
         },
+        "physics": config.physics.summary(),
         "settings": serde_json::to_value(config).expect("the configuration serialises"),
     })
 }

@@ -8,11 +8,14 @@
 //! - [`render`]: a pinhole depth camera rendered by raycasting the scene.
 //! - [`noise`]: the sensor noise applied to rendered depth.
 //! - [`arm`]: the free-flying eye-in-hand camera that follows velocity commands within limits.
+//! - [`physics`]: grasp physics (rapier3d) and the outcome rules.
+//! - [`execution`]: the physics following the controller through a grasp in an episode.
 //! - [`world`]: one episode's world: scene, arm, camera, and the result record.
 //! - [`process`]: the sim process (lockstep and real-time loops).
 
 pub mod arm;
 pub mod convex;
+pub mod execution;
 pub mod mesh;
 pub mod noise;
 pub mod physics;

@@ -10,6 +10,7 @@
 //! function of configuration and seed. In **real time** it follows the wall clock with absolute
 //! sleeps, waits for nobody, and uses the newest command.
 
+use crate::execution::GripperInput;
 use crate::world::World;
 use nalgebra::Vector3;
 use shm_types::config::{Config, Mode};
@@ -132,6 +133,10 @@ struct Observed {
     last_cmd: Option<TwistCmd>,
     sim_rejections: Rejections,
     gripper_opening: f64,
+    /// A gripper close command not yet applied: its force per finger, N.
+    close_request: Option<f64>,
+    /// World time and camera path when the controller stopped exploring.
+    decision: Option<(u64, f64)>,
     /// The policy frame whose plans' counters are recorded (lockstep), or `POLICY_SEQ_ANY`.
     awaiting: u64,
     integrator_rejections: Rejections,
@@ -171,10 +176,17 @@ impl Observed {
             if g.header.episode != episode {
                 continue;
             }
-            if !(g.width.is_finite() && g.force.is_finite()) {
+            let open = g.action == GripperAction::Open as u32;
+            let close = g.action == GripperAction::Close as u32;
+            let valid = g.width.is_finite()
+                && g.force.is_finite()
+                && (open && g.width >= 0.0 || close && g.force > 0.0);
+            if !valid {
                 self.sim_rejections.reject(RejectKind::NonFiniteCommand);
-            } else if g.action == GripperAction::Open as u32 {
-                self.gripper_opening = g.width.clamp(0.0, 0.08);
+            } else if open {
+                self.gripper_opening = g.width.min(shm_types::hand::MAX_OPENING);
+            } else {
+                self.close_request = Some(g.force);
             }
         }
         Ok(())
@@ -214,6 +226,7 @@ fn run_episode(
 
     let mut obs = Observed {
         awaiting: if lockstep { 0 } else { POLICY_SEQ_ANY },
+        gripper_opening: shm_types::hand::MAX_OPENING,
         ..Observed::default()
     };
     let mut frame_seq = 0u64;
@@ -315,14 +328,8 @@ fn run_episode(
         // Robot state and the controller's command.
         state_seq += 1;
         let round_trip_start = monotonic_ns();
-        publish_state(
-            ports,
-            &world,
-            episode,
-            state_seq,
-            policy_seq,
-            obs.gripper_opening,
-        )?;
+        let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
+        publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
         let cmd = if lockstep {
             let mut last_send = round_trip_start;
             loop {
@@ -344,14 +351,7 @@ fn run_episode(
                 }
                 if now - last_send > reply_timeout.as_nanos() as u64 {
                     obs.sim_rejections.timeouts += 1;
-                    publish_state(
-                        ports,
-                        &world,
-                        episode,
-                        state_seq,
-                        policy_seq,
-                        obs.gripper_opening,
-                    )?;
+                    publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
                     last_send = now;
                 }
                 ports.twists.wait(MAX_WAIT);
@@ -392,26 +392,31 @@ fn run_episode(
         step += 1;
         latency.record_since(STEP, step_start);
 
-        match ControllerPhase::from_u32(cmd.phase) {
-            Some(ControllerPhase::Aborted) => {
-                break (
-                    Outcome::Aborted,
-                    OutcomeReason::MaxViews,
-                    world.time_ns,
-                    world.distance,
-                );
+        let phase = ControllerPhase::from_u32(cmd.phase);
+        if phase == Some(ControllerPhase::Aborted) {
+            break (
+                Outcome::Aborted,
+                OutcomeReason::MaxViews,
+                world.time_ns,
+                world.distance,
+            );
+        }
+        if let Some(phase) = phase {
+            let executing = !matches!(
+                phase,
+                ControllerPhase::Idle | ControllerPhase::Explore | ControllerPhase::SafetyStop
+            );
+            if executing && obs.decision.is_none() {
+                obs.decision = Some((world.time_ns, world.distance));
             }
-            Some(ControllerPhase::Executed) => {
-                // Grasp physics arrives with the simulator issue; until then an executed grasp
-                // cannot be judged and is reported as a failure without contact.
-                break (
-                    Outcome::Failure,
-                    OutcomeReason::NoContact,
-                    world.time_ns,
-                    world.distance,
-                );
+            let input = GripperInput {
+                opening: obs.gripper_opening,
+                close: obs.close_request.take(),
+            };
+            if let Some(v) = world.execute(phase, input) {
+                let (t, d) = obs.decision.unwrap_or((world.time_ns, world.distance));
+                break (v.outcome, v.reason, t, d);
             }
-            _ => {}
         }
         if world.time_ns >= max_time_ns {
             break (
@@ -499,6 +504,8 @@ fn publish_result(
         r.planner_rejections = obs.planner_rejections;
         r.grasper_rejections = obs.grasper_rejections;
         r.exploration = obs.exploration;
+        r.grasp = world.execution.grasp;
+        r.grasp.probability = prob;
         r.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())

@@ -2,7 +2,9 @@
 //! what happened (path length, decision time) that becomes the EpisodeResult.
 
 use crate::arm::{Arm, ArmLimits};
+use crate::execution::{Execution, GripperInput};
 use crate::noise;
+use crate::physics::Verdict;
 use crate::render::{render, visible_pixels, Camera, Hit};
 use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
 use nalgebra::{Isometry3, Vector3};
@@ -10,9 +12,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use shm_types::config::{Config, NoiseModel};
 use shm_types::pose::look_at;
-use shm_types::{
-    EpisodeResult, Outcome, OutcomeReason, Pose, Rejections, Setup, MAX_SCENE_OBJECTS,
-};
+use shm_types::{EpisodeResult, Outcome, OutcomeReason, Rejections, Setup, MAX_SCENE_OBJECTS};
 
 /// Where the start view looks: the centre of the object square, a little above the table.
 pub const WORKSPACE_CENTRE: [f64; 3] = [0.0, 0.0, 0.05];
@@ -46,6 +46,8 @@ pub struct World {
     pub time_ns: u64,
     /// Camera path length so far, m.
     pub distance: f64,
+    /// The grasp execution (physics once the controller leaves exploration).
+    pub execution: Execution,
     noise: NoiseModel,
     grazing_dropout: f64,
     noise_rng: ChaCha8Rng,
@@ -111,6 +113,7 @@ impl World {
             arm: Arm::new(camera_pose, ArmLimits::from_config(&config.sim)),
             time_ns: 0,
             distance: 0.0,
+            execution: Execution::new(&config.physics),
             noise: config.camera.noise,
             grazing_dropout: config.camera.grazing_dropout,
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
@@ -147,6 +150,18 @@ impl World {
         }
     }
 
+    /// Applies the controller's phase and gripper commands to the grasp physics after a step;
+    /// the verdict once the grasp is decided.
+    pub fn execute(
+        &mut self,
+        phase: shm_types::ControllerPhase,
+        gripper: GripperInput,
+    ) -> Option<Verdict> {
+        let hand = self.arm.hand_pose();
+        let t = self.time_ns as f64 * 1e-9;
+        self.execution.tick(&self.scene, phase, hand, gripper, t)
+    }
+
     /// Advances the arm by one control period with the commanded twist.
     pub fn step(&mut self, linear: Vector3<f64>, angular: Vector3<f64>, dt_ns: u64) {
         self.distance += self.arm.step(linear, angular, dt_ns as f64 * 1e-9);
@@ -177,7 +192,6 @@ impl World {
         r.search_time_s = decision.0 as f64 * 1e-9;
         r.distance_m = decision.1;
         r.grasp_probability = grasp_probability;
-        r.grasp.hand_pose = Pose::IDENTITY;
         r.object_count = self.scene.objects.len() as u32;
         r.target_index = self.scene.target as u32;
         for (i, o) in self.scene.objects.iter().enumerate() {

@@ -1,9 +1,9 @@
 //! Grasp physics against cases whose answer is known from mechanics.
 
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 use shm_types::config::{PhysicsConfig, PhysicsPreset};
 use shm_types::{Outcome, OutcomeReason};
-use sim::physics::{run_grasp, GraspAttempt, GraspReport, TrialMotion};
+use sim::physics::{grasp_frame, run_grasp, GraspAttempt, GraspReport, TrialMotion};
 use sim::scene::{Scene, SceneObject, Shape};
 
 fn upright(shape: Shape, x: f64, y: f64, mass: f64, friction: f64) -> SceneObject {
@@ -30,26 +30,8 @@ fn light_box(mass: f64) -> SceneObject {
     )
 }
 
-/// A grasp frame with approach `z` and closing `y` (world), at `at`.
-fn grasp_frame(at: Vector3<f64>, approach: Vector3<f64>, closing: Vector3<f64>) -> Isometry3<f64> {
-    let z = approach.normalize();
-    let y = closing.normalize();
-    let x = y.cross(&z);
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(
-        Translation3::from(at),
-        UnitQuaternion::from_rotation_matrix(&r),
-    )
-}
-
-/// A top-down grasp closing along world x, `depth` below the top of `o`.
 fn top_grasp(o: &SceneObject, offset: Vector3<f64>, depth: f64) -> GraspAttempt {
-    let top = o.pose.translation.vector.z + o.shape.half_height();
-    let at = Vector3::new(o.pose.translation.x, o.pose.translation.y, top - depth) + offset;
-    GraspAttempt {
-        pose: grasp_frame(at, -Vector3::z(), Vector3::x()),
-        opening: 0.08,
-    }
+    GraspAttempt::top_down(o, offset, depth)
 }
 
 fn grasp(

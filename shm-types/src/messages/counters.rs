@@ -14,7 +14,7 @@ pub enum RejectKind {
     StaleSequence = 3,
     /// A message from another episode than the current one.
     WrongEpisode = 4,
-    /// A command with a non-finite value.
+    /// A command with a non-finite or out-of-range value (or an unknown action).
     NonFiniteCommand = 5,
     /// A message whose declared counts exceed the capacity.
     BadCount = 6,
