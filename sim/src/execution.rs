@@ -98,3 +98,87 @@ impl Execution {
         .or_else(|| (phase == Executed).then(|| judge.lifted(w, &self.cfg)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::GraspAttempt;
+    use crate::scene::{SceneObject, Shape};
+    use nalgebra::{Translation3, Vector3};
+    use shm_types::{Outcome, OutcomeReason};
+
+    /// The controller's sequence at 500 Hz: pre-grasp, approach, close, lift, executed.
+    fn run(scene: &Scene, attempt: &GraspAttempt) -> (Option<Verdict>, ExecutedGrasp) {
+        let mut ex = Execution::new(&PhysicsConfig::default());
+        let dt = 0.002;
+        let approach = attempt.pose.rotation * Vector3::z();
+        let mut t = 0.0;
+        let mut tick = |phase, pose, close: Option<f64>, t: &mut f64| {
+            *t += dt;
+            let input = GripperInput {
+                opening: 0.08,
+                close,
+            };
+            ex.tick(scene, phase, pose, input, *t)
+        };
+        for k in 0..=600 {
+            let back = 0.06 * (1.0 - k as f64 / 600.0);
+            let pose = Translation3::from(-approach * back) * attempt.pose;
+            let phase = if k == 0 {
+                ControllerPhase::PreGrasp
+            } else {
+                ControllerPhase::Approach
+            };
+            if let Some(v) = tick(phase, pose, None, &mut t) {
+                return (Some(v), ex.grasp);
+            }
+        }
+        tick(ControllerPhase::Close, attempt.pose, Some(20.0), &mut t);
+        for _ in 0..500 {
+            tick(ControllerPhase::Close, attempt.pose, None, &mut t);
+        }
+        for k in 0..=1000 {
+            let pose = Translation3::new(0.0, 0.0, 0.1 * k as f64 / 1000.0) * attempt.pose;
+            if let Some(v) = tick(ControllerPhase::Lift, pose, None, &mut t) {
+                return (Some(v), ex.grasp);
+            }
+        }
+        let top = Translation3::new(0.0, 0.0, 0.1) * attempt.pose;
+        (tick(ControllerPhase::Executed, top, None, &mut t), ex.grasp)
+    }
+
+    #[test]
+    fn the_physics_follows_the_controllers_phases_to_a_held_grasp() {
+        let shape = Shape::Box {
+            half: Vector3::new(0.025, 0.04, 0.05),
+        };
+        let o = SceneObject {
+            shape,
+            pose: Isometry3::translation(0.05, -0.02, 0.05),
+            mass: 0.3,
+            friction: 0.5,
+            surface_noise: 0.0,
+        };
+        let scene = Scene {
+            objects: vec![o.clone()],
+            target: 0,
+        };
+        let attempt = GraspAttempt::top_down(&o, Vector3::zeros(), 0.03);
+        let (v, grasp) = run(&scene, &attempt);
+        let v = v.expect("decided at Executed");
+        assert_eq!(
+            (v.outcome, v.reason),
+            (Outcome::Success, OutcomeReason::Held)
+        );
+        assert_eq!(grasp.executed, 1);
+        assert!((grasp.opening - 0.08).abs() < 1e-6 && grasp.force == 20.0);
+        let p = Pose::from_isometry(&attempt.pose).position;
+        assert!((0..3).all(|i| (grasp.hand_pose.position[i] - p[i]).abs() < 1e-9));
+        // Too deep: the palm meets the box's top on the approach, and the sim says so at once.
+        let deep = GraspAttempt::top_down(&o, Vector3::zeros(), 0.06);
+        let (v, grasp) = run(&scene, &deep);
+        let v = v.expect("decided on the approach");
+        assert_eq!(v.reason, OutcomeReason::CollisionOnApproach);
+        assert_eq!(grasp.executed, 0);
+    }
+}
