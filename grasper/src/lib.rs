@@ -1,9 +1,15 @@
 //! Grasp evaluation (paper §VI–VIII) and the grasper process.
 //!
-//! Built so far: [`surface`] counts the surface crossings of the map inside the target box (the
-//! surface points of eq. 11–13 without their gradients). Antipodal pairs, the probabilistic
-//! force-closure test and the collision check are not built yet, so the grasper publishes
-//! "no grasp" with the real surface-point count.
+//! - [`surface`]: surface points and their gradient distributions (eqs. 11–13).
+//! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
+//! - [`antipodal`]: antipodal pairs by marching into the object.
+//! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
+//! - [`evaluate`]: one grasp step on a map: surface → pairs → eq. 20 → collision → best grasp.
+//! - [`process`]: the grasper process.
 
+pub mod antipodal;
+pub mod collision;
+pub mod evaluate;
+pub mod probability;
 pub mod process;
 pub mod surface;

@@ -1,15 +1,18 @@
-//! The grasper process: for every MapSnapshot (read in place) it publishes a GraspPlan. Until
-//! grasp evaluation is built the plan says "no grasp" and carries the surface-point count.
+//! The grasper process: for every MapSnapshot (read in place) it runs one grasp step and
+//! publishes a GraspPlan with the best collision-free grasp passing eq. 20, or "no grasp", and
+//! the counts of every stage of the step.
 
-use crate::surface::count_surface_crossings;
+use crate::evaluate::GraspEvaluator;
 use shm_types::ipc::{IpcError, Outbox};
+use shm_types::map_view::MapView;
 use shm_types::services::{Stage, GRASP_PLAN};
 use shm_types::stage::{run_map_consumer, MapConsumer, StageContext};
 use shm_types::time::monotonic_ns;
 use shm_types::{EpisodeStart, GraspPlan, MapSnapshot, Pose, Rejections};
 
-/// The provisional grasper: counts surface points, proposes nothing.
-struct Grasper;
+struct Grasper {
+    evaluator: GraspEvaluator,
+}
 
 impl MapConsumer for Grasper {
     type Plan = GraspPlan;
@@ -22,17 +25,32 @@ impl MapConsumer for Grasper {
         rejections: &Rejections,
         out: &Outbox<GraspPlan>,
     ) -> Result<(), IpcError> {
-        let surface_points = map
-            .voxels()
-            .map_or(0, |v| count_surface_crossings(&map.geometry, v));
+        let step = MapView::of_snapshot(map)
+            .map(|view| self.evaluator.evaluate(&view))
+            .unwrap_or_default();
         out.send_with(|p| {
             p.header.episode = map.header.episode;
             p.header.seq = map.frame_seq;
             p.header.world_time_ns = map.header.world_time_ns;
             p.map_frame_seq = map.frame_seq;
-            p.found = 0;
-            p.pose = Pose::IDENTITY;
-            p.surface_points = surface_points;
+            match step.best {
+                Some(g) => {
+                    p.found = 1;
+                    p.pose = Pose::from_isometry(&g.pose);
+                    p.width = g.width;
+                    p.probability = g.probability;
+                }
+                None => {
+                    p.found = 0;
+                    p.pose = Pose::IDENTITY;
+                    p.width = 0.0;
+                    p.probability = 0.0;
+                }
+            }
+            p.surface_points = step.surface_points;
+            p.pairs = step.pairs;
+            p.passing = step.passing;
+            p.collision_free = step.collision_free;
             p.rejections = *rejections;
             p.header.sent_mono_ns = monotonic_ns();
         })
@@ -41,5 +59,8 @@ impl MapConsumer for Grasper {
 
 /// Runs the grasper until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
-    run_map_consumer(ctx, Stage::Grasper, &GRASP_PLAN, "evaluate", &mut Grasper)
+    let mut grasper = Grasper {
+        evaluator: GraspEvaluator::new(&ctx.config.grasper),
+    };
+    run_map_consumer(ctx, Stage::Grasper, &GRASP_PLAN, "evaluate", &mut grasper)
 }

@@ -1,77 +1,223 @@
-//! Surface crossings of the TSDF: a surface point lies between N6-adjacent voxels that are both
-//! observed and whose distance estimates have opposite signs (μ̂₁·μ̂₂ < 0).
+//! Surface points of the TSDF with their gradient distributions (paper §VI, eqs. 11–13).
+//!
+//! A surface point lies between N6-adjacent voxels that are both observed and whose distance
+//! estimates have opposite signs (μ̂₁·μ̂₂ < 0), at the linearly interpolated zero. Each of the two
+//! voxels has a gradient by central differences over its N6 neighbours (eq. 11) with a diagonal
+//! covariance 1/W(next) + 1/W(prev) per axis (eq. 12); the point's gradient blends both with the
+//! interpolation weight (eq. 13). The SDF is positive in free space, so gradients point out of
+//! the object. A voxel whose six neighbours are not all observed (or inside the grid) has no
+//! gradient, and its crossings give no point.
 
-use shm_types::grid::Voxel;
+use nalgebra::Vector3;
 use shm_types::map_view::{MapView, VoxelRange};
-use shm_types::MapGeometry;
 
-/// Counts the crossings along +x, +y and +z whose first voxel's centre lies inside the target
-/// box. `voxels` is the map's flat block-ordered voxel slice.
-pub fn count_surface_crossings(geometry: &MapGeometry, voxels: &[Voxel]) -> u32 {
-    let Some(map) = MapView::new(geometry, voxels) else {
-        return 0;
-    };
+/// One surface point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacePoint {
+    /// Position, world, m.
+    pub position: Vector3<f64>,
+    /// Gradient mean μ_g (differences of μ̂ over two voxels, m).
+    pub mean: Vector3<f64>,
+    /// Diagonal of the gradient covariance Σ_g, m².
+    pub var: Vector3<f64>,
+}
+
+/// The gradient mean and covariance diagonal of voxel `(x, y, z)` (eqs. 11–12).
+pub fn voxel_gradient(
+    map: &MapView,
+    x: usize,
+    y: usize,
+    z: usize,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let mut mean = Vector3::zeros();
+    let mut var = Vector3::zeros();
+    let c = [x as isize, y as isize, z as isize];
+    for axis in 0..3 {
+        let mut next = c;
+        let mut prev = c;
+        next[axis] += 1;
+        prev[axis] -= 1;
+        let n = map.voxel_checked(next[0], next[1], next[2])?;
+        let p = map.voxel_checked(prev[0], prev[1], prev[2])?;
+        if !(n.is_observed() && p.is_observed()) {
+            return None;
+        }
+        mean[axis] = n.mu as f64 - p.mu as f64;
+        var[axis] = 1.0 / n.weight as f64 + 1.0 / p.weight as f64;
+    }
+    Some((mean, var))
+}
+
+/// The surface points whose first voxel (the lower one along the axis) lies in `range`.
+pub fn extract_surface(map: &MapView, range: &VoxelRange, out: &mut Vec<SurfacePoint>) {
+    out.clear();
     let n = map.side();
-    let VoxelRange { lo, hi } = map.target_range();
-    let mut count = 0;
-    for z in lo[2]..hi[2] {
-        for y in lo[1]..hi[1] {
-            for x in lo[0]..hi[0] {
+    for z in range.lo[2]..range.hi[2] {
+        for y in range.lo[1]..range.hi[1] {
+            for x in range.lo[0]..range.hi[0] {
                 let a = map.voxel(x, y, z);
                 if !a.is_observed() {
                     continue;
                 }
-                for (dx, dy, dz) in [(1, 0, 0), (0, 1, 0), (0, 0, 1)] {
-                    let (nx, ny, nz) = (x + dx, y + dy, z + dz);
-                    if nx >= n || ny >= n || nz >= n {
+                let mut grad_a = None;
+                for axis in 0..3 {
+                    let mut b_idx = [x, y, z];
+                    b_idx[axis] += 1;
+                    if b_idx[axis] >= n {
                         continue;
                     }
-                    let b = map.voxel(nx, ny, nz);
-                    if b.is_observed() && a.mu * b.mu < 0.0 {
-                        count += 1;
+                    let b = map.voxel(b_idx[0], b_idx[1], b_idx[2]);
+                    if !(b.is_observed() && a.mu * b.mu < 0.0) {
+                        continue;
                     }
+                    if grad_a.is_none() {
+                        grad_a = Some(voxel_gradient(map, x, y, z));
+                    }
+                    let (Some((ma, va)), Some((mb, vb))) = (
+                        grad_a.flatten(),
+                        voxel_gradient(map, b_idx[0], b_idx[1], b_idx[2]),
+                    ) else {
+                        continue;
+                    };
+                    // Zero of the linear interpolation, as a fraction t from a towards b.
+                    let t = a.mu as f64 / (a.mu as f64 - b.mu as f64);
+                    let mut g = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
+                    g[axis] += t;
+                    out.push(SurfacePoint {
+                        position: Vector3::from(map.to_world(g)),
+                        mean: ma * (1.0 - t) + mb * t,
+                        var: va * (1.0 - t) + vb * t,
+                    });
                 }
             }
         }
     }
-    count
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-    use shm_types::grid::GridLayout;
+    use shm_types::grid::{GridLayout, Voxel};
+    use shm_types::MapGeometry;
 
-    #[test]
-    fn a_plane_crossing_the_box_gives_one_crossing_per_column() {
-        let layout = GridLayout::new(16).unwrap();
+    /// A map of side `n` and voxel `size` at `origin` filled from a signed distance function,
+    /// truncated at `trunc`, every voxel observed with weight `w`.
+    pub fn analytic_map(
+        n: u32,
+        size: f64,
+        origin: [f64; 3],
+        trunc: f64,
+        w: f32,
+        sdf: impl Fn(Vector3<f64>) -> f64,
+    ) -> (MapGeometry, Vec<Voxel>) {
         let geometry = MapGeometry {
-            origin: [0.0; 3],
-            voxel_size: 0.01,
-            truncation: 0.04,
-            side: 16,
+            origin,
+            voxel_size: size,
+            truncation: trunc,
+            side: n,
             reserved: 0,
-            target_min: [0.02, 0.02, 0.0],
-            target_max: [0.0599, 0.0599, 0.16],
+            target_min: origin,
+            target_max: core::array::from_fn(|a| origin[a] + n as f64 * size),
         };
+        let layout = GridLayout::new(n as usize).unwrap();
         let mut voxels = vec![Voxel::default(); layout.voxel_count()];
-        for z in 0..16 {
-            for y in 0..16 {
-                for x in 0..16 {
-                    let c = geometry.voxel_centre(x, y, z);
+        for z in 0..n as usize {
+            for y in 0..n as usize {
+                for x in 0..n as usize {
+                    let c = Vector3::from(geometry.voxel_centre(x, y, z));
                     voxels[layout.flat_index(x, y, z)] = Voxel {
-                        mu: (c[2] - 0.073) as f32,
-                        weight: 1.0,
+                        mu: sdf(c).clamp(-trunc, trunc) as f32,
+                        weight: w,
                         tau2: 0.0,
                         v: 0.0,
                     };
                 }
             }
         }
-        // Voxel centres 0.025..0.055 in x and y: 4 × 4 columns inside the box.
-        assert_eq!(count_surface_crossings(&geometry, &voxels), 16);
-        // Unobserved voxels never count.
-        voxels.iter_mut().for_each(|v| v.weight = 0.0);
-        assert_eq!(count_surface_crossings(&geometry, &voxels), 0);
+        (geometry, voxels)
+    }
+
+    /// Signed distance of an axis-aligned box (centre `c`, half extents `h`).
+    pub fn box_sdf(p: Vector3<f64>, c: Vector3<f64>, h: Vector3<f64>) -> f64 {
+        let q = (p - c).abs() - h;
+        let outside = q.sup(&Vector3::zeros()).norm();
+        outside + q.max().min(0.0)
+    }
+
+    fn points(geometry: &MapGeometry, voxels: &[Voxel]) -> Vec<SurfacePoint> {
+        let map = MapView::new(geometry, voxels).unwrap();
+        let mut out = Vec::new();
+        extract_surface(&map, &map.target_range(), &mut out);
+        out
+    }
+
+    #[test]
+    fn box_points_lie_on_the_faces_with_their_normals() {
+        let (c, h) = (
+            Vector3::new(0.16, 0.16, 0.16),
+            Vector3::new(0.03, 0.05, 0.07),
+        );
+        let size = 0.005;
+        let (g, v) = analytic_map(64, size, [0.0; 3], 0.02, 1e6, |p| box_sdf(p, c, h));
+        let pts = points(&g, &v);
+        let mut checked = 0;
+        for p in &pts {
+            let d = box_sdf(p.position, c, h);
+            assert!(d.abs() < 0.25 * size, "point {:?} is {d} m off", p.position);
+            // Away from the edges the true normal is the face's axis.
+            let q = (p.position - c).abs() - h;
+            let mut order = [0, 1, 2];
+            order.sort_by(|&a, &b| q[b].total_cmp(&q[a]));
+            if q[order[1]] > -2.0 * size {
+                continue;
+            }
+            let mut normal = Vector3::zeros();
+            normal[order[0]] = (p.position - c)[order[0]].signum();
+            let angle = p.mean.angle(&normal).to_degrees();
+            assert!(angle < 5.0, "gradient {:?} is {angle}° off", p.mean);
+            checked += 1;
+        }
+        assert!(checked > 500, "{checked} face points checked");
+    }
+
+    #[test]
+    fn cylinder_points_lie_on_the_surface_with_radial_normals() {
+        let (c, r, hh) = (Vector3::new(0.16, 0.16, 0.16), 0.035, 0.06);
+        let size = 0.005;
+        let sdf = |p: Vector3<f64>| {
+            let radial = (p.xy() - c.xy()).norm() - r;
+            let axial = (p.z - c.z).abs() - hh;
+            let outside = Vector3::new(radial.max(0.0), axial.max(0.0), 0.0).norm();
+            outside + radial.max(axial).min(0.0)
+        };
+        let (g, v) = analytic_map(64, size, [0.0; 3], 0.02, 1e6, sdf);
+        let pts = points(&g, &v);
+        let mut checked = 0;
+        for p in &pts {
+            assert!(sdf(p.position).abs() < 0.25 * size + 1e-4);
+            let radial = p.position.xy() - c.xy();
+            if (p.position.z - c.z).abs() > hh - 2.0 * size || radial.norm() < r - 0.5 * size {
+                continue;
+            }
+            let normal = Vector3::new(radial.x, radial.y, 0.0).normalize();
+            let angle = p.mean.angle(&normal).to_degrees();
+            assert!(angle < 5.0, "gradient {:?} is {angle}° off", p.mean);
+            checked += 1;
+        }
+        assert!(checked > 300, "{checked} side points checked");
+    }
+
+    #[test]
+    fn unobserved_voxels_give_no_points_and_weights_set_the_covariance() {
+        let c = Vector3::new(0.08, 0.08, 0.08);
+        let (g, mut v) = analytic_map(32, 0.005, [0.0; 3], 0.02, 400.0, |p| (p - c).norm() - 0.03);
+        let pts = points(&g, &v);
+        assert!(!pts.is_empty());
+        // 1/W = 1/400 m² per voxel, two voxels per axis.
+        assert!(pts
+            .iter()
+            .all(|p| (p.var - Vector3::repeat(0.005)).abs().max() < 1e-9));
+        v.iter_mut().for_each(|x| x.weight = 0.0);
+        assert!(points(&g, &v).is_empty());
     }
 }

@@ -273,6 +273,10 @@ pub struct GrasperConfig {
     pub max_opening_m: f64,
     /// Friction-cone half-angle arctan(f), degrees (Table I).
     pub friction_cone_deg: f64,
+    /// Start points of antipodal pairs per map at most (every k-th surface point beyond it).
+    pub max_start_points: u32,
+    /// Passing pairs checked for collision per map at most, best probability first.
+    pub max_collision_checks: u32,
 }
 
 impl Default for GrasperConfig {
@@ -281,6 +285,8 @@ impl Default for GrasperConfig {
             probability_threshold: 0.85,
             max_opening_m: 0.08,
             friction_cone_deg: 20.0,
+            max_start_points: 600,
+            max_collision_checks: 8,
         }
     }
 }
@@ -428,9 +434,11 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("planner.entropy_unit_m", "length unit of σ in the voxel entropy, eq. 7 [m] (ours: 0.001, as the noise unit)"),
     ("planner.unobserved_std_m", "prior σ of an unobserved voxel in the entropy [m] (ours: truncation/√3, uniform over the band)"),
     ("planner.free_space_margin", "observed voxels with μ̂ ≥ this fraction of the truncation are free space, not counted"),
-    ("grasper.probability_threshold", "grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85)"),
+    ("grasper.probability_threshold", "grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85), 0.5..=1 (a mean outside the cone then rules a pair out exactly)"),
     ("grasper.max_opening_m", "largest finger opening [m] (Panda: 0.08)"),
     ("grasper.friction_cone_deg", "friction-cone half-angle arctan(f) [deg] (Table I: 20)"),
+    ("grasper.max_start_points", "start points of antipodal pairs per map at most; beyond it every k-th surface point (deterministic)"),
+    ("grasper.max_collision_checks", "passing pairs checked for collision per map at most, most probable first"),
     ("controller.max_linear_speed_m_s", "camera speed limit while exploring [m/s] (paper: 0.05)"),
     ("controller.max_angular_speed_rad_s", "angular speed limit [rad/s]"),
     ("controller.max_linear_accel_m_s2", "linear acceleration limit [m/s²] (Panda: 13)"),
@@ -693,11 +701,23 @@ impl Config {
         check_range(
             "grasper.probability_threshold",
             g.probability_threshold,
-            0.0,
+            0.5,
             1.0,
         )?;
         check_range("grasper.max_opening_m", g.max_opening_m, 0.01, 0.3)?;
-        check_range("grasper.friction_cone_deg", g.friction_cone_deg, 0.0, 89.0)?;
+        check_range("grasper.friction_cone_deg", g.friction_cone_deg, 0.1, 89.0)?;
+        check_range(
+            "grasper.max_start_points",
+            g.max_start_points as f64,
+            1.0,
+            1e6,
+        )?;
+        check_range(
+            "grasper.max_collision_checks",
+            g.max_collision_checks as f64,
+            1.0,
+            1e4,
+        )?;
 
         let k = &self.controller;
         check_range(

@@ -50,8 +50,9 @@ pub fn finger(opening: f64, side: f64) -> HandBox {
     }
 }
 
-/// Points on the surface and inside of the palm and both fingers at `opening`, spaced about
-/// `spacing` apart, in the grasp frame (for the TSDF collision check).
+/// Points on the surfaces of the palm and both fingers at `opening`, spaced at most `spacing`
+/// apart, in the grasp frame (for the TSDF collision check). The boxes' interiors are left out:
+/// an obstacle thicker than the spacing cannot lie inside a box without crossing its surface.
 pub fn hand_points(opening: f64, spacing: f64) -> Vec<[f64; 3]> {
     let mut out = Vec::new();
     for b in [PALM, finger(opening, 1.0), finger(opening, -1.0)] {
@@ -68,6 +69,9 @@ fn box_points(b: &HandBox, spacing: f64, out: &mut Vec<[f64; 3]>) {
         for j in 0..=n[1] {
             for k in 0..=n[2] {
                 let t = [i, j, k];
+                if (0..3).all(|a| t[a] != 0 && t[a] != n[a]) {
+                    continue;
+                }
                 let p: Vec<f64> = (0..3)
                     .map(|a| b.centre[a] - b.half[a] + 2.0 * b.half[a] * t[a] as f64 / n[a] as f64)
                     .collect();

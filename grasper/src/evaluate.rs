@@ -1,0 +1,148 @@
+//! One grasp step on a map: surface points in the target box, antipodal pairs, the
+//! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
+
+use crate::antipodal::{march, Pair, PointIndex};
+use crate::collision::{best_pose, HandPoints};
+use crate::probability::{mean_in_cone, ConeProbability};
+use crate::surface::{extract_surface, SurfacePoint};
+use nalgebra::{Isometry3, Vector3};
+use shm_types::config::GrasperConfig;
+use shm_types::map_view::{MapView, VoxelRange};
+
+/// Quadrature nodes of the probability evaluator (outer × inner; ≤ 1e-4 error on NOTES §5).
+pub const QUADRATURE_NODES: (usize, usize) = (32, 24);
+
+/// A grasp ready to execute.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grasp {
+    /// Grasp frame in the world (z approach, y closing, origin between the contacts).
+    pub pose: Isometry3<f64>,
+    /// Distance between the contacts, m.
+    pub width: f64,
+    /// P = P₁·P₂.
+    pub probability: f64,
+}
+
+/// What one step found.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GraspStep {
+    /// The collision-free grasp with the highest probability among those passing eq. 20.
+    pub best: Option<Grasp>,
+    /// Surface points whose first voxel lies in the target box.
+    pub surface_points: u32,
+    /// Pairs formed (from the subsampled start points).
+    pub pairs: u32,
+    /// Pairs with P ≥ P_thr.
+    pub passing: u32,
+    /// Passing pairs checked for collision and found collision-free.
+    pub collision_free: u32,
+    /// Highest P of any pair (collision not checked).
+    pub highest_probability: f64,
+}
+
+/// The grasp evaluator, with buffers reused between maps.
+pub struct GraspEvaluator {
+    config: GrasperConfig,
+    cos_alpha: f64,
+    probability: ConeProbability,
+    hand: Option<(f64, HandPoints)>,
+    points: Vec<SurfacePoint>,
+    index: PointIndex,
+    scored: Vec<(Pair, f64)>,
+}
+
+impl GraspEvaluator {
+    /// An evaluator with the grasper's configuration.
+    pub fn new(config: &GrasperConfig) -> Self {
+        let alpha = config.friction_cone_deg.to_radians();
+        Self {
+            config: config.clone(),
+            cos_alpha: alpha.cos(),
+            probability: ConeProbability::new(alpha, QUADRATURE_NODES.0, QUADRATURE_NODES.1),
+            hand: None,
+            points: Vec::new(),
+            index: PointIndex::default(),
+            scored: Vec::new(),
+        }
+    }
+
+    /// P₁·P₂ of a pair, or 0 as soon as a factor rules it out.
+    fn pair_probability(&self, pair: &Pair) -> f64 {
+        let (s1, s2) = (&self.points[pair.first], &self.points[pair.second]);
+        let (a1, a2) = (-pair.axis, pair.axis);
+        if !(mean_in_cone(&s1.mean, &a1, self.cos_alpha)
+            && mean_in_cone(&s2.mean, &a2, self.cos_alpha))
+        {
+            return 0.0;
+        }
+        let p1 = self.probability.probability(&s1.mean, &s1.var, &a1);
+        if p1 < self.config.probability_threshold {
+            return p1 * 0.5;
+        }
+        p1 * self.probability.probability(&s2.mean, &s2.var, &a2)
+    }
+
+    /// One step on `map`.
+    pub fn evaluate(&mut self, map: &MapView) -> GraspStep {
+        let mut step = GraspStep::default();
+        let size = map.geometry().voxel_size;
+        if self.hand.as_ref().is_none_or(|(s, _)| *s != size) {
+            self.hand = Some((size, HandPoints::new(self.config.max_opening_m, size)));
+        }
+        let target = map.target_range();
+        // Second contacts may lie just outside the target box: extract a margin around it.
+        let margin = (self.config.max_opening_m / size).ceil() as usize;
+        let n = map.side();
+        let wide = VoxelRange {
+            lo: target.lo.map(|v| v.saturating_sub(margin)),
+            hi: target.hi.map(|v| (v + margin).min(n)),
+        };
+        extract_surface(map, &wide, &mut self.points);
+        self.index.rebuild(map, &self.points);
+        let g = map.geometry();
+        let inside =
+            |p: &Vector3<f64>| (0..3).all(|a| p[a] >= g.target_min[a] && p[a] <= g.target_max[a]);
+        let starts: Vec<usize> = (0..self.points.len())
+            .filter(|&i| inside(&self.points[i].position))
+            .collect();
+        step.surface_points = starts.len() as u32;
+        // Deterministic subsampling to the budget: every k-th start point.
+        let budget = self.config.max_start_points.max(1) as usize;
+        let stride = starts.len().div_ceil(budget).max(1);
+        self.scored.clear();
+        for &i in starts.iter().step_by(stride) {
+            let Some(pair) = march(map, &self.points, &self.index, i, self.config.max_opening_m)
+            else {
+                continue;
+            };
+            step.pairs += 1;
+            let p = self.pair_probability(&pair);
+            step.highest_probability = step.highest_probability.max(p);
+            if p >= self.config.probability_threshold {
+                self.scored.push((pair, p));
+            }
+        }
+        step.passing = self.scored.len() as u32;
+        self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let hand = &self.hand.as_ref().expect("built above").1;
+        for (pair, p) in self
+            .scored
+            .iter()
+            .take(self.config.max_collision_checks as usize)
+        {
+            let centre =
+                (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+            if let Some((pose, _)) = best_pose(map, hand, &centre, &pair.axis) {
+                step.collision_free += 1;
+                if step.best.is_none() {
+                    step.best = Some(Grasp {
+                        pose,
+                        width: pair.width,
+                        probability: *p,
+                    });
+                }
+            }
+        }
+        step
+    }
+}

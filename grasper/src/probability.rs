@@ -1,0 +1,286 @@
+//! The probability that a Gaussian gradient lies in a friction cone (NOTES.md §5).
+//!
+//! P = mass of N(μ, Σ) inside the cone of half-angle α about the unit axis a, with g·a > 0 (the
+//! quadratic form alone would also accept the mirror cone). In a frame whose third axis is a,
+//! g = (t₁, t₂, u) and the condition is u > 0 and |t| ≤ u·tan α. The evaluator integrates
+//! exactly that: Gauss–Legendre over u (on μ_u ± 8σ_u, cut at 0), Gauss–Legendre over t₁ after
+//! t₁ = r·sin θ (which removes the square-root end points of the chord), on the part of the disk
+//! within 8σ of t₁'s conditional mean, and the normal CDF for t₂ given t₁ and u in closed form.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// Standard normal CDF.
+pub fn phi(x: f64) -> f64 {
+    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Standard normal density.
+fn density(x: f64) -> f64 {
+    (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// Closed form for isotropic Σ = σ²I with the axis along the mean, κ = |μ|/σ:
+/// P = Φ(κ) − cos α · exp(−½κ² sin²α) · Φ(κ cos α).
+pub fn isotropic_on_axis(kappa: f64, alpha: f64) -> f64 {
+    phi(kappa)
+        - alpha.cos()
+            * (-0.5 * kappa * kappa * alpha.sin().powi(2)).exp()
+            * phi(kappa * alpha.cos())
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussLegendre {
+    /// Nodes.
+    pub x: Vec<f64>,
+    /// Weights.
+    pub w: Vec<f64>,
+}
+
+impl GaussLegendre {
+    /// The `n`-point rule (Newton iteration on the Legendre polynomial from Chebyshev guesses).
+    pub fn new(n: usize) -> Self {
+        let mut x = vec![0.0; n];
+        let mut w = vec![0.0; n];
+        for i in 0..n {
+            let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+            let mut dp = 1.0;
+            for _ in 0..100 {
+                let (mut p0, mut p1) = (1.0, z);
+                for k in 2..=n {
+                    let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                    p0 = p1;
+                    p1 = p2;
+                }
+                let pn = if n == 1 { z } else { p1 };
+                let pm = if n == 1 { 1.0 } else { p0 };
+                dp = n as f64 * (z * pn - pm) / (z * z - 1.0);
+                let dz = pn / dp;
+                z -= dz;
+                if dz.abs() < 1e-15 {
+                    break;
+                }
+            }
+            x[i] = z;
+            w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+        }
+        Self { x, w }
+    }
+}
+
+/// The accurate evaluator for general diagonal Σ (nested quadrature).
+#[derive(Debug, Clone)]
+pub struct ConeProbability {
+    outer: GaussLegendre,
+    inner: GaussLegendre,
+    tan_alpha: f64,
+}
+
+/// Variances below this are raised to it (a voxel observed with an enormous weight).
+const MIN_VARIANCE: f64 = 1e-18;
+
+impl ConeProbability {
+    /// Cone half-angle `alpha` (rad), `outer` × `inner` nodes (32 × 24 keeps the error below
+    /// 1e-4 on the reference cases; a test checks 1e-3).
+    pub fn new(alpha: f64, outer: usize, inner: usize) -> Self {
+        Self {
+            outer: GaussLegendre::new(outer),
+            inner: GaussLegendre::new(inner),
+            tan_alpha: alpha.tan(),
+        }
+    }
+
+    /// P(g in the cone about the unit `axis`), g ~ N(`mean`, diag(`var`)).
+    pub fn probability(&self, mean: &Vector3<f64>, var: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+        let a = axis.normalize();
+        let helper = if a.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let e1 = a.cross(&helper).normalize();
+        let e2 = a.cross(&e1);
+        let r = Matrix3::from_rows(&[e1.transpose(), e2.transpose(), a.transpose()]);
+        let m = r * mean;
+        let c = r * Matrix3::from_diagonal(&var.map(|v| v.max(MIN_VARIANCE))) * r.transpose();
+        // u = g·a; (t₁, t₂) | u; t₂ | t₁, u.
+        let (mu, suu) = (m.z, c[(2, 2)]);
+        let su = suu.sqrt();
+        let hi = mu + 8.0 * su;
+        if hi <= 0.0 {
+            return 0.0;
+        }
+        let lo = (mu - 8.0 * su).max(0.0);
+        let k1 = c[(0, 2)] / suu;
+        let k2 = c[(1, 2)] / suu;
+        let s11 = (c[(0, 0)] - c[(0, 2)] * k1).max(MIN_VARIANCE);
+        let s12 = c[(0, 1)] - c[(0, 2)] * k2;
+        let s22 = (c[(1, 1)] - c[(1, 2)] * k2).max(MIN_VARIANCE);
+        let c21 = s12 / s11;
+        let s2 = (s22 - s12 * c21).max(MIN_VARIANCE).sqrt();
+        let s1 = s11.sqrt();
+        let (half_u, mid_u) = (0.5 * (hi - lo), 0.5 * (hi + lo));
+        let mut total = 0.0;
+        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
+            let u = mid_u + half_u * xu;
+            let pu = density((u - mu) / su) / su;
+            let radius = u * self.tan_alpha;
+            let m1 = m.x + k1 * (u - mu);
+            let m2 = m.y + k2 * (u - mu);
+            // t₁ = r·sin θ over the part of the chord range where t₁'s density is not negligible.
+            let t_lo = ((m1 - 8.0 * s1) / radius).clamp(-1.0, 1.0);
+            let t_hi = ((m1 + 8.0 * s1) / radius).clamp(-1.0, 1.0);
+            if t_hi <= t_lo {
+                continue;
+            }
+            let (th_lo, th_hi) = (t_lo.asin(), t_hi.asin());
+            let (half_th, mid_th) = (0.5 * (th_hi - th_lo), 0.5 * (th_hi + th_lo));
+            let mut disk = 0.0;
+            for (xt, wt) in self.inner.x.iter().zip(&self.inner.w) {
+                let (sin, cos) = (mid_th + half_th * xt).sin_cos();
+                let t1 = radius * sin;
+                let half_chord = radius * cos;
+                let p1 = density((t1 - m1) / s1) / s1;
+                let centre = m2 + c21 * (t1 - m1);
+                let p2 = phi((half_chord - centre) / s2) - phi((-half_chord - centre) / s2);
+                // dt₁ = r·cos θ dθ.
+                disk += wt * p1 * p2 * half_chord * half_th;
+            }
+            total += wu * pu * disk;
+        }
+        (total * half_u).clamp(0.0, 1.0)
+    }
+}
+
+/// True when the mean lies inside the cone: if it does not, a half-space through the cone's
+/// apex separates the mean from the cone, so P ≤ ½ (an exact, cheap pre-filter for P ≥ P_thr > ½).
+pub fn mean_in_cone(mean: &Vector3<f64>, axis: &Vector3<f64>, cos_alpha: f64) -> bool {
+    let n = mean.norm();
+    n > 0.0 && mean.dot(axis) >= cos_alpha * n * axis.norm()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    fn alpha() -> f64 {
+        20f64.to_radians()
+    }
+
+    #[test]
+    fn the_closed_form_gives_the_reference_values() {
+        for (k, p) in [
+            (1.0, 0.108978),
+            (2.0, 0.255961),
+            (3.0, 0.444884),
+            (5.0, 0.782254),
+            (10.0, 0.997291),
+        ] {
+            assert!((isotropic_on_axis(k, alpha()) - p).abs() < 1e-6, "κ {k}");
+        }
+    }
+
+    #[test]
+    fn quadrature_matches_the_closed_form_and_the_reference_values() {
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        for k in [1.0, 2.0, 3.0, 5.0, 10.0] {
+            let p = eval.probability(
+                &Vector3::new(0.0, 0.0, k),
+                &Vector3::repeat(1.0),
+                &Vector3::z(),
+            );
+            assert!(
+                (p - isotropic_on_axis(k, alpha())).abs() < 1e-3,
+                "κ {k}: {p}"
+            );
+            // Any axis direction: rotate the case.
+            let a = Vector3::new(1.0, -2.0, 0.5).normalize();
+            let q = eval.probability(&(a * k), &Vector3::repeat(1.0), &a);
+            assert!(
+                (q - isotropic_on_axis(k, alpha())).abs() < 1e-3,
+                "κ {k} rotated: {q}"
+            );
+        }
+        let cases = [
+            ([0.2, 0.1, 1.0], [0.01, 0.01, 0.01], 0.87452),
+            ([0.35, 0.0, 1.0], [1e-3, 1e-3, 1e-3], 0.64556),
+            ([0.3, 0.0, 1.0], [0.02, 0.005, 0.03], 0.64211),
+            ([0.1, 0.25, 1.0], [0.04, 0.01, 0.002], 0.63844),
+            ([0.5, 0.5, 0.3], [0.3, 0.1, 0.2], 0.02162),
+        ];
+        for (m, v, p) in cases {
+            let got = eval.probability(&Vector3::from(m), &Vector3::from(v), &Vector3::z());
+            assert!((got - p).abs() < 1e-3, "μ {m:?} Σ {v:?}: {got} vs {p}");
+        }
+    }
+
+    #[test]
+    fn quadrature_agrees_with_monte_carlo_on_random_cases() {
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n01: Normal<f64> = Normal::new(0.0, 1.0).unwrap();
+        for case in 0..12 {
+            let axis = Vector3::new(
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+                n01.sample(&mut rng),
+            )
+            .normalize();
+            let mean = axis * 1.0
+                + Vector3::new(
+                    n01.sample(&mut rng),
+                    n01.sample(&mut rng),
+                    n01.sample(&mut rng),
+                ) * 0.2;
+            let var: Vector3<f64> = Vector3::new(
+                rand::Rng::random_range(&mut rng, 0.001..0.1),
+                rand::Rng::random_range(&mut rng, 0.001..0.1),
+                rand::Rng::random_range(&mut rng, 0.001..0.1),
+            );
+            let samples = 200_000;
+            let cos_a = alpha().cos();
+            let hits = (0..samples)
+                .filter(|_| {
+                    let g = Vector3::new(
+                        mean.x + var.x.sqrt() * n01.sample(&mut rng),
+                        mean.y + var.y.sqrt() * n01.sample(&mut rng),
+                        mean.z + var.z.sqrt() * n01.sample(&mut rng),
+                    );
+                    g.dot(&axis) >= cos_a * g.norm()
+                })
+                .count();
+            let mc = hits as f64 / samples as f64;
+            let p = eval.probability(&mean, &var, &axis);
+            // 4 standard errors of the Monte Carlo estimate, at least 2e-3.
+            let tol = (4.0 * (mc * (1.0 - mc) / samples as f64).sqrt()).max(2e-3);
+            assert!(
+                (p - mc).abs() < tol,
+                "case {case}: quadrature {p}, Monte Carlo {mc}"
+            );
+        }
+    }
+
+    #[test]
+    fn probability_falls_as_the_covariance_grows_and_the_mirror_cone_is_excluded() {
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        let mean = Vector3::new(0.1, 0.0, 1.0);
+        let mut last = 1.0;
+        for s in [0.001, 0.01, 0.05, 0.1, 0.3, 1.0] {
+            let p = eval.probability(&mean, &Vector3::repeat(s), &Vector3::z());
+            assert!(p < last, "σ² {s}: {p} not below {last}");
+            last = p;
+        }
+        // The mean pointing the other way: almost nothing in the cone (its mirror would hold it all).
+        let p = eval.probability(&-mean, &Vector3::repeat(0.001), &Vector3::z());
+        assert!(p < 1e-9, "{p}");
+        assert!(mean_in_cone(&mean, &Vector3::z(), alpha().cos()));
+        assert!(!mean_in_cone(
+            &Vector3::new(0.5, 0.0, 1.0),
+            &Vector3::z(),
+            alpha().cos()
+        ));
+    }
+}
