@@ -5,11 +5,14 @@
 //! - When the newest plan is older than `plan_timeout_periods` policy periods of world time it
 //!   decelerates to zero within the acceleration limit (SafetyStop, counted once per entry).
 //! - When the views reach `max_views` the episode ends as aborted (Aborted, zero twist).
+//! - When a released grasp plan has a collision-free grasp with P ≥ P_thr, exploration ends and
+//!   the grasp is executed ([`crate::grasping`]: PreGrasp, Approach, Close, Lift, Executed).
 //!
 //! Every command passes through [`crate::motion::limit`], so none is non-finite or beyond a
 //! limit; every clamp, stop and rejected input is counted.
 
 use crate::gate::PlanGate;
+use crate::grasping::GraspExecution;
 use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limited};
 use nalgebra::Vector3;
 use shm_types::config::Config;
@@ -39,6 +42,8 @@ pub struct GraspSummary {
     pub found: bool,
     /// Its probability.
     pub probability: f64,
+    /// Its grasp frame in the world.
+    pub pose: Pose,
 }
 
 /// One control step's output.
@@ -54,6 +59,8 @@ pub struct Command {
     pub views: u32,
     /// Best grasp probability seen.
     pub best_grasp_probability: f64,
+    /// Close the gripper with this force per finger now, N.
+    pub close_force: Option<f64>,
 }
 
 /// The controller of one process; [`Controller::start_episode`] resets it.
@@ -68,6 +75,9 @@ pub struct Controller {
     current: Option<ViewTarget>,
     best_probability: f64,
     phase: ControllerPhase,
+    threshold: f64,
+    grasp_force: f64,
+    execution: Option<GraspExecution>,
     /// Counters of this episode.
     pub rejections: Rejections,
 }
@@ -87,6 +97,9 @@ impl Controller {
             current: None,
             best_probability: 0.0,
             phase: ControllerPhase::Idle,
+            threshold: config.grasper.probability_threshold,
+            grasp_force: config.physics.finger_force_n,
+            execution: None,
             rejections: Rejections::default(),
         }
     }
@@ -112,6 +125,7 @@ impl Controller {
         self.current = None;
         self.best_probability = 0.0;
         self.phase = ControllerPhase::Idle;
+        self.execution = None;
         self.rejections = Rejections::default();
     }
 
@@ -152,9 +166,14 @@ impl Controller {
             self.rejections.reject(RejectKind::NonFiniteCommand);
             return;
         }
+        if plan.found != 0 && !plan.pose.is_rigid() {
+            self.rejections.reject(RejectKind::NonFinitePose);
+            return;
+        }
         let summary = GraspSummary {
             found: plan.found != 0,
             probability: plan.probability,
+            pose: plan.pose,
         };
         self.grasps.push(plan.map_frame_seq, summary);
     }
@@ -173,6 +192,7 @@ impl Controller {
             phase,
             views: self.current.map_or(0, |v| v.view_index),
             best_grasp_probability: self.best_probability,
+            close_force: None,
         }
     }
 
@@ -199,6 +219,9 @@ impl Controller {
         while let Some((_, g)) = self.grasps.release(state.policy_seq) {
             if g.found {
                 self.best_probability = self.best_probability.max(g.probability);
+                if self.execution.is_none() && g.probability >= self.threshold {
+                    self.execution = Some(GraspExecution::new(g.pose.to_isometry()));
+                }
             }
         }
         if self.phase == ControllerPhase::Aborted {
@@ -208,6 +231,31 @@ impl Controller {
         let measured_linear = Vector3::new(state.twist[0], state.twist[1], state.twist[2]);
         let measured_angular = Vector3::new(state.twist[3], state.twist[4], state.twist[5]);
         let dt = self.control_dt;
+        if let Some(execution) = self.execution.as_mut() {
+            if !state.hand_pose.is_rigid() {
+                self.rejections.reject(RejectKind::NonFinitePose);
+                let phase = self.phase;
+                return self.output(zero, phase);
+            }
+            let step = execution.step(
+                &state.hand_pose.to_isometry(),
+                &state.camera_pose.to_isometry(),
+                state.header.world_time_ns as f64 * 1e-9,
+                self.config.max_linear_speed_m_s,
+            );
+            let out = limit(
+                step.linear,
+                step.angular,
+                &measured_linear,
+                &measured_angular,
+                &position,
+                dt,
+                &self.config,
+            );
+            let mut cmd = self.output(out, step.phase);
+            cmd.close_force = step.close.then_some(self.grasp_force);
+            return cmd;
+        }
         // Holding still (no plan yet) and the safety stop both decelerate within the limits.
         let stop = decelerate(
             &measured_linear,

@@ -9,10 +9,12 @@
 //! - [`logger`]: the loop's records go over a bounded channel to a histogram thread.
 //! - [`realtime`]: memory locking, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //!
-//! Grasp execution (pre-grasp, approach, close, lift) is not built yet.
+//! - [`grasping`]: grasp execution (pre-grasp, approach, close, lift) once a grasp's probability
+//!   reaches the threshold.
 
 pub mod episode;
 pub mod gate;
+pub mod grasping;
 pub mod logger;
 pub mod motion;
 pub mod process;

@@ -6,7 +6,8 @@
 //!   1 ns timer slack) and commands from the newest RobotState; when no state has arrived for
 //!   [`STATE_TIMEOUT_PERIODS`] periods it commands zero twist.
 //!
-//! At each episode start it opens the gripper fully.
+//! At each episode start it opens the gripper fully; a grasp execution's close command goes out
+//! just before the twist of the same step.
 
 use crate::episode::{Command, Controller};
 use crate::logger::{TickLogger, TickRecord};
@@ -66,6 +67,15 @@ fn send_command(
     seq: u64,
 ) -> Result<(), BoxError> {
     let rejections = controller.rejections;
+    if let Some(force) = cmd.close_force {
+        ports.grippers.send_with(|g| {
+            g.header.episode = state.header.episode;
+            g.header.world_time_ns = state.header.world_time_ns;
+            g.action = GripperAction::Close as u32;
+            g.force = force;
+            g.header.sent_mono_ns = monotonic_ns();
+        })?;
+    }
     ports.twists.send_with(|t| {
         t.header.episode = state.header.episode;
         t.header.seq = seq;

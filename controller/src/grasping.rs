@@ -1,0 +1,191 @@
+//! Grasp execution: the controller's own motion once a grasp is good enough.
+//!
+//! Stages: to the pre-grasp pose 6 cm back along the approach, a linear approach to the grasp
+//! pose, close (a gripper command) and wait for the fingers, lift 10 cm, hold, executed. The hand
+//! pose is servoed (speed proportional to the error up to the speed limit, so that it arrives in
+//! bounded time rather than exponentially), and the hand's twist is turned into the camera's
+//! twist of the rigid eye-in-hand mount. The sim's physics decides the outcome.
+
+use nalgebra::{Isometry3, Translation3, Vector3};
+use shm_types::ControllerPhase;
+
+/// Pre-grasp distance back along the approach, m (paper).
+pub const PRE_GRASP_M: f64 = 0.06;
+/// Lift height, m (paper: success = lifted 10 cm).
+pub const LIFT_M: f64 = 0.10;
+/// Time given to the fingers to close and settle, s.
+pub const CLOSE_WAIT_S: f64 = 1.0;
+/// Time held at the top before the grasp counts as executed, s.
+pub const HOLD_S: f64 = 0.5;
+/// Position gain of the hand servo, 1/s.
+pub const POSITION_GAIN: f64 = 5.0;
+/// Orientation gain of the hand servo, 1/s.
+pub const ORIENTATION_GAIN: f64 = 3.0;
+/// A pose counts as reached within this distance, m …
+pub const REACHED_M: f64 = 0.001;
+/// … and this angle, rad.
+pub const REACHED_RAD: f64 = 0.02;
+/// A stage that has not reached its pose after this long moves on anyway, s.
+pub const STAGE_TIMEOUT_S: f64 = 20.0;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    PreGrasp,
+    Approach,
+    Close,
+    Lift,
+    Hold,
+    Executed,
+}
+
+/// One grasp being executed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspExecution {
+    grasp: Isometry3<f64>,
+    stage: Stage,
+    stage_start_s: Option<f64>,
+}
+
+/// What the execution asks for in one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExecutionStep {
+    /// Camera linear velocity, world, m/s (before the controller's limits).
+    pub linear: Vector3<f64>,
+    /// Angular velocity, world, rad/s.
+    pub angular: Vector3<f64>,
+    /// Phase to report.
+    pub phase: ControllerPhase,
+    /// Send the close command now.
+    pub close: bool,
+}
+
+impl GraspExecution {
+    /// Starts executing the grasp at `grasp` (grasp frame in the world).
+    pub fn new(grasp: Isometry3<f64>) -> Self {
+        Self {
+            grasp,
+            stage: Stage::PreGrasp,
+            stage_start_s: None,
+        }
+    }
+
+    fn goal(&self) -> Isometry3<f64> {
+        let approach = self.grasp.rotation * Vector3::z();
+        match self.stage {
+            Stage::PreGrasp => Translation3::from(-approach * PRE_GRASP_M) * self.grasp,
+            Stage::Approach | Stage::Close => self.grasp,
+            Stage::Lift | Stage::Hold | Stage::Executed => {
+                Translation3::new(0.0, 0.0, LIFT_M) * self.grasp
+            }
+        }
+    }
+
+    fn next(&mut self, stage: Stage) {
+        self.stage = stage;
+        self.stage_start_s = None;
+    }
+
+    /// The step for the hand at `hand` and the camera at `camera`, at world time `t` (s), with
+    /// speed limit `max_speed` (m/s).
+    pub fn step(
+        &mut self,
+        hand: &Isometry3<f64>,
+        camera: &Isometry3<f64>,
+        t: f64,
+        max_speed: f64,
+    ) -> ExecutionStep {
+        let start = *self.stage_start_s.get_or_insert(t);
+        let elapsed = t - start;
+        let goal = self.goal();
+        let error = goal.translation.vector - hand.translation.vector;
+        let turn = (goal.rotation * hand.rotation.inverse()).scaled_axis();
+        let reached = error.norm() < REACHED_M && turn.norm() < REACHED_RAD;
+        let timed_out = elapsed > STAGE_TIMEOUT_S;
+        let mut close = false;
+        match self.stage {
+            Stage::PreGrasp if reached || timed_out => self.next(Stage::Approach),
+            Stage::Approach if reached || timed_out => {
+                self.next(Stage::Close);
+                close = true;
+            }
+            Stage::Close if elapsed >= CLOSE_WAIT_S => self.next(Stage::Lift),
+            Stage::Lift if reached || timed_out => self.next(Stage::Hold),
+            Stage::Hold if elapsed >= HOLD_S => self.next(Stage::Executed),
+            _ => {}
+        }
+        let still = matches!(self.stage, Stage::Close | Stage::Executed) || close;
+        let (v_hand, w) = if still {
+            (Vector3::zeros(), Vector3::zeros())
+        } else {
+            let n = error.norm();
+            let speed = (POSITION_GAIN * n).min(max_speed);
+            let v = if n > 0.0 { error * (speed / n) } else { error };
+            (v, turn * ORIENTATION_GAIN)
+        };
+        // The camera and the hand are one rigid body: v_hand = v_camera + ω × (p_hand − p_camera).
+        let lever = hand.translation.vector - camera.translation.vector;
+        let phase = match self.stage {
+            Stage::PreGrasp => ControllerPhase::PreGrasp,
+            Stage::Approach => ControllerPhase::Approach,
+            Stage::Close => ControllerPhase::Close,
+            Stage::Lift | Stage::Hold => ControllerPhase::Lift,
+            Stage::Executed => ControllerPhase::Executed,
+        };
+        ExecutionStep {
+            linear: v_hand - w.cross(&lever),
+            angular: w,
+            phase,
+            close,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    /// A kinematic hand on a camera with the sim's mount, following the steps exactly.
+    #[test]
+    fn the_stages_follow_each_other_and_the_hand_reaches_each_pose() {
+        let mount = Isometry3::translation(0.0, 0.05, 0.1);
+        let grasp = Isometry3::from_parts(
+            Translation3::new(0.1, 0.0, 0.07),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let mut camera = Translation3::new(0.0, -0.2, 0.4) * grasp * mount.inverse();
+        let mut ex = GraspExecution::new(grasp);
+        let dt = 0.002;
+        let mut phases = Vec::new();
+        let mut closes = 0;
+        let mut at_close = None;
+        for i in 0..20_000 {
+            let hand = camera * mount;
+            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05);
+            if s.close {
+                closes += 1;
+                at_close = Some(hand);
+            }
+            if phases.last() != Some(&s.phase) {
+                phases.push(s.phase);
+            }
+            if s.phase == ControllerPhase::Executed {
+                break;
+            }
+            assert!(
+                s.linear.norm() < 0.05 + 0.05 * 0.25,
+                "camera speed {}",
+                s.linear.norm()
+            );
+            camera.translation.vector += s.linear * dt;
+            camera.rotation = UnitQuaternion::from_scaled_axis(s.angular * dt) * camera.rotation;
+        }
+        use ControllerPhase::*;
+        assert_eq!(phases, [PreGrasp, Approach, Close, Lift, Executed]);
+        assert_eq!(closes, 1);
+        let h = at_close.unwrap();
+        assert!((h.translation.vector - grasp.translation.vector).norm() < 0.0015);
+        let top = (camera * mount).translation.vector;
+        assert!((top - grasp.translation.vector - Vector3::new(0.0, 0.0, LIFT_M)).norm() < 0.002);
+    }
+}
