@@ -3,7 +3,7 @@
 
 use crate::antipodal::{march, Pair, PointIndex};
 use crate::collision::{best_pose, HandPoints};
-use crate::probability::{mean_in_cone, ConeProbability};
+use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
 use nalgebra::{Isometry3, Vector3};
 use shm_types::config::GrasperConfig;
@@ -43,6 +43,7 @@ pub struct GraspStep {
 /// The grasp evaluator, with buffers reused between maps.
 pub struct GraspEvaluator {
     config: GrasperConfig,
+    alpha: f64,
     cos_alpha: f64,
     probability: ConeProbability,
     hand: Option<(f64, HandPoints)>,
@@ -57,6 +58,7 @@ impl GraspEvaluator {
         let alpha = config.friction_cone_deg.to_radians();
         Self {
             config: config.clone(),
+            alpha,
             cos_alpha: alpha.cos(),
             probability: ConeProbability::new(alpha, QUADRATURE_NODES.0, QUADRATURE_NODES.1),
             hand: None,
@@ -75,11 +77,22 @@ impl GraspEvaluator {
         {
             return 0.0;
         }
-        let p1 = self.probability.probability(&s1.mean, &s1.var, &a1);
+        let p1 = self.side_probability(s1, &a1);
         if p1 < self.config.probability_threshold {
+            // P₂ ≤ 1 cannot lift it over the threshold; P₂ ≤ ½ is not known, so report P₁·½.
             return p1 * 0.5;
         }
-        p1 * self.probability.probability(&s2.mean, &s2.var, &a2)
+        p1 * self.side_probability(s2, &a2)
+    }
+
+    /// P of one side: the cheap ball bound when it is within 1e-4 of 1, else the quadrature.
+    fn side_probability(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
+        let bound = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
+        if bound > 1.0 - 1e-4 {
+            bound
+        } else {
+            self.probability.probability(&s.mean, &s.var, axis)
+        }
     }
 
     /// One step on `map`.
@@ -90,8 +103,8 @@ impl GraspEvaluator {
             self.hand = Some((size, HandPoints::new(self.config.max_opening_m, size)));
         }
         let target = map.target_range();
-        // Second contacts may lie just outside the target box: extract a margin around it.
-        let margin = (self.config.max_opening_m / size).ceil() as usize;
+        // Second contacts lie on the target too, at most a voxel or two outside its box.
+        let margin = 2;
         let n = map.side();
         let wide = VoxelRange {
             lo: target.lo.map(|v| v.saturating_sub(margin)),

@@ -152,6 +152,31 @@ impl ConeProbability {
     }
 }
 
+/// A lower bound on the cone probability: the mass of the ball around the mean that stays
+/// inside the cone, under the largest variance (3-D χ tail). Cheap; exact enough to stand in
+/// for P once it exceeds 1 − 1e-4.
+pub fn ball_lower_bound(
+    mean: &Vector3<f64>,
+    var: &Vector3<f64>,
+    axis: &Vector3<f64>,
+    alpha: f64,
+) -> f64 {
+    let n = mean.norm();
+    if n <= 0.0 {
+        return 0.0;
+    }
+    let beta = (mean.dot(axis) / (n * axis.norm())).clamp(-1.0, 1.0).acos();
+    if beta >= alpha {
+        return 0.0;
+    }
+    let rho = n * (alpha - beta).sin();
+    let k = rho / var.max().max(MIN_VARIANCE).sqrt();
+    // P(|z| > k) for z ~ N(0, I₃).
+    let tail = libm::erfc(k / std::f64::consts::SQRT_2)
+        + (2.0 / std::f64::consts::PI).sqrt() * k * (-0.5 * k * k).exp();
+    (1.0 - tail).max(0.0)
+}
+
 /// True when the mean lies inside the cone: if it does not, a half-space through the cone's
 /// apex separates the mean from the cone, so P ≤ ½ (an exact, cheap pre-filter for P ≥ P_thr > ½).
 pub fn mean_in_cone(mean: &Vector3<f64>, axis: &Vector3<f64>, cos_alpha: f64) -> bool {
@@ -261,6 +286,30 @@ mod tests {
                 "case {case}: quadrature {p}, Monte Carlo {mc}"
             );
         }
+    }
+
+    #[test]
+    fn the_ball_bound_never_exceeds_the_quadrature() {
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        for (m, v) in [
+            ([0.05, 0.0, 1.0], 1e-3),
+            ([0.1, 0.1, 1.0], 1e-4),
+            ([0.0, 0.0, 1.0], 1e-2),
+            ([0.0, 0.0, 1.0], 1e-5),
+        ] {
+            let (m, v) = (Vector3::from(m), Vector3::repeat(v));
+            let lb = ball_lower_bound(&m, &v, &Vector3::z(), alpha());
+            let p = eval.probability(&m, &v, &Vector3::z());
+            // The quadrature itself is good to ~1e-5 here.
+            assert!(lb <= p + 1e-5, "bound {lb} above {p}");
+        }
+        let lb = ball_lower_bound(
+            &Vector3::z(),
+            &Vector3::repeat(1e-4),
+            &Vector3::z(),
+            alpha(),
+        );
+        assert!(lb > 0.9999, "a tight gradient on the axis: {lb}");
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Helpers for the multi-process tests: building and finding the `pcag` binary, running the
 //! launcher with a private iceoryx2 prefix and a temporary run folder, and cleaning up shared
-//! memory even when a test fails.
+//! memory even when a test fails; [`fixtures`] builds fused maps for benchmarks.
+
+pub mod fixtures;
 
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
