@@ -1,5 +1,5 @@
 //! One grasp step (surface points, pairs, eq. 20, collision check) on a realistic map: clutter
-//! seed 1 fused from four views with Nguyen noise, as after a second of exploring.
+//! seed 1 fused from 4 views (as after a second of exploring) and from 9, with Nguyen noise.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use grasper::evaluate::GraspEvaluator;
@@ -9,12 +9,14 @@ use shm_types::map_view::MapView;
 fn bench(c: &mut Criterion) {
     let mut config = Config::default();
     config.camera.noise = NoiseModel::Nguyen;
-    let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1);
-    let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
-    let mut evaluator = GraspEvaluator::new(&config.grasper);
-    let step = evaluator.evaluate(&map);
-    eprintln!(
-        "{} surface points, {} pairs, {} passing, {} collision-free, best P {:.3}, highest P {:.3}",
+    for views in [3, 8] {
+        let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1, views);
+        let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
+        let mut evaluator = GraspEvaluator::new(&config.grasper);
+        let step = evaluator.evaluate(&map);
+        eprintln!(
+        "{} views: {} surface points, {} pairs, {} passing, {} collision-free, best P {:.3}, highest P {:.3}",
+        views + 1,
         step.surface_points,
         step.pairs,
         step.passing,
@@ -22,9 +24,11 @@ fn bench(c: &mut Criterion) {
         step.best.map_or(0.0, |g| g.probability),
         step.highest_probability
     );
-    c.bench_function("grasp step, clutter map from 4 views", |b| {
-        b.iter(|| evaluator.evaluate(&map))
-    });
+        c.bench_function(
+            &format!("grasp step, clutter map from {} views", views + 1),
+            |b| b.iter(|| evaluator.evaluate(&map)),
+        );
+    }
 }
 
 criterion_group! {

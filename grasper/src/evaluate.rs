@@ -34,7 +34,7 @@ pub struct GraspStep {
     pub pairs: u32,
     /// Pairs with P ≥ P_thr.
     pub passing: u32,
-    /// Passing pairs checked for collision and found collision-free.
+    /// Passing pairs found collision-free (checked best first, stopping at the first: 0 or 1).
     pub collision_free: u32,
     /// Highest P of any pair (collision not checked).
     pub highest_probability: f64,
@@ -145,15 +145,16 @@ impl GraspEvaluator {
         {
             let centre =
                 (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+            // The first collision-free pair is the most probable one: stop there (a
+            // collision-free pose costs every hand point at all 19 approaches).
             if let Some((pose, _)) = best_pose(map, hand, &centre, &pair.axis) {
                 step.collision_free += 1;
-                if step.best.is_none() {
-                    step.best = Some(Grasp {
-                        pose,
-                        width: pair.width,
-                        probability: *p,
-                    });
-                }
+                step.best = Some(Grasp {
+                    pose,
+                    width: pair.width,
+                    probability: *p,
+                });
+                break;
             }
         }
         step

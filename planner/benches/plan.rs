@@ -10,7 +10,7 @@ use shm_types::map_view::MapView;
 fn bench(c: &mut Criterion) {
     let mut config = Config::default();
     config.camera.noise = NoiseModel::Nguyen;
-    let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1);
+    let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1, 3);
     let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
     let camera = sim::world::start_pose(&mut rand_chacha::ChaCha8Rng::seed_from_u64(0), 0.0);
     for policy in [

@@ -438,7 +438,7 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("grasper.max_opening_m", "largest finger opening [m] (Panda: 0.08)"),
     ("grasper.friction_cone_deg", "friction-cone half-angle arctan(f) [deg] (Table I: 20)"),
     ("grasper.max_start_points", "start points of antipodal pairs per map at most; beyond it every k-th surface point (deterministic)"),
-    ("grasper.max_collision_checks", "passing pairs checked for collision per map at most, most probable first"),
+    ("grasper.max_collision_checks", "passing pairs checked for collision per map at most, most probable first, until one is collision-free"),
     ("controller.max_linear_speed_m_s", "camera speed limit while exploring [m/s] (paper: 0.05)"),
     ("controller.max_angular_speed_rad_s", "angular speed limit [rad/s]"),
     ("controller.max_linear_accel_m_s2", "linear acceleration limit [m/s²] (Panda: 13)"),

@@ -1,5 +1,5 @@
-//! Maps for benchmarks: a clutter scene fused from the start view and three views on the view
-//! sphere (polar 15° at azimuths 0° and 225°, polar 30° at 90°), as after a second of exploring.
+//! Maps for benchmarks: a clutter scene fused from the start view and views on the view sphere,
+//! taken in a fixed order from [`SPHERE_VIEWS`] (the first three as after a second of exploring).
 
 use integrator::{FrameView, SigmaTable, TsdfVolume};
 use nalgebra::Vector3;
@@ -7,8 +7,21 @@ use shm_types::config::Config;
 use shm_types::pose::look_at;
 use shm_types::Setup;
 
-/// The fused map of clutter seed `seed` under `config` (its noise model renders the frames).
-pub fn fused_clutter_map(config: &Config, seed: u64) -> TsdfVolume {
+/// Views on the sphere, (polar, azimuth) in degrees, in the order they are fused.
+pub const SPHERE_VIEWS: [(f64, f64); 8] = [
+    (15.0, 0.0),
+    (15.0, 225.0),
+    (30.0, 90.0),
+    (30.0, 180.0),
+    (30.0, 270.0),
+    (15.0, 45.0),
+    (30.0, 0.0),
+    (15.0, 135.0),
+];
+
+/// The fused map of clutter seed `seed` under `config` (its noise model renders the frames),
+/// from the start view and the first `views` of [`SPHERE_VIEWS`].
+pub fn fused_clutter_map(config: &Config, seed: u64, views: usize) -> TsdfVolume {
     let mut world = sim::world::World::new(config, Setup::Clutter, seed, 1).expect("scene");
     let (tmin, tmax) = world.scene.target_box();
     let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
@@ -18,8 +31,8 @@ pub fn fused_clutter_map(config: &Config, seed: u64) -> TsdfVolume {
     }));
     let radius = 0.5 * (tmax[2] - tmin[2]) + config.planner.radius_margin_m;
     let mut poses = vec![world.arm.camera_pose];
-    for (polar, azimuth) in [(15f64, 0f64), (15.0, 225.0), (30.0, 90.0)] {
-        let (p, a) = (polar.to_radians(), azimuth.to_radians());
+    for &(polar, azimuth) in SPHERE_VIEWS.iter().take(views) {
+        let (p, a): (f64, f64) = (polar.to_radians(), azimuth.to_radians());
         let eye = centre + radius * Vector3::new(p.sin() * a.cos(), p.sin() * a.sin(), p.cos());
         poses.push(look_at(&eye, &centre));
     }
