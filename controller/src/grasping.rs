@@ -26,7 +26,7 @@ pub const REACHED_M: f64 = 0.001;
 /// … and this angle, rad.
 pub const REACHED_RAD: f64 = 0.02;
 /// A stage that has not reached its pose after this long moves on anyway, s.
-pub const STAGE_TIMEOUT_S: f64 = 20.0;
+pub const STAGE_TIMEOUT_S: f64 = 10.0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Stage {

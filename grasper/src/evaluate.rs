@@ -160,3 +160,91 @@ impl GraspEvaluator {
         step
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::tests::{analytic_map, box_sdf};
+    use nalgebra::Point3;
+    use shm_types::grid::Voxel;
+    use shm_types::MapGeometry;
+
+    const SIZE: f64 = 0.00375;
+    const TABLE_Z: f64 = 0.03;
+
+    /// A table top at z = 0.03 and a box on it (centre x, y = 0.15), plus optional extra solids,
+    /// every voxel observed with σ = 0.1 mm (a clean, well-observed scene); the target box is
+    /// the box's bounds.
+    fn scene(
+        half: Vector3<f64>,
+        extra: &[(Vector3<f64>, Vector3<f64>)],
+    ) -> (MapGeometry, Vec<Voxel>) {
+        let c = Vector3::new(0.15, 0.15, TABLE_Z + half.z);
+        let extra = extra.to_vec();
+        let sdf = move |p: Vector3<f64>| {
+            let mut d = box_sdf(p, c, half).min(p.z - TABLE_Z);
+            for (ec, eh) in &extra {
+                d = d.min(box_sdf(p, *ec, *eh));
+            }
+            d
+        };
+        let (mut g, v) = analytic_map(80, SIZE, [0.0; 3], 4.0 * SIZE, 1e8, sdf);
+        g.target_min = (c - half).into();
+        g.target_max = (c + half).into();
+        (g, v)
+    }
+
+    fn evaluate(g: &MapGeometry, v: &[Voxel]) -> GraspStep {
+        let map = MapView::new(g, v).unwrap();
+        GraspEvaluator::new(&GrasperConfig::default()).evaluate(&map)
+    }
+
+    #[test]
+    fn a_clean_box_is_grasped_across_its_narrow_side() {
+        let (g, v) = scene(Vector3::new(0.025, 0.06, 0.05), &[]);
+        let step = evaluate(&g, &v);
+        let best = step.best.unwrap_or_else(|| panic!("no grasp: {step:?}"));
+        assert!(best.probability >= 0.85, "{step:?}");
+        let closing = best.pose.rotation * Vector3::y();
+        assert!(closing.x.abs() > 0.95, "closing along {closing:?}");
+        assert!(
+            (best.width - 0.05).abs() < 0.5 * SIZE,
+            "width {}",
+            best.width
+        );
+        let approach = best.pose.rotation * Vector3::z();
+        assert!(approach.z <= 0.0, "approach {approach:?} from below");
+        assert!(step.passing > 0 && step.collision_free == 1);
+    }
+
+    #[test]
+    fn a_box_wider_than_the_opening_gives_no_grasp() {
+        let (g, v) = scene(Vector3::new(0.05, 0.06, 0.05), &[]);
+        let step = evaluate(&g, &v);
+        assert!(step.surface_points > 0);
+        assert_eq!(step.best, None, "{step:?}");
+        assert_eq!(
+            step.pairs, 0,
+            "no march crosses 10 cm within the 8 cm opening"
+        );
+    }
+
+    #[test]
+    fn no_pose_puts_a_finger_into_a_wall_beside_the_box() {
+        let half = Vector3::new(0.025, 0.06, 0.05);
+        // A wall 1 cm thick, 1 cm beside the box's +x face, as tall and long as the box and more.
+        let wall_c = Vector3::new(0.15 + half.x + 0.01 + 0.005, 0.15, TABLE_Z + 0.075);
+        let wall_h = Vector3::new(0.005, 0.1, 0.075);
+        let (g, v) = scene(half, &[(wall_c, wall_h)]);
+        let step = evaluate(&g, &v);
+        assert!(step.passing > 0, "pairs across x pass eq. 20: {step:?}");
+        if let Some(best) = step.best {
+            let hand = HandPoints::new(0.08, SIZE);
+            for p in hand.points() {
+                let w = best.pose * Point3::from(*p);
+                let inside = (0..3).all(|a| (w[a] - wall_c[a]).abs() < wall_h[a]);
+                assert!(!inside, "hand point {w:?} in the wall");
+            }
+        }
+    }
+}

@@ -286,7 +286,7 @@ impl Default for GrasperConfig {
             max_opening_m: 0.08,
             friction_cone_deg: 20.0,
             max_start_points: 600,
-            max_collision_checks: 8,
+            max_collision_checks: 64,
         }
     }
 }
