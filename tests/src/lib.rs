@@ -189,7 +189,10 @@ impl Drop for Launch {
     }
 }
 
-/// A small configuration for fast episodes: few views, everything else default.
+/// A small configuration for fast episodes: few views, no grasping.
+///
+/// Exploration only: a 1 cm opening leaves the grasper no pair, so these episodes end at
+/// `max_views` and test the pipeline's plumbing, not grasping.
 pub fn small_config(max_views: u32, extra: &str) -> String {
-    format!("[controller]\nmax_views = {max_views}\n{extra}")
+    format!("[controller]\nmax_views = {max_views}\n[grasper]\nmax_opening_m = 0.01\n{extra}")
 }

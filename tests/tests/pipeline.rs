@@ -235,3 +235,29 @@ fn a_single_episode_runs_with_a_ycb_mesh_and_with_a_builtin_object() {
         }
     }
 }
+
+#[test]
+fn most_seeded_clutter_episodes_end_in_a_held_grasp() {
+    let mut run = Launch::start(
+        &[
+            "episodes", "--seeds", "0..10", "--setup", "clutter", "--quiet",
+        ],
+        "",
+    );
+    assert!(run.finish(Duration::from_secs(3600)).success());
+    let mut held = 0;
+    let mut outcomes = Vec::new();
+    for seed in 0..10 {
+        let r = run.json(&format!("result-{seed}.json"));
+        outcomes.push(format!("{seed}: {} ({})", r["outcome"], r["reason"]));
+        if r["outcome"] == "success" {
+            held += 1;
+            assert_eq!(r["reason"], "held");
+            // A success is an executed grasp with the probability that triggered it.
+            assert_eq!(r["grasp"]["executed"], true, "{r}");
+            assert!(r["grasp"]["probability"].as_f64().unwrap() >= 0.85);
+            assert!(r["search_time_s"].as_f64().unwrap() > 0.0);
+        }
+    }
+    assert!(held >= 7, "{held}/10 held: {outcomes:?}");
+}
