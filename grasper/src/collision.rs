@@ -8,7 +8,7 @@
 //! rest the one with the largest sum of SDF values wins. Points outside the grid count as free
 //! at the truncation distance (the map covers the workspace around the target).
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use shm_types::map_view::MapView;
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
@@ -41,20 +41,18 @@ impl HandPoints {
     }
 }
 
-/// The grasp frame at `centre` with closing axis `axis` and approach `approach`.
+/// The grasp frame at `centre` with closing axis `axis` and approach `approach`. The closing
+/// axis's sign is free for a parallel gripper; y is chosen not to point up, which keeps the
+/// eye-in-hand camera (mounted on the hand's −y side) above the grasp rather than under it.
 pub fn grasp_pose(
     centre: &Vector3<f64>,
     axis: &Vector3<f64>,
     approach: &Vector3<f64>,
 ) -> Isometry3<f64> {
     let z = approach.normalize();
-    let y = (axis - z * axis.dot(&z)).normalize();
-    let x = y.cross(&z);
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(
-        Translation3::from(*centre),
-        UnitQuaternion::from_rotation_matrix(&r),
-    )
+    let across = axis - z * axis.dot(&z);
+    let closing = if across.z > 0.0 { -across } else { across };
+    shm_types::hand::grasp_frame(centre, &z, &closing)
 }
 
 /// The approach directions on the upper semicircle perpendicular to `axis`.

@@ -48,6 +48,7 @@ pub struct GraspEvaluator {
     probability: ConeProbability,
     hand: Option<(f64, HandPoints)>,
     points: Vec<SurfacePoint>,
+    starts: Vec<usize>,
     index: PointIndex,
     scored: Vec<(Pair, f64)>,
 }
@@ -63,6 +64,7 @@ impl GraspEvaluator {
             probability: ConeProbability::new(alpha, QUADRATURE_NODES.0, QUADRATURE_NODES.1),
             hand: None,
             points: Vec::new(),
+            starts: Vec::new(),
             index: PointIndex::default(),
             scored: Vec::new(),
         }
@@ -115,15 +117,16 @@ impl GraspEvaluator {
         let g = map.geometry();
         let inside =
             |p: &Vector3<f64>| (0..3).all(|a| p[a] >= g.target_min[a] && p[a] <= g.target_max[a]);
-        let starts: Vec<usize> = (0..self.points.len())
-            .filter(|&i| inside(&self.points[i].position))
-            .collect();
-        step.surface_points = starts.len() as u32;
+        let points = &self.points;
+        self.starts.clear();
+        self.starts
+            .extend((0..points.len()).filter(|&i| inside(&points[i].position)));
+        step.surface_points = self.starts.len() as u32;
         // Deterministic subsampling to the budget: every k-th start point.
         let budget = self.config.max_start_points.max(1) as usize;
-        let stride = starts.len().div_ceil(budget).max(1);
+        let stride = self.starts.len().div_ceil(budget).max(1);
         self.scored.clear();
-        for &i in starts.iter().step_by(stride) {
+        for &i in self.starts.iter().step_by(stride) {
             let Some(pair) = march(map, &self.points, &self.index, i, self.config.max_opening_m)
             else {
                 continue;

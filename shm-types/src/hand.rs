@@ -7,10 +7,29 @@
 //! lies 0.1034 m from the flange, and each finger is 0.021 (x) × 0.026 (y) × 0.054 (z) m,
 //! mounted at flange z = 0.0584 m and sliding 0…0.04 m along ±y.
 
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
 /// Distance of the TCP from the flange along z, m.
 pub const TCP_FROM_FLANGE: f64 = 0.1034;
 /// Largest opening between the finger pads, m.
 pub const MAX_OPENING: f64 = 0.08;
+
+/// The grasp frame at `at` with approach direction `approach` (z) and closing direction
+/// `closing` (y, made orthogonal to the approach), in the world.
+pub fn grasp_frame(
+    at: &Vector3<f64>,
+    approach: &Vector3<f64>,
+    closing: &Vector3<f64>,
+) -> Isometry3<f64> {
+    let z = approach.normalize();
+    let y = (closing - z * closing.dot(&z)).normalize();
+    let x = y.cross(&z);
+    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Isometry3::from_parts(
+        Translation3::from(*at),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
 
 /// An axis-aligned box in the grasp frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -61,8 +61,7 @@ impl Execution {
         world_time_s: f64,
     ) -> Option<Verdict> {
         use ControllerPhase::*;
-        let executing = matches!(phase, PreGrasp | Approach | Close | Lift | Executed);
-        if self.physics.is_none() && (executing || gripper.close.is_some()) {
+        if self.physics.is_none() && (phase.is_execution() || gripper.close.is_some()) {
             let w = GraspWorld::new(scene, &self.cfg, hand_pose, gripper.opening);
             self.physics = Some((w, Judge::new(scene.target)));
             self.started_at_s = world_time_s;

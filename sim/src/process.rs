@@ -402,11 +402,7 @@ fn run_episode(
             );
         }
         if let Some(phase) = phase {
-            let executing = !matches!(
-                phase,
-                ControllerPhase::Idle | ControllerPhase::Explore | ControllerPhase::SafetyStop
-            );
-            if executing && obs.decision.is_none() {
+            if phase.is_execution() && obs.decision.is_none() {
                 obs.decision = Some((world.time_ns, world.distance));
             }
             let input = GripperInput {

@@ -2,8 +2,9 @@
 
 use nalgebra::{Isometry3, Vector3};
 use shm_types::config::{PhysicsConfig, PhysicsPreset};
+use shm_types::hand::grasp_frame;
 use shm_types::{Outcome, OutcomeReason};
-use sim::physics::{grasp_frame, run_grasp, GraspAttempt, GraspReport, TrialMotion};
+use sim::physics::{run_grasp, GraspAttempt, GraspReport, TrialMotion};
 use sim::scene::{Scene, SceneObject, Shape};
 
 fn upright(shape: Shape, x: f64, y: f64, mass: f64, friction: f64) -> SceneObject {
@@ -128,7 +129,7 @@ fn a_grasp_whose_pre_grasp_pose_is_in_the_table_fails_before_closing() {
     // Approach from below at 45°: the pre-grasp pose, 6 cm back, lies under the table top.
     let at = Vector3::new(-0.03, 0.0, 0.03);
     let attempt = GraspAttempt {
-        pose: grasp_frame(at, Vector3::new(1.0, 0.0, 1.0), Vector3::y()),
+        pose: grasp_frame(&at, &Vector3::new(1.0, 0.0, 1.0), &Vector3::y()),
         opening: 0.08,
     };
     let r = grasp(vec![b], 0, &attempt, &cfg);

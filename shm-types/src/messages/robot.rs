@@ -53,6 +53,12 @@ pub enum ControllerPhase {
 }
 
 impl ControllerPhase {
+    /// True for the phases of a grasp execution (pre-grasp to executed).
+    pub fn is_execution(self) -> bool {
+        use ControllerPhase::*;
+        matches!(self, PreGrasp | Approach | Close | Lift | Executed)
+    }
+
     /// Decodes the wire value; unknown values map to `None`.
     pub fn from_u32(v: u32) -> Option<Self> {
         use ControllerPhase::*;

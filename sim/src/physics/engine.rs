@@ -270,8 +270,7 @@ impl GraspWorld {
     /// something, a real gripper would too).
     pub fn open(&mut self, opening: f64) {
         let opening = opening.clamp(0.0, MAX_OPENING);
-        for i in 0..2 {
-            let f = &mut self.fingers[i];
+        for f in &mut self.fingers {
             f.travel = 0.5 * opening;
             f.stopped = false;
             let body = &mut self.world.bodies[f.body];
@@ -296,9 +295,8 @@ impl GraspWorld {
         self.world.bodies[self.palm].set_next_kinematic_position(to_pose(&palm_pose));
         let closing = self.gripper == Gripper::Closing;
         let step = self.cfg.closing_speed_m_s * self.dt;
-        for i in 0..2 {
-            let f = &mut self.fingers[i];
-            if closing && !f.stopped {
+        if closing {
+            for f in self.fingers.iter_mut().filter(|f| !f.stopped) {
                 f.travel = (f.travel - step).max(0.0);
             }
         }

@@ -12,4 +12,4 @@ pub mod trial;
 
 pub use engine::{Body, GraspWorld, Gripper};
 pub use judge::{Judge, Verdict};
-pub use trial::{grasp_frame, run_grasp, GraspAttempt, GraspReport, TrialMotion};
+pub use trial::{run_grasp, GraspAttempt, GraspReport, TrialMotion};

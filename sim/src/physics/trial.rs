@@ -5,8 +5,9 @@
 use super::engine::{GraspWorld, Gripper};
 use super::judge::{Judge, Verdict};
 use crate::scene::{Scene, SceneObject};
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
 use shm_types::config::PhysicsConfig;
+use shm_types::hand::grasp_frame;
 
 /// A grasp to execute.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,23 +18,6 @@ pub struct GraspAttempt {
     pub opening: f64,
 }
 
-/// The grasp frame at `at` with approach direction `approach` and closing direction `closing`
-/// (made orthogonal to the approach).
-pub fn grasp_frame(
-    at: Vector3<f64>,
-    approach: Vector3<f64>,
-    closing: Vector3<f64>,
-) -> Isometry3<f64> {
-    let z = approach.normalize();
-    let y = (closing - z * closing.dot(&z)).normalize();
-    let x = y.cross(&z);
-    let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(
-        Translation3::from(at),
-        UnitQuaternion::from_rotation_matrix(&r),
-    )
-}
-
 impl GraspAttempt {
     /// A top-down grasp of `o`, fully open, closing along the object's own x axis (the narrow
     /// side of the clutter boxes), `depth` below its top, shifted by `offset` (world).
@@ -42,7 +26,7 @@ impl GraspAttempt {
         let top = c.z + o.shape.half_height();
         let at = Vector3::new(c.x, c.y, top - depth) + offset;
         Self {
-            pose: grasp_frame(at, -Vector3::z(), o.pose.rotation * Vector3::x()),
+            pose: grasp_frame(&at, &-Vector3::z(), &(o.pose.rotation * Vector3::x())),
             opening: shm_types::hand::MAX_OPENING,
         }
     }
