@@ -268,13 +268,7 @@ fn run_episode(
             let t = world.time_ns;
             let (cam, pose) = (world.camera, Pose::from_isometry(&world.arm.camera_pose));
             ports.frames.send_with(|f| {
-                f.header.episode = episode;
-                f.header.seq = frame_seq;
-                f.header.world_time_ns = t;
-                f.width = cam.width as u32;
-                f.height = cam.height as u32;
-                f.intrinsics = cam.intrinsics;
-                f.camera_pose = pose;
+                describe_frame(f, episode, frame_seq, t, &cam, pose);
                 world.render_depth(&mut f.depth[..cam.width * cam.height]);
                 f.header.sent_mono_ns = monotonic_ns();
             })?;
@@ -507,6 +501,24 @@ fn publish_result(
     Ok(())
 }
 
+/// Writes a frame's header, size, intrinsics and pose (everything but the depth).
+fn describe_frame(
+    f: &mut DepthFrame,
+    episode: u32,
+    seq: u64,
+    t: u64,
+    cam: &crate::render::Camera,
+    pose: Pose,
+) {
+    f.header.episode = episode;
+    f.header.seq = seq;
+    f.header.world_time_ns = t;
+    f.width = cam.width as u32;
+    f.height = cam.height as u32;
+    f.intrinsics = cam.intrinsics;
+    f.camera_pose = pose;
+}
+
 /// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
 /// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, a non-finite pose.
 fn send_bad_frame(
@@ -519,13 +531,7 @@ fn send_bad_frame(
     index: u64,
 ) -> Result<(), BoxError> {
     frames.send_with(|f| {
-        f.header.episode = episode;
-        f.header.seq = seq;
-        f.header.world_time_ns = t;
-        f.width = cam.width as u32;
-        f.height = cam.height as u32;
-        f.intrinsics = cam.intrinsics;
-        f.camera_pose = pose;
+        describe_frame(f, episode, seq, t, cam, pose);
         match index % 3 {
             1 => f.depth[..cam.width * cam.height].fill(f32::NAN),
             2 => f.width = cam.width as u32 / 2,
