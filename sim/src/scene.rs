@@ -259,6 +259,35 @@ pub enum SingleObjects {
     Meshes(std::path::PathBuf),
 }
 
+/// The shape, mass, friction and surface noise of the mesh object in `dir`.
+fn mesh_parts(dir: &std::path::Path) -> Result<(PartsShape, f64, f64, f64), String> {
+    let m = crate::mesh::load_mesh_folder(dir).map_err(|e| e.0)?;
+    let volume: f64 = m.parts.iter().map(|p| p.volume).sum();
+    let source = PartsSource::Mesh {
+        path: m.path.display().to_string(),
+        scale: m.scale,
+    };
+    Ok((
+        PartsShape::new(m.parts, source),
+        m.mass.unwrap_or(PROCEDURAL_DENSITY * volume),
+        m.friction.unwrap_or(PROCEDURAL_FRICTION),
+        0.0,
+    ))
+}
+
+/// The mesh object in `dir` at the table's centre, in its mesh orientation, its bounds on the
+/// table.
+pub fn mesh_object(dir: &std::path::Path) -> Result<SceneObject, String> {
+    let (shape, mass, friction, surface_noise) = mesh_parts(dir)?;
+    Ok(SceneObject {
+        pose: Isometry3::translation(0.0, 0.0, shape.half.z),
+        shape: Shape::Parts(Arc::new(shape)),
+        mass,
+        friction,
+        surface_noise,
+    })
+}
+
 /// The single setup's object: one drawn from `source`, at a random position and yaw in the
 /// square, resting on the table.
 pub fn single_object(
@@ -283,18 +312,7 @@ pub fn single_object(
         SingleObjects::Meshes(root) => {
             let dirs = crate::mesh::mesh_folders(root).map_err(|e| e.0)?;
             let dir = &dirs[rng.random_range(0..dirs.len())];
-            let m = crate::mesh::load_mesh_folder(dir).map_err(|e| e.0)?;
-            let volume: f64 = m.parts.iter().map(|p| p.volume).sum();
-            let source = PartsSource::Mesh {
-                path: m.path.display().to_string(),
-                scale: m.scale,
-            };
-            (
-                PartsShape::new(m.parts, source),
-                m.mass.unwrap_or(PROCEDURAL_DENSITY * volume),
-                m.friction.unwrap_or(PROCEDURAL_FRICTION),
-                0.0,
-            )
+            mesh_parts(dir)?
         }
     };
     let half = 0.5 * workspace_side;

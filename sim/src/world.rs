@@ -96,7 +96,8 @@ impl World {
                 ]
             }
         };
-        let objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
+        let mut objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
+        crate::physics::settle(&mut objects, &config.physics);
         let camera_pose = start_pose(&mut rng, config.sim.start_perturbation_m);
         let pixels = visible_pixels(&camera, &objects, &camera_pose);
         let scene = Scene::choose_target(objects, &pixels).ok_or_else(|| {

@@ -175,3 +175,139 @@ fn closing_on_air_is_no_contact_and_grasping_another_object_is_the_wrong_object(
     );
     assert_reason(&r, Outcome::Failure, OutcomeReason::WrongObject);
 }
+
+/// A tall can as a mesh would give it: one hull whose round caps have 36 vertices.
+fn prism_can(sides: usize, radius: f64, half_height: f64) -> SceneObject {
+    use nalgebra::Point3;
+    use sim::convex::ConvexPart;
+    use sim::scene::{PartsShape, PartsSource};
+    let mut pts = Vec::new();
+    for k in 0..sides {
+        let a = k as f64 * std::f64::consts::TAU / sides as f64;
+        for z in [-half_height, half_height] {
+            pts.push(Point3::new(radius * a.cos(), radius * a.sin(), z));
+        }
+    }
+    let part = ConvexPart::hull(&pts).expect("a prism");
+    let source = PartsSource::Mesh {
+        path: "prism".into(),
+        scale: Vector3::repeat(1.0),
+    };
+    let shape = Shape::Parts(std::sync::Arc::new(PartsShape::new(vec![part], source)));
+    upright(shape, 0.0, 0.0, 0.2, 0.5)
+}
+
+/// Steps `scene` with the hand far above it for `seconds`; returns how far object 0 moved (m)
+/// and turned (degrees).
+fn left_alone(scene: &Scene, seconds: f64) -> (f64, f64) {
+    let cfg = PhysicsConfig::default();
+    let away = Isometry3::translation(0.0, 0.0, 1.0);
+    let mut w = sim::physics::GraspWorld::new(scene, &cfg, away, 0.08);
+    while w.time() < seconds {
+        w.step(away);
+    }
+    let start = scene.objects[0].pose;
+    let now = w.object_pose(0);
+    (
+        (now.translation.vector - start.translation.vector).norm(),
+        (now.rotation * start.rotation.inverse())
+            .angle()
+            .to_degrees(),
+    )
+}
+
+#[test]
+fn a_tall_can_with_36_sided_caps_stands_still() {
+    // 25 cm tall, 7.5 cm across (the chips can). On its cap's first four vertices alone (all
+    // parry would use) it fell over within ten seconds.
+    let can = prism_can(36, 0.0375, 0.125);
+    let scene = Scene {
+        objects: vec![can],
+        target: 0,
+    };
+    let (moved, turned) = left_alone(&scene, 10.0);
+    assert!(
+        moved < 1e-3 && turned < 0.5,
+        "moved {moved} m, turned {turned}°"
+    );
+}
+
+#[test]
+fn settling_brings_a_tipped_box_to_rest_before_the_episode() {
+    // A box standing on one edge, rolled 30°, placed from its bounds: it falls onto a face.
+    let half = Vector3::new(0.03, 0.05, 0.02);
+    let roll = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 30f64.to_radians());
+    let mut o = upright(Shape::Box { half }, 0.0, 0.0, 0.2, 0.5);
+    o.pose.rotation = roll;
+    let (lo, _) = o.aabb();
+    o.pose.translation.vector.z -= lo[2];
+    let mut objects = vec![o];
+    let time = sim::physics::settle(&mut objects, &PhysicsConfig::default());
+    assert!(
+        time < sim::physics::settle::SETTLE_MAX_S,
+        "at rest after {time} s"
+    );
+    let up = objects[0].pose.rotation * Vector3::z();
+    let flat = [Vector3::y(), Vector3::z()]
+        .iter()
+        .any(|a| up.cross(a).norm() < 0.02);
+    assert!(flat, "rests on a face: its z axis is {up:?}");
+    // From the settled pose, the physics keeps it where the camera sees it.
+    let scene = Scene { objects, target: 0 };
+    let (moved, turned) = left_alone(&scene, 3.0);
+    assert!(
+        moved < 5e-4 && turned < 0.2,
+        "moved {moved} m, turned {turned}°"
+    );
+}
+
+#[test]
+fn fingertips_just_above_the_table_are_no_collision_and_in_it_are() {
+    // A 1.6 cm flat box; the fingertips pass the grasp frame's origin by 9 mm.
+    let cfg = PhysicsConfig::default();
+    let flat = upright(
+        Shape::Box {
+            half: Vector3::new(0.02, 0.05, 0.008),
+        },
+        0.0,
+        0.0,
+        0.1,
+        0.5,
+    );
+    use shm_types::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
+    let tip = FINGER_BASE_FROM_FLANGE + FINGER_SIZE[2] - TCP_FROM_FLANGE;
+    let top = 2.0 * 0.008;
+    // Tips 0.5 mm above the table: held.
+    let above = top_grasp(&flat, Vector3::zeros(), top - tip - 0.0005);
+    let r = grasp(vec![flat.clone()], 0, &above, &cfg);
+    assert_reason(&r, Outcome::Success, OutcomeReason::Held);
+    // Tips 2 mm into the table: a collision on the approach.
+    let into = top_grasp(&flat, Vector3::zeros(), top - tip + 0.002);
+    let r = grasp(vec![flat], 0, &into, &cfg);
+    assert_reason(&r, Outcome::Failure, OutcomeReason::CollisionOnApproach);
+}
+
+#[test]
+fn a_hammer_held_by_its_handle_pivots_in_the_fingers_and_is_held() {
+    // The YCB hammer lying flat, grasped across its handle 3.5 cm from the centre of its
+    // bounds (an episode's grasp): its head swings down about the fingers' axis while it is
+    // carried, so its centre rises about 7.8 cm for the hand's 10 cm. Held counts the rise
+    // where the fingers hold it.
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb/YcbHammer");
+    let mut objects = vec![sim::scene::mesh_object(&dir).expect("the shared hammer")];
+    sim::physics::settle(&mut objects, &PhysicsConfig::default());
+    let hammer = objects[0].clone();
+    let offset = hammer.pose.rotation * Vector3::new(0.022, 0.035, 0.0);
+    let half_height = hammer.shape.half_height();
+    let attempt = top_grasp(&hammer, offset, half_height);
+    let scene = Scene { objects, target: 0 };
+    let r = run_grasp(
+        &scene,
+        &attempt,
+        &PhysicsConfig::default(),
+        &TrialMotion::default(),
+    );
+    assert_reason(&r, Outcome::Success, OutcomeReason::Held);
+    assert!((r.verdict.target_rise - 0.1).abs() < 0.01, "{r:?}");
+}

@@ -7,8 +7,10 @@
 //! explicit force. This is the "velocity closing, then explicit force" scheme of
 //! `../shared/sim-notes.md`: rapier's force-limited motors deliver a fraction of their limit.
 
+use super::face_support::support_pyramids;
 use crate::scene::{Scene, SceneObject, Shape, TABLE_HALF_SIDE};
 use ::nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::parry::shape::ConvexPolyhedron;
 use rapier3d::prelude::*;
 use shm_types::config::{FrictionCombine, PhysicsConfig};
 use shm_types::hand::{self, HandBox, MAX_OPENING};
@@ -345,27 +347,29 @@ impl GraspWorld {
         }
     }
 
-    /// Bodies (other than the hand) that `collider` touches within the contact tolerance.
+    /// Bodies (other than the hand) that `collider` touches: objects within the contact
+    /// tolerance, the table where it overlaps.
     fn touching(&self, collider: ColliderHandle) -> Vec<Body> {
         let tol = self.cfg.contact_tolerance_m as f32;
         let mut out = Vec::new();
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
-            let close = pair
-                .manifolds()
-                .iter()
-                .any(|m| m.points.iter().any(|p| p.dist < tol));
-            if !close {
-                continue;
-            }
             let other = if pair.collider1 == collider {
                 pair.collider2
             } else {
                 pair.collider1
             };
-            if let Some(&(_, b)) = self.owners.iter().find(|(h, _)| *h == other) {
-                if b != Body::Hand && !out.contains(&b) {
-                    out.push(b);
-                }
+            let Some(&(_, b)) = self.owners.iter().find(|(h, _)| *h == other) else {
+                continue;
+            };
+            // Objects rest about 0.4 mm off what they lean on, so touching them needs a
+            // tolerance; the fixed table is only touched where the hand overlaps it.
+            let tol = if b == Body::Table { 0.0 } else { tol };
+            let close = pair
+                .manifolds()
+                .iter()
+                .any(|m| m.points.iter().any(|p| p.dist < tol));
+            if close && b != Body::Hand && !out.contains(&b) {
+                out.push(b);
             }
         }
         out
@@ -395,6 +399,63 @@ impl GraspWorld {
             self.touching(self.fingers[0].collider),
             self.touching(self.fingers[1].collider),
         ]
+    }
+
+    /// Where each finger (+y first) touches objects now: contact points on the finger and
+    /// the contact normals pointing from the object into the finger, both in the grasp frame
+    /// (for diagnosing grasps).
+    pub fn finger_contact_geometry(&self) -> [Vec<(Point3<f64>, Vector3<f64>)>; 2] {
+        let tol = self.cfg.contact_tolerance_m as f32;
+        let frame = self.palm_pose.inverse();
+        let mut out = [Vec::new(), Vec::new()];
+        for (i, f) in self.fingers.iter().enumerate() {
+            for pair in self.world.narrow_phase.contact_pairs_with(f.collider) {
+                let finger_first = pair.collider1 == f.collider;
+                let other = if finger_first {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                let is_object = self
+                    .owners
+                    .iter()
+                    .any(|(h, b)| *h == other && matches!(b, Body::Object(_)));
+                if !is_object {
+                    continue;
+                }
+                let pose = self.world.colliders[f.collider].position();
+                for m in pair.manifolds() {
+                    // The manifold normal points from collider 1 into collider 2.
+                    let to_object = if finger_first {
+                        vec3(m.data.normal)
+                    } else {
+                        -vec3(m.data.normal)
+                    };
+                    for c in m.points.iter().filter(|c| c.dist < tol) {
+                        let local = if finger_first { c.local_p1 } else { c.local_p2 };
+                        let world = vec3(pose.transform_point(local));
+                        out[i].push((frame * Point3::from(world), frame.rotation * -to_object));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Object `i`'s linear (m/s) and angular (rad/s) velocity now, world frame.
+    pub fn object_velocity(&self, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let b = &self.world.bodies[self.objects[i]];
+        (vec3(b.linvel()), vec3(b.angvel()))
+    }
+
+    /// The grasp frame (palm pose) of the last step, world.
+    pub fn palm_pose(&self) -> Isometry3<f64> {
+        self.palm_pose
+    }
+
+    /// Number of scene objects.
+    pub fn object_count(&self) -> usize {
+        self.objects.len()
     }
 
     /// How far object `i` has risen since the start, m.
@@ -461,15 +522,22 @@ fn object_colliders(o: &SceneObject, mass_scale: f64) -> Vec<ColliderBuilder> {
         }
         Shape::Parts(parts) => {
             let total: f64 = parts.parts.iter().map(|p| p.volume).sum();
-            parts
-                .parts
-                .iter()
-                .filter_map(|p| {
-                    let pts: Vec<Vector> = p.vertices.iter().map(|v| to_vec(&v.coords)).collect();
-                    ColliderBuilder::convex_hull(&pts)
-                        .map(|c| c.mass((mass * p.volume / total.max(1e-12)) as f32))
-                })
-                .collect()
+            let mut colliders = Vec::new();
+            for p in &parts.parts {
+                let pts: Vec<Vector> = p.vertices.iter().map(|v| to_vec(&v.coords)).collect();
+                let Some(hull) = ConvexPolyhedron::from_convex_hull(&pts) else {
+                    continue;
+                };
+                // parry uses four vertices of a face: massless support for the wider ones.
+                for pyramid in support_pyramids(&hull) {
+                    if let Some(c) = ColliderBuilder::convex_hull(&pyramid) {
+                        colliders.push(c.density(0.0));
+                    }
+                }
+                let share = mass * p.volume / total.max(1e-12);
+                colliders.push(ColliderBuilder::new(SharedShape::new(hull)).mass(share as f32));
+            }
+            colliders
         }
     }
 }

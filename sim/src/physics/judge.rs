@@ -3,13 +3,16 @@
 //! - Collision on approach: the palm or a finger touches anything (table or object) at the
 //!   pre-grasp pose or on the way to the grasp pose, before closing.
 //! - No contact: the fingers closed without touching any object.
-//! - Held (success): after the lift the target has risen by `success_rise_m` and both fingers
-//!   still touch it.
+//! - Held (success): after the lift both fingers still touch the target, and the target has
+//!   risen by `success_rise_m` where the fingers hold it: the rise of the object's material
+//!   point that was at the grasp frame's origin at closing. (The rise of its centre would count
+//!   a long object that pivots in the fingers, like a hammer held off-centre, as dropped.)
 //! - Wrong object: another object is held instead, or the fingers closed on other objects only.
 //! - Slipped: a finger touched the target while closing but it is not held after the lift (it
 //!   slid out of the fingers, was squeezed out, or fell).
 
 use super::engine::{Body, GraspWorld};
+use nalgebra::Point3;
 use shm_types::config::PhysicsConfig;
 use shm_types::{Outcome, OutcomeReason};
 
@@ -20,7 +23,7 @@ pub struct Verdict {
     pub outcome: Outcome,
     /// Why.
     pub reason: OutcomeReason,
-    /// How far the target rose, m.
+    /// How far the target rose where the fingers hold it (its centre before closing), m.
     pub target_rise: f64,
 }
 
@@ -29,6 +32,9 @@ pub struct Verdict {
 pub struct Judge {
     target: usize,
     touched_at_close: Vec<Body>,
+    /// Per object: the grasp frame's origin at closing, in the object's frame, and its height
+    /// then (world), m.
+    grasp_points: Vec<(Point3<f64>, f64)>,
 }
 
 impl Judge {
@@ -37,6 +43,15 @@ impl Judge {
         Self {
             target,
             touched_at_close: Vec::new(),
+            grasp_points: Vec::new(),
+        }
+    }
+
+    /// How far object `i` has risen: at its grasp point once closed, at its centre before.
+    fn rise(&self, w: &GraspWorld, i: usize) -> f64 {
+        match self.grasp_points.get(i) {
+            Some((local, z)) => (w.object_pose(i) * local).z - z,
+            None => w.rise(i),
         }
     }
 
@@ -44,7 +59,7 @@ impl Judge {
         Verdict {
             outcome: Outcome::Failure,
             reason,
-            target_rise: w.rise(self.target),
+            target_rise: self.rise(w, self.target),
         }
     }
 
@@ -57,6 +72,10 @@ impl Judge {
     /// Once the fingers have stopped: records the objects they touched while closing or touch
     /// now; a no-contact verdict when there are none.
     pub fn closed(&mut self, w: &GraspWorld) -> Option<Verdict> {
+        let at = Point3::from(w.palm_pose().translation.vector);
+        self.grasp_points = (0..w.object_count())
+            .map(|i| (w.object_pose(i).inverse() * at, at.z))
+            .collect();
         let [a, b] = w.finger_contacts();
         self.touched_at_close = w
             .closing_contacts()
@@ -76,13 +95,13 @@ impl Judge {
         let [a, b] = w.finger_contacts();
         let held = |i: usize| {
             let o = Body::Object(i);
-            a.contains(&o) && b.contains(&o) && w.rise(i) >= cfg.success_rise_m
+            a.contains(&o) && b.contains(&o) && self.rise(w, i) >= cfg.success_rise_m
         };
         if held(self.target) {
             return Verdict {
                 outcome: Outcome::Success,
                 reason: OutcomeReason::Held,
-                target_rise: w.rise(self.target),
+                target_rise: self.rise(w, self.target),
             };
         }
         let other_held = a
