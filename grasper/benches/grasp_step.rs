@@ -1,5 +1,6 @@
-//! One grasp step (surface points, pairs, eq. 20, collision check) on a realistic map: clutter
-//! seed 1 fused from 4 views (as after a second of exploring) and from 9, with Nguyen noise.
+//! One grasp step (surface points, pairs, eq. 20, finger contacts, collision check) on a
+//! realistic map: clutter seed 1 fused from 4 views (as after a second of exploring), from 9,
+//! and from 13 (with four low side views, as at a grasp decision), with Nguyen noise.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use grasper::evaluate::GraspEvaluator;
@@ -9,17 +10,18 @@ use shm_types::map_view::MapView;
 fn bench(c: &mut Criterion) {
     let mut config = Config::default();
     config.camera.noise = NoiseModel::Nguyen;
-    for views in [3, 8] {
+    for views in [3, 8, 12] {
         let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1, views);
         let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
         let mut evaluator = GraspEvaluator::new(&config.grasper);
         let step = evaluator.evaluate(&map);
         eprintln!(
-        "{} views: {} surface points, {} pairs, {} passing, {} collision-free, best P {:.3}, highest P {:.3}",
+        "{} views: {} surface points, {} pairs, {} passing, {} poses rejected at the finger contacts, {} collision-free, best P {:.3}, highest P {:.3}",
         views + 1,
         step.surface_points,
         step.pairs,
         step.passing,
+        step.contact_rejected,
         step.collision_free,
         step.best.map_or(0.0, |g| g.probability),
         step.highest_probability

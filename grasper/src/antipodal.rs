@@ -1,8 +1,10 @@
 //! Antipodal pairs (NOTES.md §5): from a surface point s₁, march into the object along its
 //! negative mean gradient, at most half a voxel a step and up to the largest opening; the first
 //! crossing back to free space (μ̂ > 0 after μ̂ < 0) is where s₂ lies, the surface point nearest
-//! to that crossing. A march that leaves the grid, enters an unobserved voxel or never enters
-//! the object gives no pair.
+//! to that crossing. Inside the object unobserved voxels count as inside: a depth camera never
+//! sees more than the truncation behind a surface, so the interior of anything wider than twice
+//! the truncation (3 cm by default) is unobserved. A march that leaves the grid, meets unobserved
+//! space before entering the object or never enters it gives no pair.
 
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
@@ -78,11 +80,11 @@ fn cell(map: &MapView, x: &Vector3<f64>) -> [i32; 3] {
     ]
 }
 
-/// μ̂ of the voxel containing `x`; `None` outside the grid or unobserved.
-fn sample(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
+/// The voxel containing `x`: `None` outside the grid, `Some(None)` unobserved, else its μ̂.
+fn sample(map: &MapView, x: &Vector3<f64>) -> Option<Option<f64>> {
     let c = cell(map, x);
     let v = map.voxel_checked(c[0] as isize, c[1] as isize, c[2] as isize)?;
-    v.is_observed().then_some(v.mu as f64)
+    Some(v.is_observed().then_some(v.mu as f64))
 }
 
 /// The pair starting at point `first`, if the march finds one within `max_opening`.
@@ -103,31 +105,41 @@ pub fn march(
     let step = 0.5 * size;
     let steps = (max_opening / step).ceil() as usize;
     let mut inside = false;
-    let mut prev = (s1.position, 0.0);
+    // The last sample: where, and its μ̂ (`None`: unobserved, inside the object).
+    let mut prev = (s1.position, Some(0.0));
     for k in 1..=steps {
         let x = s1.position + dir * (step * k as f64);
         let mu = sample(map, &x)?;
-        if mu < 0.0 {
-            inside = true;
-        } else if inside {
-            // The zero between the last inside sample and this one.
-            let t = prev.1 / (prev.1 - mu);
-            let crossing = prev.0 + (x - prev.0) * t;
-            let second = index.nearest(map, points, &crossing, 1.5 * size)?;
-            let d = points[second].position - s1.position;
-            let width = d.norm();
-            if second == first || width <= 0.0 || width > max_opening {
+        match mu {
+            // The interior of an object wider than twice the truncation is never observed.
+            None if inside => {}
+            None => return None,
+            Some(mu) if mu < 0.0 => inside = true,
+            Some(mu) if inside => {
+                // The zero between the last inside sample and this one (at this sample when
+                // the last one was unobserved).
+                let crossing = match prev.1 {
+                    Some(m) => prev.0 + (x - prev.0) * (m / (m - mu)),
+                    None => x,
+                };
+                let second = index.nearest(map, points, &crossing, 1.5 * size)?;
+                let d = points[second].position - s1.position;
+                let width = d.norm();
+                if second == first || width <= 0.0 || width > max_opening {
+                    return None;
+                }
+                return Some(Pair {
+                    first,
+                    second,
+                    axis: d / width,
+                    width,
+                });
+            }
+            Some(_) if k > 4 => {
+                // Two voxels without entering the object: the gradient does not point into it.
                 return None;
             }
-            return Some(Pair {
-                first,
-                second,
-                axis: d / width,
-                width,
-            });
-        } else if k > 4 {
-            // Two voxels without entering the object: the gradient does not point into it.
-            return None;
+            Some(_) => {}
         }
         prev = (x, mu);
     }

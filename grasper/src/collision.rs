@@ -4,10 +4,12 @@
 //! with y = p and the approach z on the upper semicircle perpendicular to p, 10° apart (19
 //! poses, both ends included); "upper" means the approach has no upward component. The hand
 //! (palm and fingers open at the largest opening) is a set of points at about the voxel spacing.
-//! A pose is discarded when any point falls in an unobserved voxel or at negative SDF; of the
-//! rest the one with the largest sum of SDF values wins. Points outside the grid count as free
+//! A pose is discarded when any point falls in an unobserved voxel or at negative SDF (ours:
+//! closer than a clearance, with μ̂ interpolated near surfaces); of the rest the one with the
+//! largest sum of SDF values wins. Points outside the grid count as free
 //! at the truncation distance (the map covers the workspace around the target).
 
+use crate::sample::mu_at;
 use nalgebra::{Isometry3, Point3, Vector3};
 use shm_types::map_view::MapView;
 
@@ -76,40 +78,38 @@ pub fn approach_directions(axis: &Vector3<f64>) -> Vec<Vector3<f64>> {
 }
 
 /// The score of eq. 21 for the hand at `pose`, `None` when it collides or touches unknown space.
-pub fn pose_score(map: &MapView, hand: &HandPoints, pose: &Isometry3<f64>) -> Option<f64> {
-    let trunc = map.geometry().truncation;
+/// A point collides where μ̂ < `clearance`; near a surface (a voxel's μ̂ within a voxel of it)
+/// μ̂ is interpolated at the point itself, since the voxel's value is its centre's, up to
+/// √3/2 voxel away.
+pub fn pose_score(
+    map: &MapView,
+    hand: &HandPoints,
+    pose: &Isometry3<f64>,
+    clearance: f64,
+) -> Option<f64> {
+    let g = map.geometry();
+    let near = clearance + g.voxel_size;
     let mut sum = 0.0;
     for p in hand.points() {
         let w = pose * Point3::from(*p);
-        let g = map.to_grid([w.x, w.y, w.z]);
+        let c = map.to_grid([w.x, w.y, w.z]);
         let v = map.voxel_checked(
-            g[0].floor() as isize,
-            g[1].floor() as isize,
-            g[2].floor() as isize,
+            c[0].floor() as isize,
+            c[1].floor() as isize,
+            c[2].floor() as isize,
         );
-        match v {
-            None => sum += trunc,
-            Some(v) if !v.is_observed() || v.mu < 0.0 => return None,
-            Some(v) => sum += v.mu as f64,
+        let mu = match v {
+            None => g.truncation,
+            Some(v) if !v.is_observed() => return None,
+            Some(v) if (v.mu as f64) >= near => v.mu as f64,
+            Some(_) => mu_at(map, &w.coords)?,
+        };
+        if mu < clearance {
+            return None;
         }
+        sum += mu;
     }
     Some(sum)
-}
-
-/// The best collision-free pose for a grasp at `centre` across `axis`, with its score.
-pub fn best_pose(
-    map: &MapView,
-    hand: &HandPoints,
-    centre: &Vector3<f64>,
-    axis: &Vector3<f64>,
-) -> Option<(Isometry3<f64>, f64)> {
-    approach_directions(axis)
-        .iter()
-        .filter_map(|a| {
-            let pose = grasp_pose(centre, axis, a);
-            pose_score(map, hand, &pose).map(|s| (pose, s))
-        })
-        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 #[cfg(test)]

@@ -4,12 +4,16 @@
 //! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
 //! - [`antipodal`]: antipodal pairs by marching into the object.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
+//! - [`contact`]: where each finger pad first touches when it closes (ours).
+//! - [`sample`]: μ̂ interpolated between voxel centres.
 //! - [`evaluate`]: one grasp step on a map: surface → pairs → eq. 20 → collision → best grasp.
 //! - [`process`]: the grasper process.
 
 pub mod antipodal;
 pub mod collision;
+pub mod contact;
 pub mod evaluate;
 pub mod probability;
 pub mod process;
+pub mod sample;
 pub mod surface;

@@ -277,6 +277,10 @@ pub struct GrasperConfig {
     pub max_start_points: u32,
     /// Passing pairs checked for collision per map at most, best probability first.
     pub max_collision_checks: u32,
+    /// Hand points must keep this far from observed surfaces (interpolated μ̂), m.
+    pub collision_clearance_m: f64,
+    /// Predict where each finger pad first touches and require P ≥ P_thr there too.
+    pub predict_finger_contacts: bool,
 }
 
 impl Default for GrasperConfig {
@@ -287,6 +291,8 @@ impl Default for GrasperConfig {
             friction_cone_deg: 20.0,
             max_start_points: 600,
             max_collision_checks: 64,
+            collision_clearance_m: 0.001,
+            predict_finger_contacts: true,
         }
     }
 }
@@ -439,6 +445,8 @@ pub const KEY_DOCS: &[(&str, &str)] = &[
     ("grasper.friction_cone_deg", "friction-cone half-angle arctan(f) [deg] (Table I: 20)"),
     ("grasper.max_start_points", "start points of antipodal pairs per map at most; beyond it every k-th surface point (deterministic)"),
     ("grasper.max_collision_checks", "passing pairs checked for collision per map at most, most probable first, until one is collision-free"),
+    ("grasper.collision_clearance_m", "hand points closer than this to an observed surface collide; near surfaces μ̂ is interpolated trilinearly [m] (paper: 0, the voxel's μ̂ < 0)"),
+    ("grasper.predict_finger_contacts", "close each finger pad through the map to where it first touches and require P ≥ P_thr at those contacts, not only at the pair's points (paper: false)"),
     ("controller.max_linear_speed_m_s", "camera speed limit while exploring [m/s] (paper: 0.05)"),
     ("controller.max_angular_speed_rad_s", "angular speed limit [rad/s]"),
     ("controller.max_linear_accel_m_s2", "linear acceleration limit [m/s²] (Panda: 13)"),
@@ -717,6 +725,12 @@ impl Config {
             g.max_collision_checks as f64,
             1.0,
             1e4,
+        )?;
+        check_range(
+            "grasper.collision_clearance_m",
+            g.collision_clearance_m,
+            0.0,
+            0.05,
         )?;
 
         let k = &self.controller;

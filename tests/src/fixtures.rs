@@ -1,4 +1,4 @@
-//! Maps for benchmarks: a clutter scene fused from the start view and views on the view sphere,
+//! Maps for benchmarks: a scene fused from the start view and views on the view sphere,
 //! taken in a fixed order from [`SPHERE_VIEWS`] (the first three as after a second of exploring).
 
 use integrator::{FrameView, SigmaTable, TsdfVolume};
@@ -7,8 +7,9 @@ use shm_types::config::Config;
 use shm_types::pose::look_at;
 use shm_types::Setup;
 
-/// Views on the sphere, (polar, azimuth) in degrees, in the order they are fused.
-pub const SPHERE_VIEWS: [(f64, f64); 8] = [
+/// Views on the sphere, (polar, azimuth) in degrees, in the order they are fused; the last
+/// four see the sides from low down (a well-observed map, as at a grasp decision).
+pub const SPHERE_VIEWS: [(f64, f64); 12] = [
     (15.0, 0.0),
     (15.0, 225.0),
     (30.0, 90.0),
@@ -17,12 +18,22 @@ pub const SPHERE_VIEWS: [(f64, f64); 8] = [
     (15.0, 45.0),
     (30.0, 0.0),
     (15.0, 135.0),
+    (60.0, 0.0),
+    (60.0, 90.0),
+    (60.0, 180.0),
+    (60.0, 270.0),
 ];
 
 /// The fused map of clutter seed `seed` under `config` (its noise model renders the frames),
 /// from the start view and the first `views` of [`SPHERE_VIEWS`].
 pub fn fused_clutter_map(config: &Config, seed: u64, views: usize) -> TsdfVolume {
-    let mut world = sim::world::World::new(config, Setup::Clutter, seed, 1).expect("scene");
+    fused_map(config, Setup::Clutter, seed, views)
+}
+
+/// The fused map of `setup`'s seed `seed` under `config`, from the start view and the first
+/// `views` of [`SPHERE_VIEWS`].
+pub fn fused_map(config: &Config, setup: Setup, seed: u64, views: usize) -> TsdfVolume {
+    let mut world = sim::world::World::new(config, setup, seed, 1).expect("scene");
     let (tmin, tmax) = world.scene.target_box();
     let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
     let sigma = SigmaTable::for_sensor(config.camera.noise.sensor());

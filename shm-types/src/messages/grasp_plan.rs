@@ -27,7 +27,8 @@ pub struct GraspPlan {
     pub pairs: u32,
     /// Pairs passing the probability threshold (eq. 20).
     pub passing: u32,
-    /// Pairs with a collision-free pose.
+    /// Pairs checked until one had a collision-free pose whose predicted finger contacts pass
+    /// (0 or 1: the first is taken).
     pub collision_free: u32,
     /// The grasper's counters for this episode.
     pub rejections: Rejections,

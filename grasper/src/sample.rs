@@ -1,0 +1,65 @@
+//! Reading μ̂ at a point between voxel centres.
+
+use nalgebra::Vector3;
+use shm_types::map_view::MapView;
+
+/// μ̂ at world point `x`, interpolated trilinearly between the centres of the eight voxels
+/// around it (observed ones only, their weights renormalised); `None` outside the grid or when
+/// the voxel containing `x` is unobserved.
+pub fn mu_at(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
+    let g = map.to_grid([x.x, x.y, x.z]);
+    let own = map.voxel_checked(
+        g[0].floor() as isize,
+        g[1].floor() as isize,
+        g[2].floor() as isize,
+    )?;
+    if !own.is_observed() {
+        return None;
+    }
+    // Voxel i's value lives at its centre, i + 0.5.
+    let base = g.map(|c| (c - 0.5).floor());
+    let frac: [f64; 3] = core::array::from_fn(|a| g[a] - 0.5 - base[a]);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for corner in 0..8 {
+        let d = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let Some(v) = map.voxel_checked(
+            base[0] as isize + d[0] as isize,
+            base[1] as isize + d[1] as isize,
+            base[2] as isize + d[2] as isize,
+        ) else {
+            continue;
+        };
+        if !v.is_observed() {
+            continue;
+        }
+        let w: f64 = (0..3)
+            .map(|a| if d[a] == 1 { frac[a] } else { 1.0 - frac[a] })
+            .product();
+        sum += w * v.mu as f64;
+        weight += w;
+    }
+    Some(if weight > 1e-9 {
+        sum / weight
+    } else {
+        own.mu as f64
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::tests::analytic_map;
+
+    #[test]
+    fn a_plane_is_read_exactly_between_voxel_centres() {
+        let size = 0.004;
+        let (g, v) = analytic_map(32, size, [0.0; 3], 0.02, 1e6, |p| p.z - 0.0503);
+        let map = MapView::new(&g, &v).unwrap();
+        for z in [0.047, 0.0503, 0.0519, 0.0561] {
+            let x = Vector3::new(0.0611, 0.0702, z);
+            let mu = mu_at(&map, &x).unwrap();
+            assert!((mu - (z - 0.0503)).abs() < 1e-6, "at z {z}: {mu}");
+        }
+        assert_eq!(mu_at(&map, &Vector3::new(-0.01, 0.05, 0.05)), None);
+    }
+}
