@@ -28,6 +28,9 @@ const RENDER: usize = 0;
 const ROUND_TRIP: usize = 1;
 const POLICY_WAIT: usize = 2;
 const STEP: usize = 3;
+/// Wall time from sending a policy frame until both plans computed from a map holding it have
+/// arrived: integration, then planning and grasp evaluation side by side, and the transport.
+const POLICY_UPDATE: usize = 4;
 
 type BoxError = Box<dyn std::error::Error>;
 
@@ -75,7 +78,13 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let _grasp_guard = ws.attach_notification(ports.grasps.listener())?;
     let mut latency = LatencyRecorder::new(
         "sim",
-        &["render", "control_round_trip", "policy_wait", "step"],
+        &[
+            "render",
+            "control_round_trip",
+            "policy_wait",
+            "step",
+            "policy_update",
+        ],
     );
     if cfg.clock.mode == Mode::Realtime {
         set_minimal_timer_slack();
@@ -234,6 +243,8 @@ fn run_episode(
     let mut state_seq = 0u64;
     let mut step = 0u64;
     let mut pending_policy: Option<(u64, u64)> = None;
+    // The policy frame whose update time is being measured, and when it was sent (mono, ns).
+    let mut timing_policy: Option<(u64, u64)> = None;
     let mut policy_seq = if lockstep { 0 } else { POLICY_SEQ_ANY };
     let mut next_wall = monotonic_ns();
 
@@ -259,6 +270,7 @@ fn run_episode(
             }
         }
         obs.drain_plans(ports, episode)?;
+        record_policy_update(&obs, &mut timing_policy, latency);
 
         // Camera.
         if step.is_multiple_of(steps_per_frame) {
@@ -275,6 +287,7 @@ fn run_episode(
             latency.record_since(RENDER, start);
             if policy_clock.is_policy_frame(t) {
                 pending_policy = Some((frame_seq, t + budget_ns));
+                timing_policy = Some((frame_seq, monotonic_ns()));
                 if lockstep {
                     obs.awaiting = frame_seq;
                 }
@@ -308,6 +321,7 @@ fn run_episode(
                         return Ok(EpisodeEnd::Terminate);
                     }
                     obs.drain_plans(ports, episode)?;
+                    record_policy_update(&obs, &mut timing_policy, latency);
                     if monotonic_ns() - start > reply_timeout.as_nanos() as u64 {
                         obs.sim_rejections.timeouts += 1;
                         break;
@@ -427,6 +441,20 @@ fn run_episode(
     };
     publish_result(ports, &world, &obs, end, frame_seq, step)?;
     Ok(EpisodeEnd::Finished)
+}
+
+/// Records the policy update time once both plans of the timed policy frame have arrived.
+fn record_policy_update(
+    obs: &Observed,
+    timing: &mut Option<(u64, u64)>,
+    latency: &mut LatencyRecorder,
+) {
+    if let Some((seq, sent)) = *timing {
+        if obs.newest_view_seq >= seq && obs.newest_grasp_seq >= seq {
+            latency.record_since(POLICY_UPDATE, sent);
+            *timing = None;
+        }
+    }
 }
 
 fn publish_state(
