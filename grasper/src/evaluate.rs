@@ -40,7 +40,7 @@ pub struct GraspStep {
     pub collision_free: u32,
     /// Poses whose predicted finger contacts failed P ≥ P_thr (not checked for collision).
     pub contact_rejected: u32,
-    /// Highest P of any pair (collision not checked).
+    /// Highest P of any pair (collision not checked; a pair ruled out by a bound reports it).
     pub highest_probability: f64,
 }
 
@@ -91,14 +91,19 @@ impl GraspEvaluator {
         p1 * self.side_probability(s2, &a2)
     }
 
-    /// P of one side: the cheap ball bound when it is within 1e-4 of 1, else the quadrature.
+    /// P of one side: the cheap ball bound when it is within 1e-4 of 1; the strip upper bound
+    /// when that is below P_thr (it rules the side out as the quadrature would, at a thirtieth
+    /// of the cost); else the quadrature.
     fn side_probability(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
-        let bound = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
-        if bound > 1.0 - 1e-4 {
-            bound
-        } else {
-            self.probability.probability(&s.mean, &s.var, axis)
+        let lower = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
+        if lower > 1.0 - 1e-4 {
+            return lower;
         }
+        let upper = self.probability.upper_bound(&s.mean, &s.var, axis);
+        if upper < self.config.probability_threshold {
+            return upper;
+        }
+        self.probability.probability(&s.mean, &s.var, axis)
     }
 
     /// P₁·P₂ at the contacts the fingers of the hand at `pose` will make: each finger closes
@@ -133,7 +138,6 @@ impl GraspEvaluator {
             };
             let s = &self.points[i];
             let towards_finger = y * side;
-
             if !mean_in_cone(&s.mean, &towards_finger, self.cos_alpha) {
                 return 0.0;
             }

@@ -92,6 +92,85 @@ impl ConeProbability {
 
     /// P(g in the cone about the unit `axis`), g ~ N(`mean`, diag(`var`)).
     pub fn probability(&self, mean: &Vector3<f64>, var: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+        let Some(q) = Conditionals::new(mean, var, axis) else {
+            return 0.0;
+        };
+        let (half_u, mid_u) = (0.5 * (q.hi - q.lo), 0.5 * (q.hi + q.lo));
+        let mut total = 0.0;
+        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
+            let u = mid_u + half_u * xu;
+            let pu = density((u - q.mu) / q.su) / q.su;
+            let radius = u * self.tan_alpha;
+            let m1 = q.m.x + q.k1 * (u - q.mu);
+            let m2 = q.m.y + q.k2 * (u - q.mu);
+            // t₁ = r·sin θ over the part of the chord range where t₁'s density is not negligible.
+            let t_lo = ((m1 - 8.0 * q.s1) / radius).clamp(-1.0, 1.0);
+            let t_hi = ((m1 + 8.0 * q.s1) / radius).clamp(-1.0, 1.0);
+            if t_hi <= t_lo {
+                continue;
+            }
+            let (th_lo, th_hi) = (t_lo.asin(), t_hi.asin());
+            let (half_th, mid_th) = (0.5 * (th_hi - th_lo), 0.5 * (th_hi + th_lo));
+            let mut disk = 0.0;
+            for (xt, wt) in self.inner.x.iter().zip(&self.inner.w) {
+                let (sin, cos) = (mid_th + half_th * xt).sin_cos();
+                let t1 = radius * sin;
+                let half_chord = radius * cos;
+                let p1 = density((t1 - m1) / q.s1) / q.s1;
+                let centre = m2 + q.c21 * (t1 - m1);
+                let p2 = phi((half_chord - centre) / q.s2) - phi((-half_chord - centre) / q.s2);
+                // dt₁ = r·cos θ dθ.
+                disk += wt * p1 * p2 * half_chord * half_th;
+            }
+            total += wu * pu * disk;
+        }
+        (total * half_u).clamp(0.0, 1.0)
+    }
+
+    /// An upper bound on [`Self::probability`] at a thirtieth of its cost: the disk |t| ≤ u·tan α
+    /// lies inside each strip |tᵢ| ≤ u·tan α, whose mass given u is a difference of Φ, so the
+    /// smaller strip's mass bounds P (one quadrature over u).
+    pub fn upper_bound(&self, mean: &Vector3<f64>, var: &Vector3<f64>, axis: &Vector3<f64>) -> f64 {
+        let Some(q) = Conditionals::new(mean, var, axis) else {
+            return 0.0;
+        };
+        let (half_u, mid_u) = (0.5 * (q.hi - q.lo), 0.5 * (q.hi + q.lo));
+        let (mut first, mut second) = (0.0, 0.0);
+        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
+            let u = mid_u + half_u * xu;
+            let pu = wu * density((u - q.mu) / q.su) / q.su;
+            let radius = u * self.tan_alpha;
+            let m1 = q.m.x + q.k1 * (u - q.mu);
+            let m2 = q.m.y + q.k2 * (u - q.mu);
+            first += pu * (phi((radius - m1) / q.s1) - phi((-radius - m1) / q.s1));
+            second += pu * (phi((radius - m2) / q.s2u) - phi((-radius - m2) / q.s2u));
+        }
+        (first.min(second) * half_u).clamp(0.0, 1.0)
+    }
+}
+
+/// The gradient in the axis frame (t₁, t₂, u) and the conditional laws the evaluators need.
+struct Conditionals {
+    /// The mean in the axis frame.
+    m: Vector3<f64>,
+    /// u's mean and standard deviation, and the integration range of u.
+    mu: f64,
+    su: f64,
+    lo: f64,
+    hi: f64,
+    /// E[tᵢ | u] = mᵢ + kᵢ (u − μ_u).
+    k1: f64,
+    k2: f64,
+    /// σ of t₁ | u; of t₂ | t₁, u (with E[t₂ | t₁, u] = … + c21 (t₁ − E[t₁ | u])); of t₂ | u.
+    s1: f64,
+    s2: f64,
+    c21: f64,
+    s2u: f64,
+}
+
+impl Conditionals {
+    /// `None` when u > 0 has no mass within 8 σ.
+    fn new(mean: &Vector3<f64>, var: &Vector3<f64>, axis: &Vector3<f64>) -> Option<Self> {
         let a = axis.normalize();
         let helper = if a.x.abs() < 0.9 {
             Vector3::x()
@@ -108,7 +187,7 @@ impl ConeProbability {
         let su = suu.sqrt();
         let hi = mu + 8.0 * su;
         if hi <= 0.0 {
-            return 0.0;
+            return None;
         }
         let lo = (mu - 8.0 * su).max(0.0);
         let k1 = c[(0, 2)] / suu;
@@ -117,38 +196,19 @@ impl ConeProbability {
         let s12 = c[(0, 1)] - c[(0, 2)] * k2;
         let s22 = (c[(1, 1)] - c[(1, 2)] * k2).max(MIN_VARIANCE);
         let c21 = s12 / s11;
-        let s2 = (s22 - s12 * c21).max(MIN_VARIANCE).sqrt();
-        let s1 = s11.sqrt();
-        let (half_u, mid_u) = (0.5 * (hi - lo), 0.5 * (hi + lo));
-        let mut total = 0.0;
-        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
-            let u = mid_u + half_u * xu;
-            let pu = density((u - mu) / su) / su;
-            let radius = u * self.tan_alpha;
-            let m1 = m.x + k1 * (u - mu);
-            let m2 = m.y + k2 * (u - mu);
-            // t₁ = r·sin θ over the part of the chord range where t₁'s density is not negligible.
-            let t_lo = ((m1 - 8.0 * s1) / radius).clamp(-1.0, 1.0);
-            let t_hi = ((m1 + 8.0 * s1) / radius).clamp(-1.0, 1.0);
-            if t_hi <= t_lo {
-                continue;
-            }
-            let (th_lo, th_hi) = (t_lo.asin(), t_hi.asin());
-            let (half_th, mid_th) = (0.5 * (th_hi - th_lo), 0.5 * (th_hi + th_lo));
-            let mut disk = 0.0;
-            for (xt, wt) in self.inner.x.iter().zip(&self.inner.w) {
-                let (sin, cos) = (mid_th + half_th * xt).sin_cos();
-                let t1 = radius * sin;
-                let half_chord = radius * cos;
-                let p1 = density((t1 - m1) / s1) / s1;
-                let centre = m2 + c21 * (t1 - m1);
-                let p2 = phi((half_chord - centre) / s2) - phi((-half_chord - centre) / s2);
-                // dt₁ = r·cos θ dθ.
-                disk += wt * p1 * p2 * half_chord * half_th;
-            }
-            total += wu * pu * disk;
-        }
-        (total * half_u).clamp(0.0, 1.0)
+        Some(Self {
+            m,
+            mu,
+            su,
+            lo,
+            hi,
+            k1,
+            k2,
+            s1: s11.sqrt(),
+            s2: (s22 - s12 * c21).max(MIN_VARIANCE).sqrt(),
+            c21,
+            s2u: s22.sqrt(),
+        })
     }
 }
 
@@ -331,5 +391,38 @@ mod tests {
             &Vector3::z(),
             alpha().cos()
         ));
+    }
+
+    #[test]
+    fn the_strip_bound_never_falls_below_the_quadrature() {
+        use rand::{Rng, SeedableRng};
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut tight = 0;
+        for _ in 0..200 {
+            let m = Vector3::new(
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.2..1.0),
+            );
+            let v = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.0..-0.5)));
+            let axis = Vector3::new(
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                1.0,
+            );
+            let p = eval.probability(&m, &v, &axis);
+            let ub = eval.upper_bound(&m, &v, &axis);
+            assert!(
+                ub >= p - 1e-6,
+                "bound {ub} below {p} for {m:?} {v:?} {axis:?}"
+            );
+            assert!(ub <= 1.0);
+            if ub - p < 0.2 {
+                tight += 1;
+            }
+        }
+        // It only pays if it is close enough to rule most pairs out.
+        assert!(tight > 100, "{tight} of 200 within 0.2");
     }
 }
