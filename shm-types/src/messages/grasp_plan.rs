@@ -27,8 +27,8 @@ pub struct GraspPlan {
     pub pairs: u32,
     /// Pairs passing the probability threshold (eq. 20).
     pub passing: u32,
-    /// Pairs checked until one had a collision-free pose whose predicted finger contacts pass
-    /// (0 or 1: the first is taken).
+    /// 1 when a passing pair had a collision-free pose whose predicted finger contacts pass
+    /// (the first such pair is taken), else 0.
     pub collision_free: u32,
     /// The grasper's counters for this episode.
     pub rejections: Rejections,
