@@ -261,3 +261,42 @@ fn most_seeded_clutter_episodes_end_in_a_held_grasp() {
     }
     assert!(held >= 7, "{held}/10 held: {outcomes:?}");
 }
+
+#[test]
+fn round_and_curved_ycb_objects_are_grasped_and_held() {
+    // The potted-meat can (seed 0, it walked across the table before the simulator supported
+    // its wide base), the pear (1, the pads met its slopes), the tennis ball (4, no pair crossed
+    // its unobserved interior) and the hammer held by its handle (6, it pivots in the fingers).
+    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb");
+    let seeds = [0, 1, 4, 6];
+    let list = seeds.map(|s| s.to_string()).join(",");
+    let mut run = Launch::start(
+        &[
+            "episodes",
+            "--seeds",
+            &list,
+            "--setup",
+            "single",
+            "--objects",
+            ycb.to_str().unwrap(),
+            "--quiet",
+        ],
+        "",
+    );
+    assert!(run.finish(Duration::from_secs(3600)).success());
+    let mut held = 0;
+    let mut outcomes = Vec::new();
+    for seed in seeds {
+        let r = run.json(&format!("result-{seed}.json"));
+        let target = &r["scene"]["objects"][0]["mesh_path"];
+        outcomes.push(format!(
+            "{seed} {target}: {} ({})",
+            r["outcome"], r["reason"]
+        ));
+        if r["reason"] == "held" {
+            held += 1;
+            assert!(r["grasp"]["probability"].as_f64().unwrap() >= 0.85);
+        }
+    }
+    assert!(held >= 3, "{held}/4 held: {outcomes:?}");
+}
