@@ -2,6 +2,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use shm_types::config::ControllerConfig;
+use shm_types::pose::clamp_norm;
 
 /// Gain of the outward push when the camera is inside the view sphere (peer: 6).
 pub const SPHERE_PUSH_GAIN: f64 = 6.0;
@@ -127,15 +128,6 @@ pub struct Limited {
     pub angular: Vector3<f64>,
     /// True when any limit changed the command.
     pub clamped: bool,
-}
-
-fn clamp_norm(v: Vector3<f64>, max: f64) -> (Vector3<f64>, bool) {
-    let n = v.norm();
-    if n > max {
-        (v * (max / n), true)
-    } else {
-        (v, false)
-    }
 }
 
 /// Limits a command: speed, then acceleration relative to the measured twist over `dt`, then

@@ -96,6 +96,17 @@ mod tests {
     }
 }
 
+/// `v` scaled down to norm `max` if it is longer, and whether it was (the speed and
+/// acceleration limits of the controller and the simulated arm).
+pub fn clamp_norm(v: Vector3<f64>, max: f64) -> (Vector3<f64>, bool) {
+    let n = v.norm();
+    if n > max {
+        (v * (max / n), true)
+    } else {
+        (v, false)
+    }
+}
+
 /// The camera pose (optical frame: z forward, x right, y down) at `eye` looking at `target`,
 /// with the image's up direction as close to world +z as possible. Looking straight down, the
 /// image's x is world +x.

@@ -7,6 +7,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use shm_types::config::SimConfig;
+use shm_types::pose::clamp_norm;
 
 /// Camera-to-hand offset expressed in the camera frame, m.
 pub const HAND_IN_CAMERA: [f64; 3] = [0.0, 0.05, 0.1];
@@ -51,15 +52,6 @@ pub struct Arm {
     pub clamps: u64,
 }
 
-fn limit(v: Vector3<f64>, max: f64) -> (Vector3<f64>, bool) {
-    let n = v.norm();
-    if n > max {
-        (v * (max / n), true)
-    } else {
-        (v, false)
-    }
-}
-
 impl Arm {
     /// An arm at rest at `camera_pose`.
     pub fn new(camera_pose: Isometry3<f64>, limits: ArmLimits) -> Self {
@@ -81,10 +73,10 @@ impl Arm {
     /// the distance the camera moved. Non-finite commands must be filtered by the caller.
     pub fn step(&mut self, linear_cmd: Vector3<f64>, angular_cmd: Vector3<f64>, dt: f64) -> f64 {
         let l = &self.limits;
-        let (lin, c1) = limit(linear_cmd, l.max_linear_speed);
-        let (ang, c2) = limit(angular_cmd, l.max_angular_speed);
-        let (dl, c3) = limit(lin - self.linear, l.max_linear_accel * dt);
-        let (da, c4) = limit(ang - self.angular, l.max_angular_accel * dt);
+        let (lin, c1) = clamp_norm(linear_cmd, l.max_linear_speed);
+        let (ang, c2) = clamp_norm(angular_cmd, l.max_angular_speed);
+        let (dl, c3) = clamp_norm(lin - self.linear, l.max_linear_accel * dt);
+        let (da, c4) = clamp_norm(ang - self.angular, l.max_angular_accel * dt);
         if c1 || c2 || c3 || c4 {
             self.clamps += 1;
         }
