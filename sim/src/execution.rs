@@ -45,6 +45,13 @@ impl Execution {
         }
     }
 
+    /// The objects' poses once the physics runs (the camera sees them move), in scene order.
+    pub fn object_poses(&self) -> Option<Vec<Isometry3<f64>>> {
+        self.physics
+            .as_ref()
+            .map(|(w, _)| (0..w.object_count()).map(|i| w.object_pose(i)).collect())
+    }
+
     /// The fingers' opening once the physics follows the hand, m.
     pub fn opening(&self) -> Option<f64> {
         self.physics.as_ref().map(|(w, _)| w.opening())
@@ -108,7 +115,18 @@ mod tests {
 
     /// The controller's sequence at 500 Hz: pre-grasp, approach, close, lift, executed.
     fn run(scene: &Scene, attempt: &GraspAttempt) -> (Option<Verdict>, ExecutedGrasp) {
-        let mut ex = Execution::new(&PhysicsConfig::default());
+        run_with(
+            &mut Execution::new(&PhysicsConfig::default()),
+            scene,
+            attempt,
+        )
+    }
+
+    fn run_with(
+        ex: &mut Execution,
+        scene: &Scene,
+        attempt: &GraspAttempt,
+    ) -> (Option<Verdict>, ExecutedGrasp) {
         let dt = 0.002;
         let approach = attempt.pose.rotation * Vector3::z();
         let mut t = 0.0;
@@ -163,8 +181,14 @@ mod tests {
             target: 0,
         };
         let attempt = GraspAttempt::top_down(&o, Vector3::zeros(), 0.03);
-        let (v, grasp) = run(&scene, &attempt);
+        let mut ex = Execution::new(&PhysicsConfig::default());
+        assert_eq!(ex.object_poses(), None, "no physics before the execution");
+        let (v, grasp) = run_with(&mut ex, &scene, &attempt);
         let v = v.expect("decided at Executed");
+        // The camera would now see the box where the physics carried it: 10 cm up.
+        let lifted = ex.object_poses().expect("physics running")[0];
+        let rise = lifted.translation.z - o.pose.translation.z;
+        assert!((rise - 0.1).abs() < 0.01, "rise {rise}");
         assert_eq!(
             (v.outcome, v.reason),
             (Outcome::Success, OutcomeReason::Held)

@@ -122,12 +122,20 @@ impl World {
         })
     }
 
-    /// Renders the current view with noise into `depth` (`width × height` entries).
+    /// Renders the current view with noise into `depth` (`width × height` entries); once the
+    /// grasp physics runs, with the objects where it has moved them.
     pub fn render_depth(&mut self, depth: &mut [f32]) {
         let pose = self.arm.camera_pose;
+        let moved: Option<Vec<SceneObject>> = self.execution.object_poses().map(|poses| {
+            let mut objects = self.scene.objects.clone();
+            for (o, p) in objects.iter_mut().zip(poses) {
+                o.pose = p;
+            }
+            objects
+        });
         render(
             &self.camera,
-            &self.scene.objects,
+            moved.as_deref().unwrap_or(&self.scene.objects),
             &pose,
             depth,
             Some(&mut self.hits),
