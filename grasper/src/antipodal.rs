@@ -6,6 +6,7 @@
 //! the truncation (3 cm by default) is unobserved. A march that leaves the grid, meets unobserved
 //! space before entering the object or never enters it gives no pair.
 
+use crate::sample::{read, Reading};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
 use shm_types::map_view::MapView;
@@ -80,13 +81,6 @@ fn cell(map: &MapView, x: &Vector3<f64>) -> [i32; 3] {
     ]
 }
 
-/// The voxel containing `x`: `None` outside the grid, `Some(None)` unobserved, else its μ̂.
-fn sample(map: &MapView, x: &Vector3<f64>) -> Option<Option<f64>> {
-    let c = cell(map, x);
-    let v = map.voxel_checked(c[0] as isize, c[1] as isize, c[2] as isize)?;
-    Some(v.is_observed().then_some(v.mu as f64))
-}
-
 /// The pair starting at point `first`, if the march finds one within `max_opening`.
 pub fn march(
     map: &MapView,
@@ -109,7 +103,12 @@ pub fn march(
     let mut prev = (s1.position, Some(0.0));
     for k in 1..=steps {
         let x = s1.position + dir * (step * k as f64);
-        let mu = sample(map, &x)?;
+        // The containing voxel's value, not interpolated.
+        let mu = match read(map, &x, f64::NEG_INFINITY) {
+            Reading::Outside => return None,
+            Reading::Unobserved => None,
+            Reading::Mu(mu) => Some(mu),
+        };
         match mu {
             // The interior of an object wider than twice the truncation is never observed.
             None if inside => {}

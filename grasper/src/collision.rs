@@ -9,7 +9,7 @@
 //! largest sum of SDF values wins. Points outside the grid count as free
 //! at the truncation distance (the map covers the workspace around the target).
 
-use crate::sample::mu_at;
+use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
 use shm_types::map_view::MapView;
 
@@ -78,9 +78,8 @@ pub fn approach_directions(axis: &Vector3<f64>) -> Vec<Vector3<f64>> {
 }
 
 /// The score of eq. 21 for the hand at `pose`, `None` when it collides or touches unknown space.
-/// A point collides where μ̂ < `clearance`; near a surface (a voxel's μ̂ within a voxel of it)
-/// μ̂ is interpolated at the point itself, since the voxel's value is its centre's, up to
-/// √3/2 voxel away.
+/// A point collides where μ̂ < `clearance`; within a voxel of that, μ̂ is interpolated at the
+/// point itself (see [`read`]).
 pub fn pose_score(
     map: &MapView,
     hand: &HandPoints,
@@ -92,17 +91,10 @@ pub fn pose_score(
     let mut sum = 0.0;
     for p in hand.points() {
         let w = pose * Point3::from(*p);
-        let c = map.to_grid([w.x, w.y, w.z]);
-        let v = map.voxel_checked(
-            c[0].floor() as isize,
-            c[1].floor() as isize,
-            c[2].floor() as isize,
-        );
-        let mu = match v {
-            None => g.truncation,
-            Some(v) if !v.is_observed() => return None,
-            Some(v) if (v.mu as f64) >= near => v.mu as f64,
-            Some(_) => mu_at(map, &w.coords)?,
+        let mu = match read(map, &w.coords, near) {
+            Reading::Outside => g.truncation,
+            Reading::Unobserved => return None,
+            Reading::Mu(mu) => mu,
         };
         if mu < clearance {
             return None;

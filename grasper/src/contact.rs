@@ -13,7 +13,7 @@
 /// the pair's point.
 pub const SAME_CONTACT_VOXELS: f64 = 0.25;
 
-use crate::sample::mu_at;
+use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
 use shm_types::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
 use shm_types::map_view::MapView;
@@ -85,21 +85,14 @@ pub fn first_touch(
         let mut previous: Option<(f64, f64)> = None;
         while y >= 0.0 && best.is_none_or(|(b, _)| y > b) {
             let at = world(x, y, z);
-            let c = map.to_grid([at.x, at.y, at.z]);
-            let voxel = map.voxel_checked(
-                c[0].floor() as isize,
-                c[1].floor() as isize,
-                c[2].floor() as isize,
-            );
-            let mu = match voxel {
-                None => {
+            let mu = match read(map, &at, size) {
+                Reading::Outside => {
                     previous = None;
                     y -= step;
                     continue;
                 }
-                Some(v) if !v.is_observed() => return Touch::Unknown,
-                Some(v) if (v.mu as f64) >= size => v.mu as f64,
-                Some(v) => mu_at(map, &at).unwrap_or(v.mu as f64),
+                Reading::Unobserved => return Touch::Unknown,
+                Reading::Mu(mu) => mu,
             };
             if mu < 0.0 {
                 // The zero between the last (free) sample and this one.

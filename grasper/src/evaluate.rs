@@ -193,9 +193,10 @@ impl GraspEvaluator {
         }
         step.passing = self.scored.len() as u32;
         self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
-        let scored = std::mem::take(&mut self.scored);
         let checks = self.config.max_collision_checks as usize;
-        for (pair, p) in scored.iter().take(checks) {
+        let hand = &self.hand.as_ref().expect("built above").1;
+        let clearance = self.config.collision_clearance_m;
+        for (pair, p) in self.scored.iter().take(checks) {
             let centre =
                 (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
             // Of the approaches whose fingers touch where the grasp still holds, the
@@ -213,8 +214,6 @@ impl GraspEvaluator {
                     step.contact_rejected += 1;
                     continue;
                 }
-                let hand = &self.hand.as_ref().expect("built above").1;
-                let clearance = self.config.collision_clearance_m;
                 if let Some(score) = pose_score(map, hand, &pose, clearance) {
                     if best.is_none_or(|(_, s, _)| score > s) {
                         best = Some((pose, score, probability));
@@ -231,7 +230,6 @@ impl GraspEvaluator {
                 break;
             }
         }
-        self.scored = scored;
         step
     }
 }

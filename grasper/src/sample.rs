@@ -3,19 +3,33 @@
 use nalgebra::Vector3;
 use shm_types::map_view::MapView;
 
-/// μ̂ at world point `x`, interpolated trilinearly between the centres of the eight voxels
-/// around it (observed ones only, their weights renormalised); `None` outside the grid or when
-/// the voxel containing `x` is unobserved.
-pub fn mu_at(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
-    let g = map.to_grid([x.x, x.y, x.z]);
-    let own = map.voxel_checked(
-        g[0].floor() as isize,
-        g[1].floor() as isize,
-        g[2].floor() as isize,
-    )?;
-    if !own.is_observed() {
-        return None;
+/// What the map says at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reading {
+    /// The point is outside the grid.
+    Outside,
+    /// The voxel containing it is unobserved.
+    Unobserved,
+    /// μ̂ there, m.
+    Mu(f64),
+}
+
+/// μ̂ at world point `x`: the value of the voxel containing it, or, where that is below
+/// `interpolate_below`, μ̂ interpolated at `x` itself (a voxel's value is its centre's, up to
+/// √3/2 voxel away, which matters near surfaces).
+pub fn read(map: &MapView, x: &Vector3<f64>, interpolate_below: f64) -> Reading {
+    match map.voxel_at([x.x, x.y, x.z]) {
+        None => Reading::Outside,
+        Some(v) if !v.is_observed() => Reading::Unobserved,
+        Some(v) if (v.mu as f64) >= interpolate_below => Reading::Mu(v.mu as f64),
+        Some(v) => Reading::Mu(trilinear(map, x).unwrap_or(v.mu as f64)),
     }
+}
+
+/// μ̂ at `x` interpolated trilinearly between the centres of the eight voxels around it
+/// (observed ones only, their weights renormalised); `None` when none of them is observed.
+fn trilinear(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
+    let g = map.to_grid([x.x, x.y, x.z]);
     // Voxel i's value lives at its centre, i + 0.5.
     let base = g.map(|c| (c - 0.5).floor());
     let frac: [f64; 3] = core::array::from_fn(|a| g[a] - 0.5 - base[a]);
@@ -38,11 +52,7 @@ pub fn mu_at(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
         sum += w * v.mu as f64;
         weight += w;
     }
-    Some(if weight > 1e-9 {
-        sum / weight
-    } else {
-        own.mu as f64
-    })
+    (weight > 1e-9).then(|| sum / weight)
 }
 
 #[cfg(test)]
@@ -57,9 +67,14 @@ mod tests {
         let map = MapView::new(&g, &v).unwrap();
         for z in [0.047, 0.0503, 0.0519, 0.0561] {
             let x = Vector3::new(0.0611, 0.0702, z);
-            let mu = mu_at(&map, &x).unwrap();
+            let Reading::Mu(mu) = read(&map, &x, f64::INFINITY) else {
+                panic!("at z {z}: not observed");
+            };
             assert!((mu - (z - 0.0503)).abs() < 1e-6, "at z {z}: {mu}");
         }
-        assert_eq!(mu_at(&map, &Vector3::new(-0.01, 0.05, 0.05)), None);
+        assert_eq!(
+            read(&map, &Vector3::new(-0.01, 0.05, 0.05), f64::INFINITY),
+            Reading::Outside
+        );
     }
 }

@@ -91,6 +91,17 @@ impl<'a> MapView<'a> {
             .then(|| self.voxel(x as usize, y as usize, z as usize))
     }
 
+    /// The voxel containing world point `world`, `None` outside the grid.
+    #[inline]
+    pub fn voxel_at(&self, world: [f64; 3]) -> Option<&'a Voxel> {
+        let g = self.to_grid(world);
+        self.voxel_checked(
+            g[0].floor() as isize,
+            g[1].floor() as isize,
+            g[2].floor() as isize,
+        )
+    }
+
     /// Continuous grid coordinates of a world point: voxel `i` spans `[i, i + 1)` on each axis.
     #[inline]
     pub fn to_grid(&self, world: [f64; 3]) -> [f64; 3] {
@@ -165,6 +176,10 @@ mod tests {
         assert_eq!(view.to_grid(g.origin), [0.0; 3]);
         assert!(view.voxel_checked(-1, 0, 0).is_none());
         assert!(view.voxel_checked(15, 15, 15).is_some());
+        assert!(view.voxel_at(g.origin).is_some());
+        assert!(view
+            .voxel_at([g.origin[0] - 1e-6, g.origin[1], g.origin[2]])
+            .is_none());
         assert!(
             MapView::new(&g, &voxels[..100]).is_none(),
             "short slice refused"

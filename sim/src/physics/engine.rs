@@ -347,18 +347,26 @@ impl GraspWorld {
         }
     }
 
+    /// What the collider paired with `collider` in `pair` belongs to.
+    fn partner(&self, pair: &ContactPair, collider: ColliderHandle) -> Option<Body> {
+        let other = if pair.collider1 == collider {
+            pair.collider2
+        } else {
+            pair.collider1
+        };
+        self.owners
+            .iter()
+            .find(|(h, _)| *h == other)
+            .map(|&(_, b)| b)
+    }
+
     /// Bodies (other than the hand) that `collider` touches: objects within the contact
     /// tolerance, the table where it overlaps.
     fn touching(&self, collider: ColliderHandle) -> Vec<Body> {
         let tol = self.cfg.contact_tolerance_m as f32;
         let mut out = Vec::new();
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
-            let other = if pair.collider1 == collider {
-                pair.collider2
-            } else {
-                pair.collider1
-            };
-            let Some(&(_, b)) = self.owners.iter().find(|(h, _)| *h == other) else {
+            let Some(b) = self.partner(pair, collider) else {
                 continue;
             };
             // Objects rest about 0.4 mm off what they lean on, so touching them needs a
@@ -410,19 +418,10 @@ impl GraspWorld {
         let mut out = [Vec::new(), Vec::new()];
         for (i, f) in self.fingers.iter().enumerate() {
             for pair in self.world.narrow_phase.contact_pairs_with(f.collider) {
-                let finger_first = pair.collider1 == f.collider;
-                let other = if finger_first {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                let is_object = self
-                    .owners
-                    .iter()
-                    .any(|(h, b)| *h == other && matches!(b, Body::Object(_)));
-                if !is_object {
+                if !matches!(self.partner(pair, f.collider), Some(Body::Object(_))) {
                     continue;
                 }
+                let finger_first = pair.collider1 == f.collider;
                 let pose = self.world.colliders[f.collider].position();
                 for m in pair.manifolds() {
                     // The manifold normal points from collider 1 into collider 2.
