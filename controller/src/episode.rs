@@ -17,7 +17,8 @@ use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limit
 use nalgebra::Vector3;
 use shm_types::config::Config;
 use shm_types::{
-    ControllerPhase, EpisodeStart, GraspPlan, Pose, RejectKind, Rejections, RobotState, ViewPlan,
+    ControllerPhase, EpisodeStart, GraspPlan, PlannedGrasp, Pose, RejectKind, Rejections,
+    RobotState, ViewPlan,
 };
 
 /// What the controller takes from a ViewPlan.
@@ -44,6 +45,10 @@ pub struct GraspSummary {
     pub probability: f64,
     /// Its grasp frame in the world.
     pub pose: Pose,
+    /// Its planned opening, m.
+    pub width: f64,
+    /// The frame whose map it was planned on.
+    pub map_frame_seq: u64,
 }
 
 /// One control step's output.
@@ -55,8 +60,12 @@ pub struct Command {
     pub angular: [f64; 3],
     /// Phase.
     pub phase: ControllerPhase,
-    /// Views so far.
+    /// Views before the grasp decision (all views without one).
     pub views: u32,
+    /// Views released after the grasp decision.
+    pub execution_views: u32,
+    /// The grasp being executed (`decided` = 0 before the decision).
+    pub planned_grasp: PlannedGrasp,
     /// Best grasp probability seen.
     pub best_grasp_probability: f64,
     /// Close the gripper with this force per finger now, N.
@@ -78,6 +87,8 @@ pub struct Controller {
     threshold: f64,
     grasp_force: f64,
     execution: Option<GraspExecution>,
+    /// The executed grasp as planned, and the views when it was decided.
+    decision: Option<(PlannedGrasp, u32)>,
     /// Counters of this episode.
     pub rejections: Rejections,
 }
@@ -100,6 +111,7 @@ impl Controller {
             threshold: config.grasper.probability_threshold,
             grasp_force: config.physics.finger_force_n,
             execution: None,
+            decision: None,
             rejections: Rejections::default(),
         }
     }
@@ -126,6 +138,7 @@ impl Controller {
         self.best_probability = 0.0;
         self.phase = ControllerPhase::Idle;
         self.execution = None;
+        self.decision = None;
         self.rejections = Rejections::default();
     }
 
@@ -174,6 +187,8 @@ impl Controller {
             found: plan.found != 0,
             probability: plan.probability,
             pose: plan.pose,
+            width: plan.width,
+            map_frame_seq: plan.map_frame_seq,
         };
         self.grasps.push(plan.map_frame_seq, summary);
     }
@@ -186,11 +201,16 @@ impl Controller {
             self.rejections.stops += 1;
         }
         self.phase = phase;
+        let seen = self.current.map_or(0, |v| v.view_index);
+        let (planned_grasp, views) = self.decision.unwrap_or_default();
+        let views = if self.decision.is_some() { views } else { seen };
         Command {
             linear: limited.linear.into(),
             angular: limited.angular.into(),
             phase,
-            views: self.current.map_or(0, |v| v.view_index),
+            views,
+            execution_views: seen - views,
+            planned_grasp,
             best_grasp_probability: self.best_probability,
             close_force: None,
         }
@@ -221,6 +241,16 @@ impl Controller {
                 self.best_probability = self.best_probability.max(g.probability);
                 if self.execution.is_none() && g.probability >= self.threshold {
                     self.execution = Some(GraspExecution::new(g.pose.to_isometry()));
+                    let planned = PlannedGrasp {
+                        decided: 1,
+                        reserved: 0,
+                        map_frame_seq: g.map_frame_seq,
+                        pose: g.pose,
+                        width: g.width,
+                        probability: g.probability,
+                    };
+                    let views = self.current.map_or(0, |v| v.view_index);
+                    self.decision = Some((planned, views));
                 }
             }
         }
@@ -345,6 +375,7 @@ mod tests {
             policy: 0,
             look_at: [0.0, 0.0, 0.05],
             radius: 0.35,
+            camera_pose: Pose::default(),
             box_entropy: 0.0,
             rays: 0,
             voxels: 0,

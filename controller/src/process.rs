@@ -85,6 +85,8 @@ fn send_command(
         t.angular = cmd.angular;
         t.phase = cmd.phase as u32;
         t.views = cmd.views;
+        t.execution_views = cmd.execution_views;
+        t.planned_grasp = cmd.planned_grasp;
         t.best_grasp_probability = cmd.best_grasp_probability;
         t.rejections = rejections;
         t.header.sent_mono_ns = monotonic_ns();

@@ -42,6 +42,7 @@ fn plan(seq: u64, t: u64, target: Vector3<f64>) -> ViewPlan {
         policy: 0,
         look_at: CENTRE,
         radius: RADIUS,
+        camera_pose: Pose::default(),
         box_entropy: 0.0,
         rays: 0,
         voxels: 0,

@@ -1,6 +1,7 @@
 //! Command-line arguments and dispatch.
 
 use crate::episodes::{run_episodes, EpisodePlan};
+use crate::progress::ProgressMode;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use shm_types::config::{Config, Mode};
 use shm_types::services::Stage;
@@ -63,12 +64,43 @@ pub struct RunArgs {
     /// sets `[sim] single_mesh_dir`. Default: the built-in objects.
     #[arg(long)]
     pub objects: Option<PathBuf>,
-    /// Print no progress lines.
+    /// Print nothing but errors (same as `--progress quiet`).
     #[arg(long)]
     pub quiet: bool,
+    /// Progress display: `auto` is `live` on a terminal, else `plain`; `live` = a live line per
+    /// episode and a bar with ETA; `plain` = one line per episode; `views` = also a line per view.
+    #[arg(long, value_enum, default_value_t = ProgressArg::Auto)]
+    pub progress: ProgressArg,
     /// iceoryx2 prefix of the run (default: unique per run).
     #[arg(long)]
     pub ipc_prefix: Option<String>,
+}
+
+/// Progress displays (see [`crate::progress`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ProgressArg {
+    /// Live on a terminal, plain otherwise.
+    Auto,
+    /// A live line per episode and a bar with ETA.
+    Live,
+    /// One line per finished episode.
+    Plain,
+    /// A line per view and per finished episode.
+    Views,
+    /// Nothing but errors.
+    Quiet,
+}
+
+impl ProgressArg {
+    fn mode(self) -> ProgressMode {
+        match self {
+            ProgressArg::Auto => ProgressMode::detect(),
+            ProgressArg::Live => ProgressMode::Live,
+            ProgressArg::Plain => ProgressMode::Plain,
+            ProgressArg::Views => ProgressMode::Views,
+            ProgressArg::Quiet => ProgressMode::Quiet,
+        }
+    }
 }
 
 /// Options of a stage process.
@@ -106,6 +138,12 @@ pub enum Command {
         seeds: String,
         #[command(flatten)]
         run: RunArgs,
+    },
+    /// Write `report.md` and its PNG plots for a run folder (`demo` and `episodes` do this
+    /// at the end of every run).
+    Report {
+        /// The run folder (holds result.json or result-<seed>.json, hist/, latency.json).
+        run_dir: PathBuf,
     },
     /// Print the default configuration (TOML, every key documented).
     Config,
@@ -238,7 +276,11 @@ fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<Episod
         setup: run.setup.into(),
         seeds,
         out: run.out,
-        quiet: run.quiet,
+        progress: if run.quiet {
+            ProgressMode::Quiet
+        } else {
+            run.progress.mode()
+        },
         single_result,
         ipc_prefix: run.ipc_prefix,
     })
@@ -247,6 +289,11 @@ fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<Episod
 /// Runs a parsed command line; returns the exit code.
 pub fn run(cli: Cli) -> Result<i32, String> {
     match cli.command {
+        Command::Report { run_dir } => {
+            let path = crate::run_report::write_report(&run_dir)?;
+            println!("wrote {}", path.display());
+            Ok(0)
+        }
         Command::Config => {
             print!("{}", Config::default().documented_toml());
             Ok(0)

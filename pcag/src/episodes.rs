@@ -1,16 +1,22 @@
 //! Driving episodes: start the processes, send each reset, show progress, collect the results,
 //! restart processes that die, stop everything and write the run folder.
 
-use crate::report::{latency_json, latency_table, merge_latencies, result_json, write_json};
+use crate::progress::{Progress, ProgressMode};
+use crate::report::{
+    episode_timing_json, latency_json, latency_table, merge_latencies, result_json, write_json,
+};
 use crate::supervisor::Supervisor;
+use crate::trace::EpisodeTrace;
 use serde_json::{json, Value};
 use shm_types::config::{Config, Mode};
-use shm_types::ipc::{finish_domain, leftover_files, wait_any, waitset, Ipc, Wake, MAX_WAIT};
+use shm_types::ipc::{
+    finish_domain, leftover_files, wait_any, waitset, Inbox, Ipc, Outbox, WaitSet, Wake, MAX_WAIT,
+};
 use shm_types::services::*;
 use shm_types::time::monotonic_ns;
 use shm_types::*;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What to run.
@@ -24,8 +30,8 @@ pub struct EpisodePlan {
     pub seeds: Vec<u64>,
     /// Run folder (default: new under runs/).
     pub out: Option<PathBuf>,
-    /// No progress lines.
-    pub quiet: bool,
+    /// How progress is shown.
+    pub progress: ProgressMode,
     /// Write `result.json` (one episode) instead of `result-<seed>.json` per seed.
     pub single_result: bool,
     /// iceoryx2 prefix (default: unique per run).
@@ -46,6 +52,10 @@ fn default_out(setup: Setup, seeds: &[u64]) -> PathBuf {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     PathBuf::from("runs").join(format!("{secs}-{}-seed{}", setup.name(), seeds[0]))
+}
+
+fn ipc_err(e: impl std::fmt::Display) -> String {
+    e.to_string()
 }
 
 /// The newest counters of every stage process (by pid, so restarted processes add up).
@@ -87,6 +97,57 @@ impl StageCounts {
     }
 }
 
+/// The launcher's ports.
+struct Ports {
+    commands: Outbox<EpisodeCmd>,
+    results: Inbox<EpisodeResult>,
+    status: Inbox<StageStatus>,
+    views: Inbox<ViewPlan>,
+    grasps: Inbox<GraspPlan>,
+}
+
+impl Ports {
+    fn open(ipc: &Ipc) -> Result<Self, String> {
+        Ok(Self {
+            commands: ipc.outbox(&EPISODE_CMD).map_err(ipc_err)?,
+            results: ipc.inbox(&EPISODE_RESULT).map_err(ipc_err)?,
+            status: ipc.inbox(&STAGE_STATUS).map_err(ipc_err)?,
+            views: ipc.inbox(&VIEW_PLAN).map_err(ipc_err)?,
+            grasps: ipc.inbox(&GRASP_PLAN).map_err(ipc_err)?,
+        })
+    }
+
+    fn send_reset(&self, episode: u32, setup: Setup, seed: u64) -> Result<(), String> {
+        self.commands
+            .send_with(|c| {
+                c.header.episode = episode;
+                c.header.seq = episode as u64;
+                c.header.sent_mono_ns = monotonic_ns();
+                c.action = EpisodeAction::Reset as u32;
+                c.setup = setup as u32;
+                c.seed = seed;
+            })
+            .map_err(ipc_err)
+    }
+}
+
+/// What the launcher tracks over the whole run.
+struct RunState {
+    supervisor: Supervisor,
+    stage_counts: StageCounts,
+    restarts: Vec<Value>,
+    timings: Vec<Value>,
+    progress: Progress,
+}
+
+/// How one seed's episode ended from the launcher's point of view.
+enum SeedEnd {
+    /// The sim published the result.
+    Result(Box<EpisodeResult>),
+    /// SIGINT/SIGTERM.
+    Interrupted,
+}
+
 /// Runs the plan; returns the exit code (0 when every episode ended with a result).
 pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
     shm_types::signals::install();
@@ -96,8 +157,8 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
         .unwrap_or_else(|| default_out(plan.setup, &plan.seeds));
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let config_path = out.join("config.toml");
-    std::fs::write(&config_path, plan.config.documented_toml()).map_err(|e| e.to_string())?;
-    if !plan.quiet {
+    std::fs::write(&config_path, plan.config.documented_toml()).map_err(ipc_err)?;
+    if plan.progress != ProgressMode::Quiet {
         println!("run folder: {}", out.display());
     }
     let prefix = plan.ipc_prefix.clone().unwrap_or_else(unique_prefix);
@@ -107,57 +168,29 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
     if let Err(e) = finish_domain(&prefix) {
         eprintln!("pcag: cleaning shared memory of {prefix}: {e}");
     }
-    result
+    let code = result?;
+    match crate::run_report::write_report(&out) {
+        Ok(path) if plan.progress != ProgressMode::Quiet => {
+            println!("report: {}", path.display())
+        }
+        Ok(_) => {}
+        Err(e) => eprintln!("pcag: writing the report of {}: {e}", out.display()),
+    }
+    Ok(code)
 }
 
-fn run_with_prefix(
-    plan: &EpisodePlan,
-    out: &std::path::Path,
-    config_path: &std::path::Path,
-    prefix: &str,
-) -> Result<i32, String> {
-    let run_start = Instant::now();
-
-    let ipc = Ipc::open(prefix, "launcher").map_err(|e| e.to_string())?;
-    let commands = ipc
-        .outbox::<EpisodeCmd>(&EPISODE_CMD)
-        .map_err(|e| e.to_string())?;
-    let results = ipc
-        .inbox::<EpisodeResult>(&EPISODE_RESULT)
-        .map_err(|e| e.to_string())?;
-    let status = ipc
-        .inbox::<StageStatus>(&STAGE_STATUS)
-        .map_err(|e| e.to_string())?;
-    let views = ipc
-        .inbox::<ViewPlan>(&VIEW_PLAN)
-        .map_err(|e| e.to_string())?;
-    let grasps = ipc
-        .inbox::<GraspPlan>(&GRASP_PLAN)
-        .map_err(|e| e.to_string())?;
-    let ws = waitset().map_err(|e| e.to_string())?;
-    let attach = |l| ws.attach_notification(l).map_err(|e| format!("{e:?}"));
-    let _guards = [
-        attach(results.listener())?,
-        attach(status.listener())?,
-        attach(views.listener())?,
-        attach(grasps.listener())?,
-    ];
-    let listeners = [
-        results.listener(),
-        status.listener(),
-        views.listener(),
-        grasps.listener(),
-    ];
-
-    let mut supervisor = Supervisor::start(config_path, prefix, out)?;
-    let mut stage_counts = StageCounts::default();
-    let mut restarts: Vec<Value> = Vec::new();
-
-    // Readiness: one status from each stage.
-    let ready_start = Instant::now();
+/// Waits until every stage has reported ready.
+fn wait_ready(
+    ports: &Ports,
+    ws: &WaitSet,
+    listeners: &[&shm_types::ipc::StreamListener],
+    supervisor: &mut Supervisor,
+    out: &Path,
+) -> Result<(), String> {
+    let start = Instant::now();
     let mut ready = [false; 5];
     while !ready.iter().all(|r| *r) {
-        if ready_start.elapsed() > READY_TIMEOUT {
+        if start.elapsed() > READY_TIMEOUT {
             let missing: Vec<&str> = Stage::ALL
                 .iter()
                 .filter(|s| !ready[**s as usize])
@@ -169,10 +202,10 @@ fn run_with_prefix(
                 out.display()
             ));
         }
-        if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
+        if wait_any(ws, listeners, MAX_WAIT) == Wake::Terminate {
             return Err("interrupted".into());
         }
-        while let Some(s) = status.receive().map_err(|e| e.to_string())? {
+        while let Some(s) = ports.status.receive().map_err(ipc_err)? {
             if let Some(stage) = Stage::from_u32(s.stage) {
                 ready[stage as usize] = true;
             }
@@ -186,19 +219,146 @@ fn run_with_prefix(
             ));
         }
     }
-    if !plan.quiet {
-        let pids: Vec<String> = supervisor
-            .pids()
-            .iter()
-            .map(|(s, p)| format!("{}={p}", s.name()))
-            .collect();
-        println!(
-            "stages ready ({}), mode {:?}",
-            pids.join(" "),
-            plan.config.clock.mode
-        );
-        println!("{}", plan.config.physics.summary());
+    Ok(())
+}
+
+/// Wall time allowed for one episode before the launcher gives up on it.
+fn wall_limit(config: &Config) -> Duration {
+    let slowdown = if config.clock.mode == Mode::Lockstep {
+        20.0
+    } else {
+        2.0
+    };
+    Duration::from_secs_f64(
+        config.clock.max_episode_time_s * slowdown + config.clock.stall_limit_s + 30.0,
+    )
+}
+
+/// Runs one seed's episode (again from its reset if the sim dies) until its result arrives.
+#[allow(clippy::too_many_arguments)]
+fn run_seed(
+    plan: &EpisodePlan,
+    seed: u64,
+    episode_id: &mut u32,
+    ports: &Ports,
+    ws: &WaitSet,
+    listeners: &[&shm_types::ipc::StreamListener],
+    state: &mut RunState,
+    trace: &mut EpisodeTrace,
+) -> Result<SeedEnd, String> {
+    *episode_id += 1;
+    ports.send_reset(*episode_id, plan.setup, seed)?;
+    state.progress.episode_started(seed);
+    let start = Instant::now();
+    let limit = wall_limit(&plan.config);
+    let mut best_p = 0.0f64;
+    loop {
+        if wait_any(ws, listeners, MAX_WAIT) == Wake::Terminate {
+            return Ok(SeedEnd::Interrupted);
+        }
+        while let Some(s) = ports.status.receive().map_err(ipc_err)? {
+            state.stage_counts.record(&s);
+        }
+        while let Some(g) = ports.grasps.receive().map_err(ipc_err)? {
+            if g.header.episode == *episode_id {
+                trace.record_grasp(&g);
+                if g.found != 0 {
+                    best_p = best_p.max(g.probability);
+                }
+            }
+        }
+        while let Some(v) = ports.views.receive().map_err(ipc_err)? {
+            if v.header.episode == *episode_id {
+                trace.record_view(&v);
+                let t = v.header.world_time_ns as f64 * 1e-9;
+                state.progress.view(seed, t, v.view_index, best_p);
+            }
+        }
+        let mut got = None;
+        while let Some(r) = ports.results.receive().map_err(ipc_err)? {
+            if r.header.episode == *episode_id {
+                got = Some(Box::new(*r.payload()));
+            }
+        }
+        if let Some(r) = got {
+            state
+                .timings
+                .push(episode_timing_json(&r, start.elapsed().as_secs_f64()));
+            return Ok(SeedEnd::Result(r));
+        }
+        for r in state.supervisor.poll()? {
+            state.progress.warn(&format!(
+                "pcag: {} died ({}); restarted as pid {}",
+                r.stage.name(),
+                r.exit,
+                r.new_pid
+            ));
+            state.restarts.push(
+                json!({"stage": r.stage.name(), "exit": r.exit, "new_pid": r.new_pid,
+                                       "seed": seed, "after_s": start.elapsed().as_secs_f64()}),
+            );
+            if r.stage == Stage::Sim {
+                // The world died with the sim: run the episode again from its reset.
+                *episode_id += 1;
+                *trace = EpisodeTrace::new(seed);
+                ports.send_reset(*episode_id, plan.setup, seed)?;
+            }
+        }
+        if start.elapsed() > limit {
+            return Err(format!(
+                "seed {seed}: no result after {limit:?} of wall time"
+            ));
+        }
     }
+}
+
+/// One line per finished episode.
+fn outcome_line(seed: u64, r: &Value) -> String {
+    format!(
+        "seed {seed}: {} ({}), search time {:.2} s, distance {:.3} m, views {}",
+        r["outcome"].as_str().unwrap_or("?"),
+        r["reason"].as_str().unwrap_or("?"),
+        r["search_time_s"].as_f64().unwrap_or(0.0),
+        r["distance_m"].as_f64().unwrap_or(0.0),
+        r["views"]
+    )
+}
+
+fn run_with_prefix(
+    plan: &EpisodePlan,
+    out: &Path,
+    config_path: &Path,
+    prefix: &str,
+) -> Result<i32, String> {
+    let run_start = Instant::now();
+    let ipc = Ipc::open(prefix, "launcher").map_err(ipc_err)?;
+    let ports = Ports::open(&ipc)?;
+    let ws = waitset().map_err(ipc_err)?;
+    let listeners = [
+        ports.results.listener(),
+        ports.status.listener(),
+        ports.views.listener(),
+        ports.grasps.listener(),
+    ];
+    let guards = listeners
+        .iter()
+        .map(|l| ws.attach_notification(*l).map_err(|e| format!("{e:?}")))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let mut supervisor = Supervisor::start(config_path, prefix, out)?;
+    wait_ready(&ports, &ws, &listeners, &mut supervisor, out)?;
+    let progress = Progress::new(plan.progress, plan.seeds.len());
+    let pids: Vec<String> = supervisor
+        .pids()
+        .iter()
+        .map(|(s, p)| format!("{}={p}", s.name()))
+        .collect();
+    progress.say(&format!(
+        "stages ready ({}), mode {:?}",
+        pids.join(" "),
+        plan.config.clock.mode
+    ));
+    progress.say(&plan.config.physics.summary());
     write_json(
         &out.join("processes.json"),
         &json!(supervisor
@@ -207,137 +367,81 @@ fn run_with_prefix(
             .map(|(s, p)| (s.name().to_string(), json!(p)))
             .collect::<serde_json::Map<_, _>>()),
     )?;
+    let mut state = RunState {
+        supervisor,
+        stage_counts: StageCounts::default(),
+        restarts: Vec::new(),
+        timings: Vec::new(),
+        progress,
+    };
 
     let mut episode_id = 0u32;
     let mut documents = Vec::new();
     let mut interrupted = false;
-    let wall_limit = Duration::from_secs_f64(
-        plan.config.clock.max_episode_time_s
-            * if plan.config.clock.mode == Mode::Lockstep {
-                20.0
-            } else {
-                2.0
-            }
-            + plan.config.clock.stall_limit_s
-            + 30.0,
-    );
-    'seeds: for &seed in &plan.seeds {
-        episode_id += 1;
-        let send_reset = |episode: u32| {
-            commands.send_with(|c| {
-                c.header.episode = episode;
-                c.header.seq = episode as u64;
-                c.header.sent_mono_ns = monotonic_ns();
-                c.action = EpisodeAction::Reset as u32;
-                c.setup = plan.setup as u32;
-                c.seed = seed;
-            })
+    for &seed in &plan.seeds {
+        let mut trace = EpisodeTrace::new(seed);
+        let end = run_seed(
+            plan,
+            seed,
+            &mut episode_id,
+            &ports,
+            &ws,
+            &listeners,
+            &mut state,
+            &mut trace,
+        )?;
+        let SeedEnd::Result(r) = end else {
+            interrupted = true;
+            break;
         };
-        send_reset(episode_id).map_err(|e| e.to_string())?;
-        let episode_start = Instant::now();
-        let mut last_views = 0;
-        let mut best_p = 0.0f64;
-        let result = loop {
-            if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
-                interrupted = true;
-                break 'seeds;
-            }
-            while let Some(s) = status.receive().map_err(|e| e.to_string())? {
-                stage_counts.record(&s);
-            }
-            while let Some(g) = grasps.receive().map_err(|e| e.to_string())? {
-                if g.header.episode == episode_id && g.found != 0 {
-                    best_p = best_p.max(g.probability);
-                }
-            }
-            while let Some(v) = views.receive().map_err(|e| e.to_string())? {
-                if v.header.episode == episode_id && v.view_index != last_views && !plan.quiet {
-                    last_views = v.view_index;
-                    println!(
-                        "  seed {seed}  t={:6.2} s  views={:3}  best grasp p={best_p:.3}",
-                        v.header.world_time_ns as f64 * 1e-9,
-                        v.view_index,
-                    );
-                }
-            }
-            let mut got = None;
-            while let Some(r) = results.receive().map_err(|e| e.to_string())? {
-                if r.header.episode == episode_id {
-                    got = Some(result_json(&r, &plan.config));
-                }
-            }
-            if let Some(doc) = got {
-                break doc;
-            }
-            for r in supervisor.poll()? {
-                eprintln!(
-                    "pcag: {} died ({}); restarted as pid {}",
-                    r.stage.name(),
-                    r.exit,
-                    r.new_pid
-                );
-                restarts.push(json!({"stage": r.stage.name(), "exit": r.exit, "new_pid": r.new_pid, "seed": seed,
-                                     "after_s": episode_start.elapsed().as_secs_f64()}));
-                if r.stage == Stage::Sim {
-                    // The world died with the sim: run the episode again from its reset.
-                    episode_id += 1;
-                    send_reset(episode_id).map_err(|e| e.to_string())?;
-                }
-            }
-            if episode_start.elapsed() > wall_limit {
-                return Err(format!(
-                    "seed {seed}: no result after {wall_limit:?} of wall time"
-                ));
-            }
-        };
-        if !plan.quiet {
-            println!(
-                "seed {seed}: {} ({}), search time {:.2} s, distance {:.3} m, views {}",
-                result["outcome"].as_str().unwrap_or("?"),
-                result["reason"].as_str().unwrap_or("?"),
-                result["search_time_s"].as_f64().unwrap_or(0.0),
-                result["distance_m"].as_f64().unwrap_or(0.0),
-                result["views"]
-            );
-        }
-        let name = if plan.single_result {
-            "result.json".to_string()
+        let result = result_json(&r, &plan.config);
+        state
+            .progress
+            .episode_finished(&outcome_line(seed, &result));
+        let (name, trace_name) = if plan.single_result {
+            ("result.json".to_string(), "trace.json".to_string())
         } else {
-            format!("result-{seed}.json")
+            (format!("result-{seed}.json"), format!("trace-{seed}.json"))
         };
         write_json(&out.join(name), &result)?;
+        write_json(
+            &out.join(trace_name),
+            &serde_json::to_value(&trace).map_err(ipc_err)?,
+        )?;
         documents.push(result);
     }
+    state.progress.finish();
 
     // Let every stage report its final counters before stopping it.
     let settle = Instant::now();
     while settle.elapsed() < Duration::from_nanos(3 * shm_types::stage::HEARTBEAT_PERIOD_NS) {
         let _ = wait_any(&ws, &listeners, MAX_WAIT);
-        while let Some(s) = status.receive().map_err(|e| e.to_string())? {
-            stage_counts.record(&s);
+        while let Some(s) = ports.status.receive().map_err(ipc_err)? {
+            state.stage_counts.record(&s);
         }
     }
-    let streams = stage_counts.streams_json(ipc.counters());
-    let stopped = supervisor.stop(STOP_GRACE);
-    drop(_guards);
-    drop((commands, results, status, views, grasps, ws));
+    let streams = state.stage_counts.streams_json(ipc.counters());
+    let stopped = state.supervisor.stop(STOP_GRACE);
+    drop(guards);
+    drop((ports, ws));
     drop(ipc);
-    let (cleaned, failed, alive) = finish_domain(prefix).map_err(|e| e.to_string())?;
+    let (cleaned, failed, alive) = finish_domain(prefix).map_err(ipc_err)?;
     let leftovers: Vec<String> = leftover_files(prefix)
         .iter()
         .map(|p| p.display().to_string())
         .collect();
     let rows = merge_latencies(&out.join("hist"))?;
-    std::fs::write(out.join("latency.txt"), latency_table(&rows)).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("latency.txt"), latency_table(&rows)).map_err(ipc_err)?;
     write_json(&out.join("latency.json"), &latency_json(&rows))?;
     if !plan.single_result {
-        write_json(&out.join("results.json"), &Value::Array(documents.clone()))?;
+        write_json(&out.join("results.json"), &Value::Array(documents))?;
     }
     let run = json!({
         "ipc_prefix": prefix,
         "wall_time_s": run_start.elapsed().as_secs_f64(),
         "interrupted": interrupted,
-        "restarts": restarts,
+        "restarts": state.restarts,
+        "episodes": state.timings,
         "stopped": stopped.iter().map(|s| json!({"stage": s.stage.name(), "exit_ms": s.exit_ms, "killed": s.killed, "exit": s.exit})).collect::<Vec<_>>(),
         "streams": streams,
         "dead_nodes_cleaned": cleaned,
@@ -346,18 +450,18 @@ fn run_with_prefix(
         "leftover_shm_files": leftovers,
     });
     write_json(&out.join("run.json"), &run)?;
-    if !plan.quiet {
-        print!("{}", latency_table(&rows));
-        for s in &stopped {
-            if s.killed {
-                eprintln!(
-                    "pcag: {} did not stop within {STOP_GRACE:?} and was killed",
-                    s.stage.name()
-                );
-            }
+    for s in &stopped {
+        if s.killed {
+            eprintln!(
+                "pcag: {} did not stop within {STOP_GRACE:?} and was killed",
+                s.stage.name()
+            );
         }
-        if !restarts.is_empty() {
-            println!("restarts: {}", restarts.len());
+    }
+    if plan.progress != ProgressMode::Quiet {
+        print!("{}", latency_table(&rows));
+        if !state.restarts.is_empty() {
+            println!("restarts: {}", state.restarts.len());
         }
         println!("wrote {}", out.display());
     }

@@ -1,9 +1,15 @@
 //! The pcag command line as a library: argument parsing ([`cli`]), starting and supervising
 //! the stage processes ([`supervisor`]), driving episodes and watching their progress
-//! ([`episodes`]), and the run folder ([`report`]).
+//! ([`episodes`], [`progress`]), the run folder's documents ([`report`], [`trace`]), and the
+//! run's report with its plots ([`run_report`], [`plots`], [`stats`]).
 
 pub mod cli;
 pub mod episodes;
 pub mod map_export;
+pub mod plots;
+pub mod progress;
 pub mod report;
+pub mod run_report;
+pub mod stats;
 pub mod supervisor;
+pub mod trace;

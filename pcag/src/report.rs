@@ -16,17 +16,53 @@ fn pose_json(p: &Pose) -> Value {
     json!({ "position": p.position, "orientation_xyzw": p.orientation_xyzw })
 }
 
-/// Rejection counters by name.
+/// True for the counters that depend on wall-clock timing, not on configuration and seed:
+/// messages of the previous episode still in flight when a stage learns of the new one, and
+/// lockstep waits that took longer than the re-send timeout. They go to `run.json`.
+fn timing_dependent(kind: RejectKind) -> bool {
+    kind == RejectKind::WrongEpisode
+}
+
+/// Rejection counters by name that are a function of configuration and seed (for
+/// `result.json`).
 pub fn rejections_json(r: &Rejections) -> Value {
     let mut m = serde_json::Map::new();
-    for kind in RejectKind::ALL {
+    for kind in RejectKind::ALL
+        .into_iter()
+        .filter(|k| !timing_dependent(*k))
+    {
         m.insert(kind.name().into(), json!(r.count(kind)));
     }
     m.insert("invalid_pixels".into(), json!(r.invalid_pixels));
     m.insert("clamps".into(), json!(r.clamps));
     m.insert("stops".into(), json!(r.stops));
+    Value::Object(m)
+}
+
+/// The timing-dependent counters of one stage (for `run.json`).
+fn timing_counters_json(r: &Rejections) -> Value {
+    let mut m = serde_json::Map::new();
+    for kind in RejectKind::ALL.into_iter().filter(|k| timing_dependent(*k)) {
+        m.insert(kind.name().into(), json!(r.count(kind)));
+    }
     m.insert("timeouts".into(), json!(r.timeouts));
     Value::Object(m)
+}
+
+/// One episode's entry in `run.json`: what depended on timing (counters by stage, wall time).
+pub fn episode_timing_json(r: &EpisodeResult, wall_time_s: f64) -> Value {
+    json!({
+        "seed": r.seed,
+        "episode": r.header.episode,
+        "wall_time_s": wall_time_s,
+        "counters": {
+            "sim": timing_counters_json(&r.sim_rejections),
+            "integrator": timing_counters_json(&r.integrator_rejections),
+            "planner": timing_counters_json(&r.planner_rejections),
+            "grasper": timing_counters_json(&r.grasper_rejections),
+            "controller": timing_counters_json(&r.controller_rejections),
+        },
+    })
 }
 
 fn object_json(o: &ObjectRecord) -> Value {
@@ -48,6 +84,7 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
     let n = (r.object_count as usize).min(r.objects.len());
     let objects: Vec<Value> = r.objects[..n].iter().map(object_json).collect();
     let g = &r.grasp;
+    let p = &r.planned_grasp;
     json!({
         "outcome": Outcome::from_u32(r.outcome).map_or("unknown", |o| o.name()),
         "reason": OutcomeReason::from_u32(r.reason).map_or("unknown", |o| o.name()),
@@ -56,11 +93,19 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
         "search_time_s": r.search_time_s,
         "distance_m": r.distance_m,
         "views": r.views,
+        "execution_views": r.execution_views,
         "grasp_probability": r.grasp_probability,
         "world_time_s": r.header.world_time_ns as f64 * 1e-9,
         "frames": r.frames,
         "control_steps": r.control_steps,
         "grasp": {
+            "decided": p.decided != 0,
+            "planned": {
+                "pose": pose_json(&p.pose),
+                "width_m": p.width,
+                "probability": p.probability,
+                "map_frame_seq": p.map_frame_seq,
+            },
             "executed": g.executed != 0,
             "hand_pose": pose_json(&g.hand_pose),
             "opening_m": g.opening,
@@ -113,12 +158,16 @@ pub struct LatencyRow {
     pub max: u64,
 }
 
-/// Merges every `<stage>.<metric>[-restartN].hdr` in `hist_dir` by `stage.metric`, writes the
-/// merged `.hgrm` files into `merged/`, and returns the summary rows.
-pub fn merge_latencies(hist_dir: &Path) -> Result<Vec<LatencyRow>, String> {
-    let mut merged: BTreeMap<String, hdrhistogram::Histogram<u64>> = BTreeMap::new();
+/// Histograms of one run by `stage.metric`, µs.
+pub type Histograms = BTreeMap<String, hdrhistogram::Histogram<u64>>;
+
+/// Reads every `<stage>.<metric>[-restartN].hdr` in `hist_dir` and merges them by
+/// `stage.metric` (a restarted process adds to its predecessor's histogram). A missing folder
+/// is an empty run.
+pub fn read_histograms(hist_dir: &Path) -> Result<Histograms, String> {
+    let mut merged = Histograms::new();
     let Ok(entries) = std::fs::read_dir(hist_dir) else {
-        return Ok(Vec::new());
+        return Ok(merged);
     };
     for e in entries.flatten() {
         let path = e.path();
@@ -129,12 +178,35 @@ pub fn merge_latencies(hist_dir: &Path) -> Result<Vec<LatencyRow>, String> {
             continue;
         };
         let name = stem.split("-restart").next().unwrap_or(stem).to_string();
-        let h = read_histogram(&path).map_err(|e| e.to_string())?;
+        let h = read_histogram(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         merged
             .entry(name)
             .or_insert_with(new_histogram)
             .add(&h)
             .map_err(|e| format!("{file}: {e:?}"))?;
+    }
+    Ok(merged)
+}
+
+/// The summary row of one histogram.
+pub fn latency_row(name: &str, h: &hdrhistogram::Histogram<u64>) -> LatencyRow {
+    LatencyRow {
+        name: name.to_string(),
+        count: h.len(),
+        p50: h.value_at_quantile(0.5),
+        p90: h.value_at_quantile(0.9),
+        p99: h.value_at_quantile(0.99),
+        p999: h.value_at_quantile(0.999),
+        max: h.max(),
+    }
+}
+
+/// Merges the histograms of `hist_dir` ([`read_histograms`]), writes the merged `.hgrm` files
+/// into `merged/`, and returns the summary rows.
+pub fn merge_latencies(hist_dir: &Path) -> Result<Vec<LatencyRow>, String> {
+    let merged = read_histograms(hist_dir)?;
+    if merged.is_empty() {
+        return Ok(Vec::new());
     }
     let out_dir = hist_dir.join("merged");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
@@ -145,15 +217,7 @@ pub fn merge_latencies(hist_dir: &Path) -> Result<Vec<LatencyRow>, String> {
             percentile_text(h, 1.0),
         )
         .map_err(|e| e.to_string())?;
-        rows.push(LatencyRow {
-            name: name.clone(),
-            count: h.len(),
-            p50: h.value_at_quantile(0.5),
-            p90: h.value_at_quantile(0.9),
-            p99: h.value_at_quantile(0.99),
-            p999: h.value_at_quantile(0.999),
-            max: h.max(),
-        });
+        rows.push(latency_row(name, h));
     }
     Ok(rows)
 }

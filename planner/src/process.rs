@@ -48,6 +48,7 @@ impl MapConsumer for Planner {
             p.policy = policy;
             p.look_at = plan.sphere.centre.into();
             p.radius = plan.sphere.radius;
+            p.camera_pose = map.camera_pose;
             p.box_entropy = plan.box_entropy;
             p.rays = plan.totals.rays;
             p.voxels = plan.totals.voxels;

@@ -16,6 +16,9 @@ use iceoryx2::sample::Sample;
 /// The iceoryx2 service flavour used everywhere (inter-process, single-threaded ports).
 pub type Svc = ipc::Service;
 
+/// The wake-up listener of a stream, to wait on with [`wait_any`].
+pub type StreamListener = Listener<Svc>;
+
 /// Longest single wait: every loop re-checks the termination flag at least this often, so a
 /// process ends within 100 ms of SIGINT/SIGTERM.
 pub const MAX_WAIT: Duration = Duration::from_millis(50);

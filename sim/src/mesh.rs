@@ -165,9 +165,9 @@ mod tests {
     }
 
     #[test]
-    fn every_shared_ycb_object_loads() {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb");
-        let dirs = mesh_folders(&root).expect("../shared/data/ycb is part of the test setup");
+    fn every_ycb_object_in_assets_loads() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ycb");
+        let dirs = mesh_folders(&root).expect("assets/ycb is in the repository");
         assert!(dirs.len() >= 10);
         for d in dirs {
             let m = load_mesh_folder(&d).unwrap();

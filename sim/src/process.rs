@@ -501,9 +501,8 @@ fn publish_result(
     frames: u64,
     steps: u64,
 ) -> Result<(), BoxError> {
-    let (views, prob, ctrl) = obs.last_cmd.map_or((0, 0.0, Rejections::default()), |c| {
-        (c.views, c.best_grasp_probability, c.rejections)
-    });
+    let last = obs.last_cmd.unwrap_or_default();
+    let (views, prob, ctrl) = (last.views, last.best_grasp_probability, last.rejections);
     let mut sim_rejections = obs.sim_rejections;
     sim_rejections.clamps += world.arm.clamps;
     ports.results.send_with(|r| {
@@ -523,7 +522,9 @@ fn publish_result(
         r.grasper_rejections = obs.grasper_rejections;
         r.exploration = obs.exploration;
         r.grasp = world.execution.grasp;
-        r.grasp.probability = prob;
+        r.grasp.probability = last.planned_grasp.probability;
+        r.planned_grasp = last.planned_grasp;
+        r.execution_views = last.execution_views;
         r.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())

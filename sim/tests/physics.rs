@@ -293,9 +293,8 @@ fn a_hammer_held_by_its_handle_pivots_in_the_fingers_and_is_held() {
     // bounds (an episode's grasp): its head swings down about the fingers' axis while it is
     // carried, so its centre rises about 7.8 cm for the hand's 10 cm. Held counts the rise
     // where the fingers hold it.
-    let dir =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb/YcbHammer");
-    let mut objects = vec![sim::scene::mesh_object(&dir).expect("the shared hammer")];
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ycb/YcbHammer");
+    let mut objects = vec![sim::scene::mesh_object(&dir).expect("the hammer of assets/ycb")];
     sim::physics::settle(&mut objects, &PhysicsConfig::default());
     let hammer = objects[0].clone();
     let offset = hammer.pose.rotation * Vector3::new(0.022, 0.035, 0.0);

@@ -56,6 +56,53 @@ fn episodes_carry_messages_on_every_stream_and_leave_no_shared_memory() {
         "{runinfo}"
     );
     assert!(shm_types::ipc::leftover_files(&run.prefix).is_empty());
+    // The run's report: the Markdown with the outcome table, and every plot it links to.
+    let report = std::fs::read_to_string(run.out.path().join("report.md")).unwrap();
+    assert!(report.contains("| episodes | SR | FR | AR |"), "{report}");
+    for png in [
+        "outcomes.png",
+        "latency.png",
+        "timeline-1.png",
+        "path-1.png",
+        "timeline-2.png",
+        "path-2.png",
+    ] {
+        assert!(report.contains(png), "report.md does not show {png}");
+        let bytes = std::fs::read(run.out.path().join(png)).unwrap();
+        assert!(
+            bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{png} is not a drawn PNG ({} bytes)",
+            bytes.len()
+        );
+    }
+    // Each episode's plans as the launcher saw them, for the plots.
+    let trace = run.json("trace-1.json");
+    assert_eq!(trace["seed"], 1);
+    assert!(trace["views"].as_array().unwrap().len() >= 6, "{trace}");
+}
+
+#[test]
+fn two_multi_episode_lockstep_runs_write_byte_identical_results() {
+    let config = small_config(5, "");
+    let files = ["result-3.json", "result-4.json", "results.json"];
+    let mut texts: Vec<Vec<Vec<u8>>> = Vec::new();
+    for _ in 0..2 {
+        let mut run = Launch::start(&["episodes", "--seeds", "3,4", "--quiet"], &config);
+        assert!(run.finish(EPISODE_TIMEOUT).success());
+        texts.push(
+            files
+                .iter()
+                .map(|f| std::fs::read(run.out.path().join(f)).unwrap())
+                .collect(),
+        );
+    }
+    for (i, f) in files.iter().enumerate() {
+        assert!(texts[0][i].len() > 1000, "{f} is too short");
+        assert!(
+            texts[0][i] == texts[1][i],
+            "{f} differs between two lockstep runs of seeds 3 and 4"
+        );
+    }
 }
 
 #[test]
@@ -75,7 +122,10 @@ fn the_same_seed_in_lockstep_gives_byte_identical_results() {
 }
 
 fn kill_stage_mid_episode(stage: &str) {
-    let mut run = Launch::start(&["demo", "--seed", "3"], &small_config(20, ""));
+    let mut run = Launch::start(
+        &["demo", "--seed", "3", "--progress", "views"],
+        &small_config(20, ""),
+    );
     let line = run.wait_for_line(EPISODE_TIMEOUT, |l| l.contains("views=  4"));
     assert!(
         line.is_some(),
@@ -143,9 +193,10 @@ fn malformed_frames_are_rejected_counted_and_never_stall_the_episode() {
         integrator["invalid_pixels"].as_u64().unwrap() >= pixels,
         "an all-NaN frame was counted: {integrator}"
     );
+    let runinfo = run.json("run.json");
     assert_eq!(
-        r["rejected"]["sim"]["timeouts"], 0,
-        "no lockstep wait timed out"
+        runinfo["episodes"][0]["counters"]["sim"]["timeouts"], 0,
+        "no lockstep wait timed out: {runinfo}"
     );
 }
 
@@ -217,7 +268,7 @@ fn a_clutter_episode_explores_several_views_and_the_box_entropy_falls() {
 
 #[test]
 fn a_single_episode_runs_with_a_ycb_mesh_and_with_a_builtin_object() {
-    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb");
+    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ycb");
     let ycb = ycb.to_str().unwrap();
     for (args, kind) in [(vec!["--objects", ycb], "mesh"), (vec![], "builtin")] {
         let mut all = vec!["demo", "--setup", "single", "--seed", "5", "--quiet"];
@@ -256,7 +307,28 @@ fn most_seeded_clutter_episodes_end_in_a_held_grasp() {
             // A success is an executed grasp with the probability that triggered it.
             assert_eq!(r["grasp"]["executed"], true, "{r}");
             assert!(r["grasp"]["probability"].as_f64().unwrap() >= 0.85);
-            assert!(r["search_time_s"].as_f64().unwrap() > 0.0);
+            let search_time = r["search_time_s"].as_f64().unwrap();
+            assert!(search_time > 0.0);
+            // The planned grasp is recorded, and the hand closed where it was planned.
+            let planned = &r["grasp"]["planned"];
+            assert_eq!(r["grasp"]["decided"], true, "{r}");
+            assert_eq!(planned["probability"], r["grasp"]["probability"]);
+            let distance = (0..3)
+                .map(|i| {
+                    let a = planned["pose"]["position"][i].as_f64().unwrap();
+                    let b = r["grasp"]["hand_pose"]["position"][i].as_f64().unwrap();
+                    (a - b).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert!(distance < 0.01, "closed {distance} m from the plan: {r}");
+            // Views are counted up to the decision (5 Hz policy), execution separately.
+            let views = r["views"].as_f64().unwrap();
+            assert!(
+                views <= search_time * 5.0 + 2.0,
+                "{views} views in {search_time} s"
+            );
+            assert!(r["execution_views"].as_u64().unwrap() > 0, "{r}");
         }
     }
     assert!(held >= 7, "{held}/10 held: {outcomes:?}");
@@ -267,7 +339,7 @@ fn round_and_curved_ycb_objects_are_grasped_and_held() {
     // The potted-meat can (seed 0, it walked across the table before the simulator supported
     // its wide base), the pear (1, the pads met its slopes), the tennis ball (4, no pair crossed
     // its unobserved interior) and the hammer held by its handle (6, it pivots in the fingers).
-    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/ycb");
+    let ycb = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/ycb");
     let seeds = [0, 1, 4, 6];
     let list = seeds.map(|s| s.to_string()).join(",");
     let mut run = Launch::start(

@@ -1,4 +1,4 @@
-use super::{Header, Rejections, ZeroValid};
+use super::{Header, PlannedGrasp, Rejections, ZeroValid};
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -321,7 +321,7 @@ impl Exploration {
 
 /// The end of an episode, published by the sim.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.EpisodeResult.v2")]
+#[type_name("pcag.EpisodeResult.v3")]
 #[repr(C)]
 pub struct EpisodeResult {
     /// `episode` = the finished episode; world time at the end.
@@ -332,7 +332,7 @@ pub struct EpisodeResult {
     pub reason: u32,
     /// [`Setup`] as u32.
     pub setup: u32,
-    /// Views (policy updates) the controller saw.
+    /// Views (released view plans) before the grasp decision, as the controller counted them.
     pub views: u32,
     /// Seed of the episode.
     pub seed: u64,
@@ -342,12 +342,18 @@ pub struct EpisodeResult {
     pub distance_m: f64,
     /// Best grasp probability the controller saw.
     pub grasp_probability: f64,
-    /// The executed grasp.
+    /// The executed grasp (as the hand closed).
     pub grasp: ExecutedGrasp,
+    /// The grasp decided on, as planned (recorded from the first execution phase).
+    pub planned_grasp: PlannedGrasp,
     /// Number of valid entries in `objects`.
     pub object_count: u32,
     /// Index of the target in `objects`.
     pub target_index: u32,
+    /// View plans released while the grasp was being executed.
+    pub execution_views: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
     /// The scene.
     pub objects: [ObjectRecord; MAX_SCENE_OBJECTS],
     /// Depth frames published.

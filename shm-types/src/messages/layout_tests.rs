@@ -133,8 +133,19 @@ fn control_messages_layout() {
         angular: [f64; 3],
         phase: u32,
         views: u32,
+        execution_views: u32,
+        reserved: u32,
         best_grasp_probability: f64,
+        planned_grasp: PlannedGrasp,
         rejections: Rejections,
+    });
+    let _ = assert_packed!(PlannedGrasp {
+        decided: u32,
+        reserved: u32,
+        map_frame_seq: u64,
+        pose: Pose,
+        width: f64,
+        probability: f64
     });
     let _ = assert_packed!(GripperCmd {
         header: Header,
@@ -162,6 +173,7 @@ fn plan_messages_layout() {
         policy: u32,
         look_at: [f64; 3],
         radius: f64,
+        camera_pose: Pose,
         box_entropy: f64,
         rays: u32,
         voxels: u32,
@@ -232,8 +244,11 @@ fn episode_messages_layout() {
         distance_m: f64,
         grasp_probability: f64,
         grasp: ExecutedGrasp,
+        planned_grasp: PlannedGrasp,
         object_count: u32,
         target_index: u32,
+        execution_views: u32,
+        reserved: u32,
         objects: [ObjectRecord; MAX_SCENE_OBJECTS],
         frames: u64,
         control_steps: u64,

@@ -70,9 +70,29 @@ impl ControllerPhase {
     }
 }
 
+/// The grasp the controller decided to execute, as the grasper planned it. The controller
+/// carries it in every command from the decision on, so that the sim records it in the
+/// episode's result whatever happens next (a collision on the approach included).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct PlannedGrasp {
+    /// 1 once a grasp was decided in this episode.
+    pub decided: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+    /// Sequence of the depth frame whose map the plan was computed from.
+    pub map_frame_seq: u64,
+    /// Grasp frame in the world (z approach, y closing, origin between the finger pads).
+    pub pose: Pose,
+    /// Planned opening of the fingers, metres.
+    pub width: f64,
+    /// The grasper's probability P for it.
+    pub probability: f64,
+}
+
 /// A Cartesian velocity command for the camera, one per control step.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.TwistCmd.v1")]
+#[type_name("pcag.TwistCmd.v2")]
 #[repr(C)]
 pub struct TwistCmd {
     /// Episode, command sequence, world time of the state it answers.
@@ -85,10 +105,16 @@ pub struct TwistCmd {
     pub angular: [f64; 3],
     /// [`ControllerPhase`] as u32.
     pub phase: u32,
-    /// Views the controller has seen in this episode.
+    /// Views (released view plans) before the grasp decision; all of them without one.
     pub views: u32,
+    /// View plans released after the grasp decision, while the grasp was being executed.
+    pub execution_views: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
     /// Best grasp probability seen so far in this episode.
     pub best_grasp_probability: f64,
+    /// The grasp being executed (`decided` = 0 before the decision).
+    pub planned_grasp: PlannedGrasp,
     /// The controller's counters for this episode.
     pub rejections: Rejections,
 }

@@ -21,7 +21,7 @@ pub struct ViewCandidate {
 
 /// The next-best view and the score of every candidate, published by the planner once per map.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.ViewPlan.v2")]
+#[type_name("pcag.ViewPlan.v3")]
 #[repr(C)]
 pub struct ViewPlan {
     /// Episode; `seq` = the map's frame sequence; world time of that frame.
@@ -40,6 +40,9 @@ pub struct ViewPlan {
     pub look_at: [f64; 3],
     /// View sphere radius, metres.
     pub radius: f64,
+    /// Camera pose of the map's newest frame: where the camera was when it took the frame
+    /// this plan was computed from (the motion costs start there).
+    pub camera_pose: Pose,
     /// Mean entropy of the target box's voxels that are not free space (nats): how uncertain
     /// the box still is; falls as the episode explores.
     pub box_entropy: f64,
