@@ -146,7 +146,7 @@ impl Progress {
         if let Some(l) = self.live.take() {
             l.episode.finish_and_clear();
             if let Some(bar) = l.overall {
-                bar.finish();
+                bar.finish_and_clear();
             }
         }
     }
