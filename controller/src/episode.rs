@@ -14,9 +14,9 @@
 use crate::gate::PlanGate;
 use crate::grasping::GraspExecution;
 use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limited};
+use config::Config;
 use nalgebra::Vector3;
-use shm_types::config::Config;
-use shm_types::{
+use wire::{
     ControllerPhase, EpisodeStart, GraspPlan, PlannedGrasp, Pose, RejectKind, Rejections,
     RobotState, ViewPlan,
 };
@@ -74,7 +74,7 @@ pub struct Command {
 
 /// The controller of one process; [`Controller::start_episode`] resets it.
 pub struct Controller {
-    config: shm_types::config::ControllerConfig,
+    config: config::ControllerConfig,
     timeout_ns: u64,
     control_dt: f64,
     episode: u32,
@@ -342,8 +342,8 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shm_types::pose::look_at;
-    use shm_types::{Header, ViewCandidate, MAX_VIEW_CANDIDATES};
+    use pcag_core::geometry::look_at;
+    use wire::{Header, ViewCandidate, MAX_VIEW_CANDIDATES};
 
     fn start() -> EpisodeStart {
         EpisodeStart {

@@ -1,7 +1,7 @@
 //! A fixed-capacity queue of plans that releases a plan only once the robot state says plans of
 //! its frame may be used (`RobotState::policy_seq`). In lockstep this makes the moment a plan
 //! takes effect a function of world time alone; in real time `policy_seq` is
-//! [`shm_types::POLICY_SEQ_ANY`] and every plan is used at once.
+//! [`wire::POLICY_SEQ_ANY`] and every plan is used at once.
 
 /// Capacity: plans arrive once per policy period and are released within one, so a few suffice.
 pub const GATE_CAPACITY: usize = 8;

@@ -7,7 +7,7 @@
 //! twist of the rigid eye-in-hand mount. The sim's physics decides the outcome.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
-use shm_types::ControllerPhase;
+use wire::ControllerPhase;
 
 /// Pre-grasp distance back along the approach, m (paper).
 pub const PRE_GRASP_M: f64 = 0.06;

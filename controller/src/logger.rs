@@ -3,7 +3,7 @@
 //! histograms. A record that finds the channel full is dropped and counted.
 
 use crossbeam_channel::{bounded, Sender, TrySendError};
-use shm_types::latency::LatencyRecorder;
+use runtime::latency::LatencyRecorder;
 use std::thread::JoinHandle;
 
 /// Records the channel holds: about 2 s at 1 kHz, so a logger descheduled for a while loses

@@ -1,8 +1,8 @@
 //! The exploration velocity law and the limits every command passes through.
 
+use config::ControllerConfig;
 use nalgebra::{UnitQuaternion, Vector3};
-use shm_types::config::ControllerConfig;
-use shm_types::pose::clamp_norm;
+use pcag_core::geometry::clamp_norm;
 
 /// Gain of the outward push when the camera is inside the view sphere (peer: 6).
 pub const SPHERE_PUSH_GAIN: f64 = 6.0;
@@ -204,7 +204,7 @@ pub fn decelerate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shm_types::pose::look_at;
+    use pcag_core::geometry::look_at;
 
     #[test]
     fn speed_acceleration_and_workspace_are_respected() {

@@ -11,12 +11,13 @@
 
 use crate::episode::{Command, Controller};
 use crate::logger::{TickLogger, TickRecord};
-use shm_types::config::Mode;
-use shm_types::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
-use shm_types::services::*;
-use shm_types::stage::{Heartbeat, StageContext};
-use shm_types::time::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
-use shm_types::*;
+use config::Mode;
+use runtime::clock::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
+use runtime::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
+use runtime::signals;
+use runtime::stage::{Heartbeat, StageContext};
+use wire::services::*;
+use wire::*;
 
 /// Real time: control periods without a new RobotState after which the command is zero.
 pub const STATE_TIMEOUT_PERIODS: u64 = 10;

@@ -2,7 +2,7 @@
 //! Each is applied only when configured, and each degrades to a warning on stderr (and a line in
 //! the returned report) when the process is not permitted to use it.
 
-use shm_types::config::ControllerConfig;
+use config::ControllerConfig;
 
 /// What was applied and what was refused, one line each.
 pub fn apply(config: &ControllerConfig) -> Vec<String> {

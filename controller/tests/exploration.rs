@@ -1,11 +1,11 @@
 //! The controller closed around a kinematic camera that follows every command exactly: it
 //! reaches the chosen views along the sphere, never enters it, and never exceeds its limits.
 
+use config::Config;
 use controller::episode::Controller;
 use nalgebra::{UnitQuaternion, Vector3};
-use shm_types::config::Config;
-use shm_types::pose::look_at;
-use shm_types::{
+use pcag_core::geometry::look_at;
+use wire::{
     ControllerPhase, EpisodeStart, Header, Pose, Rejections, RobotState, ViewCandidate, ViewPlan,
     MAX_VIEW_CANDIDATES,
 };

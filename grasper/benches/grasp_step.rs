@@ -2,10 +2,10 @@
 //! realistic map: clutter seed 1 fused from 4 views (as after a second of exploring), from 9,
 //! and from 13 (with four low side views, as at a grasp decision), with Nguyen noise.
 
+use config::{Config, NoiseModel};
 use criterion::{criterion_group, criterion_main, Criterion};
 use grasper::evaluate::GraspEvaluator;
-use shm_types::config::{Config, NoiseModel};
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
 
 fn bench(c: &mut Criterion) {
     let mut config = Config::default();

@@ -9,7 +9,7 @@
 use crate::sample::{read, Reading};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
 use std::collections::HashMap;
 
 /// A pair of surface points across the object.

@@ -11,7 +11,7 @@
 
 use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
 pub const APPROACH_STEP_DEG: f64 = 10.0;
@@ -26,11 +26,11 @@ impl HandPoints {
     /// The palm and both fingers at `opening`, points at most `spacing` apart; finger points
     /// first (they meet obstacles first, and a colliding pose stops at its first bad point).
     pub fn new(opening: f64, spacing: f64) -> Self {
-        let mut points: Vec<Vector3<f64>> = shm_types::hand::hand_points(opening, spacing)
+        let mut points: Vec<Vector3<f64>> = pcag_core::hand::hand_points(opening, spacing)
             .into_iter()
             .map(Vector3::from)
             .collect();
-        let palm = shm_types::hand::PALM;
+        let palm = pcag_core::hand::PALM;
         let in_palm =
             |p: &Vector3<f64>| (0..3).all(|a| (p[a] - palm.centre[a]).abs() <= palm.half[a] + 1e-9);
         points.sort_by_key(|p| in_palm(p));
@@ -54,7 +54,7 @@ pub fn grasp_pose(
     let z = approach.normalize();
     let across = axis - z * axis.dot(&z);
     let closing = if across.z > 0.0 { -across } else { across };
-    shm_types::hand::grasp_frame(centre, &z, &closing)
+    pcag_core::hand::grasp_frame(centre, &z, &closing)
 }
 
 /// The approach directions on the upper semicircle perpendicular to `axis`.

@@ -15,8 +15,8 @@ pub const SAME_CONTACT_VOXELS: f64 = 0.25;
 
 use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
-use shm_types::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
-use shm_types::map_view::MapView;
+use pcag_core::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
+use pcag_core::map_view::MapView;
 
 /// A finger's pad face as points (x across the finger, z along the approach), grasp frame, m.
 #[derive(Debug, Clone)]

@@ -6,9 +6,9 @@ use crate::collision::{approach_directions, grasp_pose, pose_score, HandPoints};
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
+use config::GrasperConfig;
 use nalgebra::{Isometry3, Vector3};
-use shm_types::config::GrasperConfig;
-use shm_types::map_view::{MapView, VoxelRange};
+use pcag_core::map_view::{MapView, VoxelRange};
 
 /// Quadrature nodes of the probability evaluator (outer × inner; ≤ 1e-4 error on NOTES §5).
 pub const QUADRATURE_NODES: (usize, usize) = (32, 24);
@@ -239,8 +239,8 @@ mod tests {
     use super::*;
     use crate::surface::tests::{analytic_map, box_sdf};
     use nalgebra::Point3;
-    use shm_types::grid::Voxel;
-    use shm_types::MapGeometry;
+    use wire::grid::Voxel;
+    use wire::MapGeometry;
 
     const SIZE: f64 = 0.00375;
     const TABLE_Z: f64 = 0.03;
@@ -361,7 +361,7 @@ mod tests {
         let map = MapView::new(&g, &v).unwrap();
         let c = Vector3::new(0.15, 0.15, TABLE_Z + 0.05);
         // Top-down, closing along x: the pads meet the faces at x = ±2.5 cm.
-        let pose = shm_types::hand::grasp_frame(&c, &-Vector3::z(), &Vector3::x());
+        let pose = pcag_core::hand::grasp_frame(&c, &-Vector3::z(), &Vector3::x());
         for side in [1.0, -1.0] {
             let touch = first_touch(&map, &pose, &Pad::new(SIZE), side, 0.08, 0.5 * SIZE);
             let Touch::At { point, offset } = touch else {
@@ -374,7 +374,7 @@ mod tests {
             );
         }
         // Closing on air: nothing.
-        let away = shm_types::hand::grasp_frame(
+        let away = pcag_core::hand::grasp_frame(
             &(c + Vector3::new(0.0, 0.0, 0.1)),
             &-Vector3::z(),
             &Vector3::x(),
@@ -390,7 +390,7 @@ mod tests {
         let (g, mut v) = scene(Vector3::new(0.03, 0.06, 0.05), &[]);
         let c = Vector3::new(0.15, 0.15, TABLE_Z + 0.05);
         let half = Vector3::new(0.03, 0.06, 0.05);
-        let layout = shm_types::grid::GridLayout::new(g.side as usize).unwrap();
+        let layout = wire::grid::GridLayout::new(g.side as usize).unwrap();
         let mut hidden = 0;
         for z in 0..g.side as usize {
             for y in 0..g.side as usize {

@@ -3,12 +3,12 @@
 //! the counts of every stage of the step.
 
 use crate::evaluate::GraspEvaluator;
-use shm_types::ipc::{IpcError, Outbox};
-use shm_types::map_view::MapView;
-use shm_types::services::{Stage, GRASP_PLAN};
-use shm_types::stage::{run_map_consumer, MapConsumer, StageContext};
-use shm_types::time::monotonic_ns;
-use shm_types::{EpisodeStart, GraspPlan, MapSnapshot, Pose, Rejections};
+use pcag_core::map_view::MapView;
+use runtime::clock::monotonic_ns;
+use runtime::ipc::{IpcError, Outbox};
+use runtime::stage::{run_map_consumer, MapConsumer, StageContext};
+use wire::services::{Stage, GRASP_PLAN};
+use wire::{EpisodeStart, GraspPlan, MapSnapshot, Pose, Rejections};
 
 struct Grasper {
     evaluator: GraspEvaluator,

@@ -1,7 +1,7 @@
 //! Reading μ̂ at a point between voxel centres.
 
 use nalgebra::Vector3;
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
 
 /// What the map says at a point.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -9,7 +9,7 @@
 //! gradient, and its crossings give no point.
 
 use nalgebra::Vector3;
-use shm_types::map_view::{MapView, VoxelRange};
+use pcag_core::map_view::{MapView, VoxelRange};
 
 /// One surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,8 +97,8 @@ pub fn extract_surface(map: &MapView, range: &VoxelRange, out: &mut Vec<SurfaceP
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use shm_types::grid::{GridLayout, Voxel};
-    use shm_types::MapGeometry;
+    use wire::grid::{GridLayout, Voxel};
+    use wire::MapGeometry;
 
     /// A map of side `n` and voxel `size` at `origin` filled from a signed distance function,
     /// truncated at `trunc`, every voxel observed with weight `w`.

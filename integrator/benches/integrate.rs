@@ -2,11 +2,11 @@
 //! 320×240, and the cost of copying the map into a MapSnapshot-sized buffer (what publishing
 //! adds to iceoryx2's send).
 
+use config::{Config, NoiseModel};
 use criterion::{criterion_group, criterion_main, Criterion};
 use integrator::{FrameView, TsdfVolume};
-use shm_types::config::{Config, NoiseModel};
-use shm_types::sensor::Nguyen;
-use shm_types::Setup;
+use pcag_core::sensor::Nguyen;
+use wire::Setup;
 
 fn frame(width: u32, height: u32) -> (Vec<f32>, FrameView<'static>, [f64; 3], [f64; 3]) {
     let mut config = Config::default();
@@ -62,7 +62,7 @@ fn bench(c: &mut Criterion) {
         );
     }
     let volume = TsdfVolume::new(&config.integrator, [0.0; 3], [0.1; 3]);
-    let mut target = vec![shm_types::grid::VoxelBlock::default(); volume.blocks().len()];
+    let mut target = vec![wire::grid::VoxelBlock::default(); volume.blocks().len()];
     c.bench_function("copy 80^3 map into a snapshot buffer", |b| {
         b.iter(|| target.copy_from_slice(volume.blocks()));
     });

@@ -1,8 +1,8 @@
 //! Checking incoming frames and preparing them for fusion.
 
 use nalgebra::{Isometry3, Vector3};
-use shm_types::sensor::SensorModel;
-use shm_types::{is_valid_depth, DepthFrame, Intrinsics, RejectKind, Rejections};
+use pcag_core::sensor::SensorModel;
+use wire::{is_valid_depth, DepthFrame, Intrinsics, RejectKind, Rejections};
 
 /// A depth image ready to fuse, borrowed from wherever it lives (shared memory or a test).
 #[derive(Debug, Clone, Copy)]
@@ -309,7 +309,7 @@ pub fn pixel_cos_incidence(frame: &FrameView, u: usize, v: usize) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shm_types::sensor::Nguyen;
+    use pcag_core::sensor::Nguyen;
 
     #[test]
     fn the_sigma_table_matches_the_model_within_half_a_percent() {

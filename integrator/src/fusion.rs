@@ -36,7 +36,7 @@
 //!   variance is multiplied by `free_space_variance_factor` (default 10) so that views that
 //!   see a surface outweigh views that pass beside it.
 
-use shm_types::grid::Voxel;
+use wire::grid::Voxel;
 
 /// Parameters of the update, in metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,7 +58,7 @@ pub struct FusionParams {
 
 impl FusionParams {
     /// From the configuration: truncation in voxels, τ₀ and v₀ in `noise_unit_m`.
-    pub fn from_config(c: &shm_types::config::IntegratorConfig) -> Self {
+    pub fn from_config(c: &config::IntegratorConfig) -> Self {
         let voxel = c.volume_side_m / c.resolution as f64;
         let unit = c.noise_unit_m;
         Self {

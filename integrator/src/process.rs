@@ -1,5 +1,5 @@
 //! The integrator process: fuses every accepted DepthFrame and publishes the map in place after
-//! the first frame of each policy period (the rule of [`shm_types::time::PolicyClock`], which
+//! the first frame of each policy period (the rule of [`wire::time::PolicyClock`], which
 //! the sim's lockstep uses too).
 //!
 //! A frame that is malformed (size, intrinsics, pose) is counted and never touches the map, but
@@ -9,12 +9,13 @@
 
 use crate::frame::{FrameCheck, SigmaTable};
 use crate::volume::TsdfVolume;
-use shm_types::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
-use shm_types::latency::LatencyRecorder;
-use shm_types::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
-use shm_types::stage::{Heartbeat, StageContext};
-use shm_types::time::{monotonic_ns, policy_period_index, PolicyClock};
-use shm_types::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
+use runtime::clock::monotonic_ns;
+use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
+use runtime::latency::LatencyRecorder;
+use runtime::stage::{Heartbeat, StageContext};
+use wire::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
+use wire::time::{policy_period_index, PolicyClock};
+use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
 
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
@@ -22,7 +23,7 @@ const PUBLISH: usize = 2;
 
 /// Publishes the map in place as of world time `t` (the newest frame's).
 fn publish(
-    maps: &shm_types::ipc::Outbox<MapSnapshot>,
+    maps: &runtime::ipc::Outbox<MapSnapshot>,
     volume: &TsdfVolume,
     check: &FrameCheck,
     progress: &mut EpisodeProgress,
@@ -58,8 +59,8 @@ struct MapHeader {
     frames_integrated: u64,
     update_index: u32,
     camera_pose: Pose,
-    geometry: shm_types::MapGeometry,
-    rejections: shm_types::Rejections,
+    geometry: wire::MapGeometry,
+    rejections: wire::Rejections,
 }
 
 /// Writes a whole MapSnapshot in place, every byte exactly once: the fields, the used blocks
@@ -68,16 +69,12 @@ struct MapHeader {
 ///
 /// # Safety
 /// `m` points to a writable, possibly uninitialised MapSnapshot. MapSnapshot has no padding
-/// (see the layout tests in shm-types), so the fields and blocks below are all its bytes.
-unsafe fn write_snapshot(
-    m: *mut MapSnapshot,
-    h: &MapHeader,
-    blocks: &[shm_types::grid::VoxelBlock],
-) {
+/// (see the layout tests in `wire`), so the fields and blocks below are all its bytes.
+unsafe fn write_snapshot(m: *mut MapSnapshot, h: &MapHeader, blocks: &[wire::grid::VoxelBlock]) {
     use core::ptr::addr_of_mut;
     // SAFETY: only raw-pointer writes into the sample, within its bounds.
     unsafe {
-        let header = shm_types::Header {
+        let header = wire::Header {
             episode: h.episode,
             reserved: 0,
             seq: h.seq,
@@ -92,9 +89,9 @@ unsafe fn write_snapshot(
         addr_of_mut!((*m).camera_pose).write(h.camera_pose);
         addr_of_mut!((*m).geometry).write(h.geometry);
         addr_of_mut!((*m).rejections).write(h.rejections);
-        let dst = addr_of_mut!((*m).blocks).cast::<shm_types::grid::VoxelBlock>();
+        let dst = addr_of_mut!((*m).blocks).cast::<wire::grid::VoxelBlock>();
         core::ptr::copy_nonoverlapping(blocks.as_ptr(), dst, blocks.len());
-        let tail = shm_types::grid::MAX_BLOCKS - blocks.len();
+        let tail = wire::grid::MAX_BLOCKS - blocks.len();
         core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
         addr_of_mut!((*m).header.sent_mono_ns).write(monotonic_ns());
     }
@@ -144,7 +141,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
     heartbeat.send(&ipc)?;
 
-    let take_episode = |episodes: &shm_types::ipc::Inbox<EpisodeStart>,
+    let take_episode = |episodes: &runtime::ipc::Inbox<EpisodeStart>,
                         volume: &mut TsdfVolume,
                         check: &mut FrameCheck,
                         clock: &mut PolicyClock,

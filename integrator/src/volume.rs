@@ -4,10 +4,10 @@ use crate::frame::{
     pixel_cos_incidence, prepare_rows, FrameView, PixelRect, SigmaTable, MIN_COS_INCIDENCE,
 };
 use crate::fusion::{fuse, FusionParams};
+use config::IntegratorConfig;
 use nalgebra::{Matrix3, Point3, Vector3};
-use shm_types::config::IntegratorConfig;
-use shm_types::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, BLOCK_SIDE, BLOCK_VOXELS};
-use shm_types::{MapGeometry, DEPTH_MAX_HEIGHT, DEPTH_MAX_PIXELS, DEPTH_MAX_WIDTH};
+use wire::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, BLOCK_SIDE, BLOCK_VOXELS};
+use wire::{MapGeometry, DEPTH_MAX_HEIGHT, DEPTH_MAX_PIXELS, DEPTH_MAX_WIDTH};
 
 /// What one integration pass did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -433,9 +433,9 @@ impl TsdfVolume {
     pub fn ingest(
         &mut self,
         check: &mut crate::frame::FrameCheck,
-        frame: &shm_types::DepthFrame,
+        frame: &wire::DepthFrame,
         sigma: &SigmaTable,
-    ) -> Result<IntegrationStats, shm_types::RejectKind> {
+    ) -> Result<IntegrationStats, wire::RejectKind> {
         check.admit(frame)?;
         Ok(self.integrate(&FrameView::of(frame), sigma))
     }

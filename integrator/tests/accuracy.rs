@@ -4,13 +4,13 @@
 mod common;
 
 use common::{plane, render, sphere};
+use config::IntegratorConfig;
 use integrator::export::surface_points;
 use integrator::{FrameView, TsdfVolume};
 use nalgebra::Vector3;
-use shm_types::config::IntegratorConfig;
-use shm_types::pose::look_at;
-use shm_types::sensor::Nguyen;
-use shm_types::Intrinsics;
+use pcag_core::geometry::look_at;
+use pcag_core::sensor::Nguyen;
+use wire::Intrinsics;
 
 const W: usize = 640;
 const H: usize = 480;

@@ -5,12 +5,12 @@
 
 mod common;
 
+use config::IntegratorConfig;
 use integrator::{FrameCheck, TsdfVolume};
 use nalgebra::Vector3;
-use shm_types::config::IntegratorConfig;
-use shm_types::pose::look_at;
-use shm_types::sensor::Nguyen;
-use shm_types::{DepthFrame, Header, Intrinsics, Pose, RejectKind, ZeroValid};
+use pcag_core::geometry::look_at;
+use pcag_core::sensor::Nguyen;
+use wire::{DepthFrame, Header, Intrinsics, Pose, RejectKind, ZeroValid};
 
 const W: u32 = 160;
 const H: u32 = 120;

@@ -7,15 +7,15 @@
 
 mod common;
 
+use config::IntegratorConfig;
 use integrator::{FrameView, TsdfVolume};
 use nalgebra::Vector3;
+use pcag_core::geometry::look_at;
+use pcag_core::sensor::{Nguyen, SensorModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use shm_types::config::IntegratorConfig;
-use shm_types::pose::look_at;
-use shm_types::sensor::{Nguyen, SensorModel};
-use shm_types::Intrinsics;
+use wire::Intrinsics;
 
 const W: usize = 320;
 const H: usize = 240;

@@ -3,11 +3,11 @@
 use crate::episodes::{run_episodes, EpisodePlan};
 use crate::progress::ProgressMode;
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use shm_types::config::{Config, Mode};
-use shm_types::services::Stage;
-use shm_types::stage::StageContext;
-use shm_types::Setup;
+use config::{Config, Mode};
+use runtime::stage::StageContext;
 use std::path::PathBuf;
+use wire::services::Stage;
+use wire::Setup;
 
 /// Probabilistic closed-loop active grasping.
 #[derive(Debug, Parser)]
@@ -235,8 +235,8 @@ fn load_config(path: &Option<PathBuf>) -> Result<Config, String> {
 
 fn run_stage(stage: Stage, args: StageArgs) -> Result<i32, String> {
     let config = load_config(&args.config)?;
-    shm_types::signals::install();
-    shm_types::signals::die_with_parent();
+    runtime::signals::install();
+    runtime::signals::die_with_parent();
     let ctx = StageContext {
         prefix: args.ipc_prefix,
         out_dir: args.out,
@@ -326,8 +326,8 @@ pub fn run(cli: Cli) -> Result<i32, String> {
         }
         Command::Cleanup { ipc_prefix } => {
             let (removed, failed, alive) =
-                shm_types::ipc::finish_domain(&ipc_prefix).map_err(|e| e.to_string())?;
-            let left = shm_types::ipc::leftover_files(&ipc_prefix);
+                runtime::ipc::finish_domain(&ipc_prefix).map_err(|e| e.to_string())?;
+            let left = runtime::ipc::leftover_files(&ipc_prefix);
             println!("{ipc_prefix}: {removed} dead nodes removed, {failed} failed, {alive} alive, {} files left", left.len());
             if alive > 0 {
                 return Err(format!(

@@ -7,17 +7,17 @@ use crate::report::{
 };
 use crate::supervisor::Supervisor;
 use crate::trace::EpisodeTrace;
-use serde_json::{json, Value};
-use shm_types::config::{Config, Mode};
-use shm_types::ipc::{
+use config::{Config, Mode};
+use runtime::clock::monotonic_ns;
+use runtime::ipc::{
     finish_domain, leftover_files, wait_any, waitset, Inbox, Ipc, Outbox, WaitSet, Wake, MAX_WAIT,
 };
-use shm_types::services::*;
-use shm_types::time::monotonic_ns;
-use shm_types::*;
+use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use wire::services::*;
+use wire::*;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -68,7 +68,7 @@ impl StageCounts {
     }
 
     /// Per stream: messages sent and received by all stages and the launcher.
-    fn streams_json(&self, launcher: &shm_types::ipc::StreamCounters) -> Value {
+    fn streams_json(&self, launcher: &runtime::ipc::StreamCounters) -> Value {
         let mut m = serde_json::Map::new();
         let (ls, lr) = (launcher.sent(), launcher.received());
         for (i, spec) in ALL_STREAMS.iter().enumerate() {
@@ -150,7 +150,7 @@ enum SeedEnd {
 
 /// Runs the plan; returns the exit code (0 when every episode ended with a result).
 pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
-    shm_types::signals::install();
+    runtime::signals::install();
     let out = plan
         .out
         .clone()
@@ -183,7 +183,7 @@ pub fn run_episodes(plan: EpisodePlan) -> Result<i32, String> {
 fn wait_ready(
     ports: &Ports,
     ws: &WaitSet,
-    listeners: &[&shm_types::ipc::StreamListener],
+    listeners: &[&runtime::ipc::StreamListener],
     supervisor: &mut Supervisor,
     out: &Path,
 ) -> Result<(), String> {
@@ -242,7 +242,7 @@ fn run_seed(
     episode_id: &mut u32,
     ports: &Ports,
     ws: &WaitSet,
-    listeners: &[&shm_types::ipc::StreamListener],
+    listeners: &[&runtime::ipc::StreamListener],
     state: &mut RunState,
     trace: &mut EpisodeTrace,
 ) -> Result<SeedEnd, String> {
@@ -414,7 +414,7 @@ fn run_with_prefix(
 
     // Let every stage report its final counters before stopping it.
     let settle = Instant::now();
-    while settle.elapsed() < Duration::from_nanos(3 * shm_types::stage::HEARTBEAT_PERIOD_NS) {
+    while settle.elapsed() < Duration::from_nanos(3 * runtime::stage::HEARTBEAT_PERIOD_NS) {
         let _ = wait_any(&ws, &listeners, MAX_WAIT);
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
             state.stage_counts.record(&s);

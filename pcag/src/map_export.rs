@@ -1,12 +1,12 @@
 //! `pcag map export`: fuse frames of a simulated scene from its start view and write the
 //! fused surface as a PLY point cloud coloured by the estimation variance 1/W (figure 2).
 
+use config::Config;
 use integrator::export::{surface_points, write_ply};
 use integrator::{FrameView, TsdfVolume};
-use shm_types::config::Config;
-use shm_types::sensor::Nguyen;
-use shm_types::Setup;
+use pcag_core::sensor::Nguyen;
 use std::path::Path;
+use wire::Setup;
 
 /// What the export wrote.
 #[derive(Debug, Clone, PartialEq)]

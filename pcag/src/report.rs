@@ -2,15 +2,15 @@
 //! seed), `run.json` (what happened to the processes: restarts, exits, messages seen, leftover
 //! shared memory), `config.toml`, and the merged latency summary.
 
+use config::Config;
+use runtime::latency::{new_histogram, percentile_text, read_histogram};
 use serde_json::{json, Value};
-use shm_types::config::Config;
-use shm_types::latency::{new_histogram, percentile_text, read_histogram};
-use shm_types::{
+use std::collections::BTreeMap;
+use std::path::Path;
+use wire::{
     read_fixed_str, EpisodeResult, ObjectRecord, Outcome, OutcomeReason, Pose, RejectKind,
     Rejections, Setup, ShapeKind,
 };
-use std::collections::BTreeMap;
-use std::path::Path;
 
 fn pose_json(p: &Pose) -> Value {
     json!({ "position": p.position, "orientation_xyzw": p.orientation_xyzw })

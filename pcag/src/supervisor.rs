@@ -1,9 +1,9 @@
 //! Starts the five stage processes, restarts one that dies, and stops them all.
 
-use shm_types::services::Stage;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+use wire::services::Stage;
 
 /// Restarts allowed per stage in one run before the launcher gives up.
 pub const MAX_RESTARTS_PER_STAGE: u32 = 5;

@@ -3,7 +3,7 @@
 //! world time. The report draws the camera path and the policy timeline from it.
 
 use serde::{Deserialize, Serialize};
-use shm_types::{GraspPlan, ViewPlan};
+use wire::{GraspPlan, ViewPlan};
 
 /// One view candidate of a plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

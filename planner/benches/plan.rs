@@ -1,11 +1,11 @@
 //! One planning step (16 candidates, default ray image) on a realistic map: a clutter scene
 //! fused from the start view and three views on the sphere, as after a second of exploring.
 
+use config::{Config, NoiseModel, PlannerPolicy};
 use criterion::{criterion_group, criterion_main, Criterion};
+use pcag_core::map_view::MapView;
 use planner::nbv::NextBestView;
 use rand::SeedableRng;
-use shm_types::config::{Config, NoiseModel, PlannerPolicy};
-use shm_types::map_view::MapView;
 
 fn bench(c: &mut Criterion) {
     let mut config = Config::default();

@@ -1,8 +1,8 @@
 //! View candidates and the motion cost.
 
+use config::PlannerConfig;
 use nalgebra::{Isometry3, Vector3};
-use shm_types::config::PlannerConfig;
-use shm_types::pose::look_at;
+use pcag_core::geometry::look_at;
 
 /// The view sphere: centre (target box centre) and radius (half the box height plus a margin,
 /// which keeps the box beyond the camera's minimum range).

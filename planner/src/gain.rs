@@ -25,8 +25,8 @@
 use crate::raycast::{intersect_box, traverse};
 use core::ops::ControlFlow;
 use nalgebra::{Isometry3, Point3, Vector3};
-use shm_types::grid::Voxel;
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
+use wire::grid::Voxel;
 
 /// How a candidate's gain is measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -10,9 +10,9 @@ use crate::candidates::ViewSphere;
 use crate::circular::Circular;
 use crate::gain::{GainEvaluator, GainKind, GainParams, ViewGain};
 use crate::utility::{argmax, utilities};
+use config::{Config, PlannerConfig, PlannerPolicy};
 use nalgebra::Isometry3;
-use shm_types::config::{Config, PlannerConfig, PlannerPolicy};
-use shm_types::map_view::MapView;
+use pcag_core::map_view::MapView;
 
 /// One scored candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,12 +2,12 @@
 //! every candidate's pose, gain, cost and utility and the chosen next-best view.
 
 use crate::nbv::NextBestView;
-use shm_types::ipc::{IpcError, Outbox};
-use shm_types::map_view::MapView;
-use shm_types::services::{Stage, VIEW_PLAN};
-use shm_types::stage::{run_map_consumer, MapConsumer, StageContext};
-use shm_types::time::monotonic_ns;
-use shm_types::{
+use pcag_core::map_view::MapView;
+use runtime::clock::monotonic_ns;
+use runtime::ipc::{IpcError, Outbox};
+use runtime::stage::{run_map_consumer, MapConsumer, StageContext};
+use wire::services::{Stage, VIEW_PLAN};
+use wire::{
     EpisodeStart, MapSnapshot, Pose, Rejections, ViewCandidate, ViewPlan, MAX_VIEW_CANDIDATES,
 };
 

@@ -1,14 +1,14 @@
 //! Information gain on constructed maps: what the average entropy prefers and why it beats a
 //! binary known/unknown gain.
 
+use config::PlannerConfig;
 use nalgebra::{Isometry3, Vector3};
+use pcag_core::map_view::MapView;
 use planner::candidates::ViewSphere;
 use planner::gain::{GainEvaluator, GainKind, GainParams};
 use planner::nbv::box_entropy;
-use shm_types::config::PlannerConfig;
-use shm_types::grid::{GridLayout, Voxel};
-use shm_types::map_view::MapView;
-use shm_types::MapGeometry;
+use wire::grid::{GridLayout, Voxel};
+use wire::MapGeometry;
 
 const SIDE: usize = 48;
 const VOXEL: f64 = 0.005;
@@ -180,7 +180,7 @@ fn a_candidate_looking_away_from_the_box_sees_nothing() {
     let g = geometry();
     let view = MapView::new(&g, &full).unwrap();
     let eye = Vector3::new(0.0, 0.0, 0.4);
-    let away = shm_types::pose::look_at(&eye, &Vector3::new(0.0, 0.0, 1.0));
+    let away = pcag_core::geometry::look_at(&eye, &Vector3::new(0.0, 0.0, 1.0));
     let out = GainEvaluator::default().evaluate(&view, &away, GainKind::AverageEntropy, &params());
     assert_eq!((out.rays, out.voxels, out.gain), (0, 0, 0.0));
 }

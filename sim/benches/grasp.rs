@@ -1,12 +1,12 @@
 //! One simulated grasp (pre-grasp, approach, close, squeeze, lift 10 cm, hold): a top-down
 //! grasp on the target of a clutter scene and on a light box alone, with the default physics.
 
+use config::Config;
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector3;
-use shm_types::config::Config;
-use shm_types::Setup;
 use sim::physics::{run_grasp, GraspAttempt, TrialMotion};
 use sim::world::World;
+use wire::Setup;
 
 fn bench(c: &mut Criterion) {
     let config = Config::default();

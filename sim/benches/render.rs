@@ -1,11 +1,11 @@
 //! Rendering one depth frame of a clutter scene (noise-free raycast, and with noise), at the
 //! peer's 320×240 and at 640×480, and of the single setup's mug (convex parts).
 
+use config::Config;
 use criterion::{criterion_group, criterion_main, Criterion};
-use shm_types::config::Config;
-use shm_types::Setup;
 use sim::render::render;
 use sim::world::World;
+use wire::Setup;
 
 fn bench(c: &mut Criterion) {
     for (setup, name) in [(Setup::Clutter, "clutter"), (Setup::Single, "single")] {

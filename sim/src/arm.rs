@@ -5,9 +5,9 @@
 //! approach), the hand origin (between the finger pads) 0.05 m along camera +y and 0.1 m along
 //! camera +z, so that the camera looks past the fingers at what the hand approaches.
 
+use config::SimConfig;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use shm_types::config::SimConfig;
-use shm_types::pose::clamp_norm;
+use pcag_core::geometry::clamp_norm;
 
 /// Camera-to-hand offset expressed in the camera frame, m.
 pub const HAND_IN_CAMERA: [f64; 3] = [0.0, 0.05, 0.1];

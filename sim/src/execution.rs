@@ -9,9 +9,9 @@
 
 use crate::physics::{GraspWorld, Gripper, Judge, Verdict};
 use crate::scene::Scene;
+use config::PhysicsConfig;
 use nalgebra::Isometry3;
-use shm_types::config::PhysicsConfig;
-use shm_types::{ControllerPhase, ExecutedGrasp, Pose};
+use wire::{ControllerPhase, ExecutedGrasp, Pose};
 
 /// What the sim knows about the gripper commands of this tick.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -111,7 +111,7 @@ mod tests {
     use crate::physics::GraspAttempt;
     use crate::scene::{SceneObject, Shape};
     use nalgebra::{Translation3, Vector3};
-    use shm_types::{Outcome, OutcomeReason};
+    use wire::{Outcome, OutcomeReason};
 
     /// The controller's sequence at 500 Hz: pre-grasp, approach, close, lift, executed.
     fn run(scene: &Scene, attempt: &GraspAttempt) -> (Option<Verdict>, ExecutedGrasp) {

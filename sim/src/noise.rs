@@ -12,10 +12,10 @@
 
 use crate::render::{Camera, Hit};
 use nalgebra::Isometry3;
+use pcag_core::sensor::SensorModel;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use shm_types::sensor::SensorModel;
 
 /// What noise to apply.
 pub struct NoiseSettings<'a> {

@@ -12,17 +12,17 @@
 
 use crate::execution::GripperInput;
 use crate::world::World;
+use config::{Config, Mode};
 use nalgebra::Vector3;
-use shm_types::config::{Config, Mode};
-use shm_types::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
-use shm_types::latency::LatencyRecorder;
-use shm_types::services::*;
-use shm_types::stage::{Heartbeat, StageContext};
-use shm_types::time::{
-    monotonic_ns, period_ns, set_minimal_timer_slack, sleep_until_mono_ns, PolicyClock,
-};
-use shm_types::*;
+use runtime::clock::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
+use runtime::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
+use runtime::latency::LatencyRecorder;
+use runtime::signals;
+use runtime::stage::{Heartbeat, StageContext};
 use std::time::Duration;
+use wire::services::*;
+use wire::time::{period_ns, PolicyClock};
+use wire::*;
 
 const RENDER: usize = 0;
 const ROUND_TRIP: usize = 1;
@@ -193,7 +193,7 @@ impl Observed {
             if !valid {
                 self.sim_rejections.reject(RejectKind::NonFiniteCommand);
             } else if open {
-                self.gripper_opening = g.width.min(shm_types::hand::MAX_OPENING);
+                self.gripper_opening = g.width.min(pcag_core::hand::MAX_OPENING);
             } else {
                 self.close_request = Some(g.force);
             }
@@ -207,7 +207,7 @@ fn run_episode(
     mut world: World,
     ipc: &Ipc,
     ports: &Ports,
-    ws: &shm_types::ipc::WaitSet,
+    ws: &runtime::ipc::WaitSet,
     heartbeat: &mut Heartbeat,
     latency: &mut LatencyRecorder,
 ) -> Result<EpisodeEnd, BoxError> {
@@ -235,7 +235,7 @@ fn run_episode(
 
     let mut obs = Observed {
         awaiting: if lockstep { 0 } else { POLICY_SEQ_ANY },
-        gripper_opening: shm_types::hand::MAX_OPENING,
+        gripper_opening: pcag_core::hand::MAX_OPENING,
         ..Observed::default()
     };
     let mut frame_seq = 0u64;

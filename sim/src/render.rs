@@ -7,7 +7,7 @@
 
 use crate::scene::{Shape, TABLE_HALF_SIDE};
 use nalgebra::{Isometry3, Point3, Vector3};
-use shm_types::Intrinsics;
+use wire::Intrinsics;
 
 /// What a pixel's ray hit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,7 +37,7 @@ pub struct Camera {
 
 impl Camera {
     /// From the configuration.
-    pub fn from_config(c: &shm_types::config::CameraConfig) -> Self {
+    pub fn from_config(c: &config::CameraConfig) -> Self {
         Self {
             width: c.width as usize,
             height: c.height as usize,

@@ -10,8 +10,8 @@ use crate::procedural::BuiltinObject;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use shm_types::{ObjectRecord, Pose, ShapeKind, MESH_PATH_BYTES};
 use std::sync::Arc;
+use wire::{ObjectRecord, Pose, ShapeKind, MESH_PATH_BYTES};
 
 /// Tries per object before it is left out.
 pub const PLACEMENT_TRIES: usize = 10;

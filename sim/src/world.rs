@@ -7,12 +7,12 @@ use crate::noise;
 use crate::physics::Verdict;
 use crate::render::{render, visible_pixels, Camera, Hit};
 use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
+use config::{Config, NoiseModel};
 use nalgebra::{Isometry3, Vector3};
+use pcag_core::geometry::look_at;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shm_types::config::{Config, NoiseModel};
-use shm_types::pose::look_at;
-use shm_types::{EpisodeResult, Outcome, OutcomeReason, Rejections, Setup, MAX_SCENE_OBJECTS};
+use wire::{EpisodeResult, Outcome, OutcomeReason, Rejections, Setup, MAX_SCENE_OBJECTS};
 
 /// Where the start view looks: the centre of the object square, a little above the table.
 pub const WORKSPACE_CENTRE: [f64; 3] = [0.0, 0.0, 0.05];
@@ -163,7 +163,7 @@ impl World {
     /// the verdict once the grasp is decided.
     pub fn execute(
         &mut self,
-        phase: shm_types::ControllerPhase,
+        phase: wire::ControllerPhase,
         gripper: GripperInput,
     ) -> Option<Verdict> {
         let hand = self.arm.hand_pose();
@@ -222,7 +222,7 @@ mod tests {
         let eye = start_pose(&mut ChaCha8Rng::seed_from_u64(0), 0.0)
             .translation
             .vector;
-        let half = 0.5 * shm_types::config::SimConfig::default().workspace_side_m;
+        let half = 0.5 * config::SimConfig::default().workspace_side_m;
         let tallest_half = 0.075;
         let radius = tallest_half + 0.3;
         for ix in 0..=20 {
@@ -236,8 +236,7 @@ mod tests {
                     let d = (eye - centre).norm();
                     assert!(
                         d > radius + 0.05
-                            - shm_types::config::SimConfig::default().start_perturbation_m
-                                * 3f64.sqrt(),
+                            - config::SimConfig::default().start_perturbation_m * 3f64.sqrt(),
                         "start {d:.3} m from a target centre at {centre:?}"
                     );
                 }

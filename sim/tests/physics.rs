@@ -1,11 +1,11 @@
 //! Grasp physics against cases whose answer is known from mechanics.
 
+use config::{PhysicsConfig, PhysicsPreset};
 use nalgebra::{Isometry3, Vector3};
-use shm_types::config::{PhysicsConfig, PhysicsPreset};
-use shm_types::hand::grasp_frame;
-use shm_types::{Outcome, OutcomeReason};
+use pcag_core::hand::grasp_frame;
 use sim::physics::{run_grasp, GraspAttempt, GraspReport, TrialMotion};
 use sim::scene::{Scene, SceneObject, Shape};
+use wire::{Outcome, OutcomeReason};
 
 fn upright(shape: Shape, x: f64, y: f64, mass: f64, friction: f64) -> SceneObject {
     let z = shape.half_height();
@@ -274,7 +274,7 @@ fn fingertips_just_above_the_table_are_no_collision_and_in_it_are() {
         0.1,
         0.5,
     );
-    use shm_types::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
+    use pcag_core::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
     let tip = FINGER_BASE_FROM_FLANGE + FINGER_SIZE[2] - TCP_FROM_FLANGE;
     let top = 2.0 * 0.008;
     // Tips 0.5 mm above the table: held.

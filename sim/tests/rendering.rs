@@ -2,13 +2,13 @@
 //! measured spread matches the sensor model.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use pcag_core::sensor::{Nguyen, SensorModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use shm_types::sensor::{Nguyen, SensorModel};
-use shm_types::Intrinsics;
 use sim::noise::{apply, NoiseSettings};
 use sim::render::{render, Camera, Hit};
 use sim::scene::{SceneObject, Shape};
+use wire::Intrinsics;
 
 fn camera(width: usize, height: usize) -> Camera {
     Camera {

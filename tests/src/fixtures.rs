@@ -1,11 +1,11 @@
 //! Maps for benchmarks: a scene fused from the start view and views on the view sphere,
 //! taken in a fixed order from [`SPHERE_VIEWS`] (the first three as after a second of exploring).
 
+use config::Config;
 use integrator::{FrameView, SigmaTable, TsdfVolume};
 use nalgebra::Vector3;
-use shm_types::config::Config;
-use shm_types::pose::look_at;
-use shm_types::Setup;
+use pcag_core::geometry::look_at;
+use wire::Setup;
 
 /// Views on the sphere, (polar, azimuth) in degrees, in the order they are fused; the last
 /// four see the sides from low down (a well-observed map, as at a grasp decision).

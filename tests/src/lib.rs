@@ -185,7 +185,7 @@ impl Drop for Launch {
             // The stages end through their parent-death signal; give them a moment.
             std::thread::sleep(Duration::from_millis(300));
         }
-        let _ = shm_types::ipc::finish_domain(&self.prefix);
+        let _ = runtime::ipc::finish_domain(&self.prefix);
     }
 }
 

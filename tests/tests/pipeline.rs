@@ -55,7 +55,7 @@ fn episodes_carry_messages_on_every_stream_and_leave_no_shared_memory() {
         0,
         "{runinfo}"
     );
-    assert!(shm_types::ipc::leftover_files(&run.prefix).is_empty());
+    assert!(runtime::ipc::leftover_files(&run.prefix).is_empty());
     // The run's report: the Markdown with the outcome table, and every plot it links to.
     let report = std::fs::read_to_string(run.out.path().join("report.md")).unwrap();
     assert!(report.contains("| episodes | SR | FR | AR |"), "{report}");

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use nalgebra::{Isometry3, Vector3};
-use shm_types::Intrinsics;
+use wire::Intrinsics;
 
 /// A surface that can be raycast: returns the ray parameter of the first hit.
 pub type Surface = dyn Fn(&Vector3<f64>, &Vector3<f64>) -> Option<f64>;

@@ -10,10 +10,10 @@
 use super::face_support::support_pyramids;
 use crate::scene::{Scene, SceneObject, Shape, TABLE_HALF_SIDE};
 use ::nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use config::{FrictionCombine, PhysicsConfig};
+use pcag_core::hand::{self, HandBox, MAX_OPENING};
 use rapier3d::parry::shape::ConvexPolyhedron;
 use rapier3d::prelude::*;
-use shm_types::config::{FrictionCombine, PhysicsConfig};
-use shm_types::hand::{self, HandBox, MAX_OPENING};
 
 /// Thickness of the table slab under z = 0, m.
 const TABLE_THICKNESS: f32 = 0.05;

@@ -12,9 +12,9 @@
 //!   slid out of the fingers, was squeezed out, or fell).
 
 use super::engine::{Body, GraspWorld};
+use config::PhysicsConfig;
 use nalgebra::Point3;
-use shm_types::config::PhysicsConfig;
-use shm_types::{Outcome, OutcomeReason};
+use wire::{Outcome, OutcomeReason};
 
 /// A decided grasp.
 #[derive(Debug, Clone, Copy, PartialEq)]

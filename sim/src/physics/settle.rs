@@ -5,8 +5,8 @@
 
 use super::engine::GraspWorld;
 use crate::scene::{Scene, SceneObject};
+use config::PhysicsConfig;
 use nalgebra::Isometry3;
-use shm_types::config::PhysicsConfig;
 
 /// Longest time given to the objects to come to rest, s.
 pub const SETTLE_MAX_S: f64 = 3.0;

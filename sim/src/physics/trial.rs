@@ -5,9 +5,9 @@
 use super::engine::{GraspWorld, Gripper};
 use super::judge::{Judge, Verdict};
 use crate::scene::{Scene, SceneObject};
+use config::PhysicsConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
-use shm_types::config::PhysicsConfig;
-use shm_types::hand::grasp_frame;
+use pcag_core::hand::grasp_frame;
 
 /// A grasp to execute.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,7 +27,7 @@ impl GraspAttempt {
         let at = Vector3::new(c.x, c.y, top - depth) + offset;
         Self {
             pose: grasp_frame(&at, &-Vector3::z(), &(o.pose.rotation * Vector3::x())),
-            opening: shm_types::hand::MAX_OPENING,
+            opening: pcag_core::hand::MAX_OPENING,
         }
     }
 }

@@ -1,8 +1,6 @@
 //! The process plumbing on top of iceoryx2: one node per process with the run's prefix,
 //! streams (publish-subscribe + wake-up event), in-place sending, and bounded event waits.
 
-use crate::messages::ZeroValid;
-use crate::services::StreamSpec;
 use crate::signals;
 use core::fmt::Debug;
 use core::time::Duration;
@@ -12,6 +10,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
+use wire::services::StreamSpec;
+use wire::ZeroValid;
 
 /// The iceoryx2 service flavour used everywhere (inter-process, single-threaded ports).
 pub type Svc = ipc::Service;
@@ -49,7 +49,7 @@ pub fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
 }
 
 /// Messages sent and received by one process, per stream (index into
-/// [`crate::services::ALL_STREAMS`]).
+/// [`wire::services::ALL_STREAMS`]).
 #[derive(Debug, Default)]
 pub struct StreamCounters {
     sent: [core::cell::Cell<u64>; STREAM_COUNT],
@@ -57,7 +57,7 @@ pub struct StreamCounters {
 }
 
 /// Number of streams.
-pub const STREAM_COUNT: usize = crate::services::ALL_STREAMS.len();
+pub const STREAM_COUNT: usize = wire::services::ALL_STREAMS.len();
 
 impl StreamCounters {
     /// Messages sent per stream.
@@ -72,7 +72,7 @@ impl StreamCounters {
 }
 
 fn stream_index(spec: &StreamSpec) -> usize {
-    crate::services::ALL_STREAMS
+    wire::services::ALL_STREAMS
         .iter()
         .position(|s| s.name == spec.name)
         .expect("every stream is listed in ALL_STREAMS")

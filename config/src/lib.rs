@@ -36,10 +36,10 @@ pub enum NoiseModel {
 impl NoiseModel {
     /// The sensor model behind it; `None` (noise-free rendering) still needs a σ_s for fusion,
     /// and gets Nguyen's.
-    pub fn sensor(self) -> &'static dyn crate::sensor::SensorModel {
+    pub fn sensor(self) -> &'static dyn pcag_core::sensor::SensorModel {
         match self {
-            NoiseModel::None | NoiseModel::Nguyen => &crate::sensor::Nguyen,
-            NoiseModel::D435 => &crate::sensor::D435,
+            NoiseModel::None | NoiseModel::Nguyen => &pcag_core::sensor::Nguyen,
+            NoiseModel::D435 => &pcag_core::sensor::D435,
         }
     }
 }
@@ -591,13 +591,13 @@ impl Config {
             "camera.width",
             cam.width as f64,
             16.0,
-            crate::DEPTH_MAX_WIDTH as f64,
+            wire::DEPTH_MAX_WIDTH as f64,
         )?;
         check_range(
             "camera.height",
             cam.height as f64,
             16.0,
-            crate::DEPTH_MAX_HEIGHT as f64,
+            wire::DEPTH_MAX_HEIGHT as f64,
         )?;
         check_range("camera.vertical_fov_deg", cam.vertical_fov_deg, 10.0, 120.0)?;
         check_range("camera.min_range_m", cam.min_range_m, 0.01, 5.0)?;
@@ -635,13 +635,13 @@ impl Config {
 
         let i = &self.integrator;
         check_range("integrator.volume_side_m", i.volume_side_m, 0.05, 2.0)?;
-        if crate::grid::GridLayout::new(i.resolution as usize).is_none() {
+        if wire::grid::GridLayout::new(i.resolution as usize).is_none() {
             return Err(bad(
                 "integrator.resolution",
                 format!(
                     "{} is not a multiple of 8 in 8..={}",
                     i.resolution,
-                    crate::grid::MAX_GRID_SIDE
+                    wire::grid::MAX_GRID_SIDE
                 ),
             ));
         }
@@ -676,12 +676,12 @@ impl Config {
             check_range("planner.polar_angles_deg", *a, 0.0, 85.0)?;
         }
         let count = p.polar_angles_deg.len() * p.azimuth_count as usize;
-        if p.azimuth_count == 0 || count > crate::MAX_VIEW_CANDIDATES {
+        if p.azimuth_count == 0 || count > wire::MAX_VIEW_CANDIDATES {
             return Err(bad(
                 "planner.azimuth_count",
                 format!(
                     "{count} candidates; 1..={} fit in a ViewPlan",
-                    crate::MAX_VIEW_CANDIDATES
+                    wire::MAX_VIEW_CANDIDATES
                 ),
             ));
         }
@@ -866,12 +866,12 @@ impl Config {
 
     /// The policy period in world nanoseconds.
     pub fn policy_period_ns(&self) -> u64 {
-        crate::time::period_ns(self.clock.policy_rate_hz)
+        wire::time::period_ns(self.clock.policy_rate_hz)
     }
 
     /// The control period in world nanoseconds.
     pub fn control_period_ns(&self) -> u64 {
-        crate::time::period_ns(self.clock.control_rate_hz)
+        wire::time::period_ns(self.clock.control_rate_hz)
     }
 
     /// Control steps per camera frame.

@@ -45,7 +45,7 @@ impl LatencyRecorder {
     /// Records the time from `start_mono_ns` to now for metric `index`.
     #[inline]
     pub fn record_since(&mut self, index: usize, start_mono_ns: u64) {
-        let now = crate::time::monotonic_ns();
+        let now = crate::clock::monotonic_ns();
         self.record_us(index, now.saturating_sub(start_mono_ns) / 1000);
     }
 

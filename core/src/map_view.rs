@@ -1,9 +1,9 @@
 //! Read access to a fused map for its consumers (planner, grasper, tools): the geometry, the
 //! block layout and the voxels together, with world ↔ grid conversions.
 
-use crate::grid::{GridLayout, Voxel};
-use crate::MapGeometry;
-use crate::MapSnapshot;
+use wire::grid::{GridLayout, Voxel};
+use wire::MapGeometry;
+use wire::MapSnapshot;
 
 /// A borrowed map: geometry, layout and the flat block-ordered voxel slice.
 #[derive(Debug, Clone, Copy)]

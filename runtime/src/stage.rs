@@ -1,13 +1,13 @@
 //! What every stage process shares: its context (prefix, output folder, configuration), a
 //! heartbeat on the status stream, and writing its latency histograms on exit.
 
-use crate::config::Config;
+use crate::clock::monotonic_ns;
 use crate::ipc::{Ipc, IpcError, Outbox};
 use crate::latency::LatencyRecorder;
-use crate::services::{Stage, STAGE_STATUS};
-use crate::time::monotonic_ns;
-use crate::StageStatus;
+use config::Config;
 use std::path::PathBuf;
+use wire::services::{Stage, STAGE_STATUS};
+use wire::StageStatus;
 
 /// Everything a stage process is started with.
 #[derive(Debug, Clone)]
@@ -51,7 +51,7 @@ impl Heartbeat {
         let (stage, seq, now) = (self.stage as u32, self.seq, self.last_ns);
         // Count this status before reading the counters, so it reports itself.
         let (mut sent, received) = (ipc.counters().sent(), ipc.counters().received());
-        if let Some(i) = crate::services::ALL_STREAMS
+        if let Some(i) = wire::services::ALL_STREAMS
             .iter()
             .position(|s| s.name == STAGE_STATUS.name)
         {
@@ -94,17 +94,17 @@ impl StageContext {
 /// A stage that turns each MapSnapshot into one plan (the planner and the grasper).
 pub trait MapConsumer {
     /// What it publishes.
-    type Plan: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + crate::ZeroValid + 'static;
+    type Plan: core::fmt::Debug + iceoryx2::prelude::ZeroCopySend + wire::ZeroValid + 'static;
 
     /// A new episode started.
-    fn start_episode(&mut self, start: &crate::EpisodeStart);
+    fn start_episode(&mut self, start: &wire::EpisodeStart);
 
     /// Computes and publishes the plan for a map of the current episode whose geometry and
     /// camera pose are valid; `rejections` are this stage's counters for the episode.
     fn consume(
         &mut self,
-        map: &crate::MapSnapshot,
-        rejections: &crate::Rejections,
+        map: &wire::MapSnapshot,
+        rejections: &wire::Rejections,
         out: &Outbox<Self::Plan>,
     ) -> Result<(), IpcError>;
 }
@@ -116,13 +116,13 @@ pub trait MapConsumer {
 pub fn run_map_consumer<C: MapConsumer>(
     ctx: &StageContext,
     stage: Stage,
-    output: &crate::services::StreamSpec,
+    output: &wire::services::StreamSpec,
     compute_metric: &'static str,
     consumer: &mut C,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use crate::ipc::{wait_any, waitset, Wake, MAX_WAIT};
-    use crate::services::{EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
-    use crate::{EpisodeStart, MapSnapshot, RejectKind, Rejections};
+    use wire::services::{EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
+    use wire::{EpisodeStart, MapSnapshot, RejectKind, Rejections};
 
     let ipc = Ipc::open(&ctx.prefix, stage.name())?;
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;

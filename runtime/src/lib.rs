@@ -1,0 +1,15 @@
+//! The process plumbing of pcag on iceoryx2, shared by every stage process and the launcher.
+//!
+//! - [`ipc`]: one node per process with the run's prefix; streams as publish-subscribe plus a
+//!   wake-up event; in-place sending ([`ipc::Outbox`]), receiving ([`ipc::Inbox`]), bounded
+//!   event waits.
+//! - [`stage`]: heartbeats, the stage context, and the loop of a map consumer (planner, grasper).
+//! - [`latency`]: HdrHistogram recorders with the same bounds in every process.
+//! - [`signals`]: SIGINT/SIGTERM as a flag, death with the parent.
+//! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps, timer slack.
+
+pub mod clock;
+pub mod ipc;
+pub mod latency;
+pub mod signals;
+pub mod stage;
