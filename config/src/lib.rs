@@ -505,15 +505,24 @@ impl Config {
         physics::apply_preset(&mut table).map_err(|m| bad("physics.preset", m))?;
         let config: Config = table.try_into().map_err(|e: toml::de::Error| {
             let message = e.message().to_string();
-            // toml names the unknown key in the message; report it as the key too.
-            let key = message
+            let full = e.to_string();
+            // toml names the unknown key in the message and its table after "in"; report
+            // both as the key (`controller.max_speed`).
+            let field = message
                 .strip_prefix("unknown field `")
                 .and_then(|rest| rest.split('`').next())
-                .unwrap_or("")
-                .to_string();
+                .unwrap_or("");
+            let section = full
+                .rsplit_once("in `")
+                .and_then(|(_, rest)| rest.split('`').next())
+                .filter(|s| !s.is_empty());
+            let key = match section {
+                Some(section) if !field.is_empty() => format!("{section}.{field}"),
+                _ => field.to_string(),
+            };
             ConfigError {
                 key,
-                message: e.to_string().trim().to_string(),
+                message: message.trim().to_string(),
             }
         })?;
         config.validate()?;
@@ -712,7 +721,13 @@ impl Config {
             0.5,
             1.0,
         )?;
-        check_range("grasper.max_opening_m", g.max_opening_m, 0.01, 0.3)?;
+        // The hand's own limit, not a number of this file's.
+        check_range(
+            "grasper.max_opening_m",
+            g.max_opening_m,
+            0.01,
+            pcag_core::hand::MAX_OPENING,
+        )?;
         check_range("grasper.friction_cone_deg", g.friction_cone_deg, 0.1, 89.0)?;
         check_range(
             "grasper.max_start_points",
@@ -823,7 +838,13 @@ impl Config {
             0.0,
             0.01,
         )?;
-        check_range("physics.success_rise_m", p.success_rise_m, 0.001, 1.0)?;
+        // The target can rise at most as far as the hand lifts it.
+        check_range(
+            "physics.success_rise_m",
+            p.success_rise_m,
+            0.001,
+            pcag_core::hand::LIFT_M,
+        )?;
         Ok(())
     }
 
@@ -928,7 +949,10 @@ mod tests {
     #[test]
     fn unknown_keys_are_named() {
         let e = Config::from_toml_str("[clock]\ncontrol_rate = 100\n").unwrap_err();
-        assert_eq!(e.key, "control_rate");
+        assert_eq!(
+            e.key, "clock.control_rate",
+            "the key is named with its section"
+        );
         assert!(e.to_string().contains("control_rate"), "{e}");
         let e = Config::from_toml_str("[nonsense]\n").unwrap_err();
         assert_eq!(e.key, "nonsense");
@@ -944,5 +968,17 @@ mod tests {
         assert_eq!(e.key, "clock.camera_rate_hz");
         let e = Config::from_toml_str("[grasper]\nprobability_threshold = nan\n").unwrap_err();
         assert_eq!(e.key, "grasper.probability_threshold");
+    }
+
+    #[test]
+    fn limits_that_belong_to_the_hand_are_checked_against_it() {
+        let over = pcag_core::hand::MAX_OPENING + 0.01;
+        let e = Config::from_toml_str(&format!("[grasper]\nmax_opening_m = {over}\n")).unwrap_err();
+        assert_eq!(e.key, "grasper.max_opening_m");
+        let higher = pcag_core::hand::LIFT_M + 0.01;
+        let e =
+            Config::from_toml_str(&format!("[physics]\nsuccess_rise_m = {higher}\n")).unwrap_err();
+        assert_eq!(e.key, "physics.success_rise_m");
+        assert!(Config::from_toml_str("[physics]\nsuccess_rise_m = 0.09\n").is_ok());
     }
 }

@@ -7,12 +7,9 @@
 //! twist of the rigid eye-in-hand mount. The sim's physics decides the outcome.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
+use pcag_core::hand::{LIFT_M, PRE_GRASP_M};
 use wire::ControllerPhase;
 
-/// Pre-grasp distance back along the approach, m (paper).
-pub const PRE_GRASP_M: f64 = 0.06;
-/// Lift height, m (paper: success = lifted 10 cm).
-pub const LIFT_M: f64 = 0.10;
 /// Time given to the fingers to close and settle, s.
 pub const CLOSE_WAIT_S: f64 = 1.0;
 /// Time held at the top before the grasp counts as executed, s.

@@ -9,6 +9,12 @@
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
+/// Pre-grasp distance back along the approach, m (the paper: 6 cm): where the hand goes before
+/// its linear approach.
+pub const PRE_GRASP_M: f64 = 0.06;
+/// Lift height after closing, m (the paper: success = lifted 10 cm and held).
+pub const LIFT_M: f64 = 0.10;
+
 /// Distance of the TCP from the flange along z, m.
 pub const TCP_FROM_FLANGE: f64 = 0.1034;
 /// Largest opening between the finger pads, m.

@@ -9,7 +9,6 @@
 pub mod export;
 pub mod frame;
 pub mod fusion;
-mod helper;
 pub mod process;
 mod subnormal;
 pub mod volume;

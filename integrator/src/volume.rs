@@ -25,7 +25,8 @@ pub struct TsdfVolume {
     params: FusionParams,
     blocks: Vec<VoxelBlock>,
     pixels: Vec<[f32; 2]>,
-    helper: Option<crate::helper::Helper>,
+    /// Fuse each frame in two halves on two threads (`[integrator] threads` > 1).
+    two_threads: bool,
     tiles: DepthTiles,
 }
 
@@ -41,7 +42,7 @@ impl TsdfVolume {
             params,
             blocks: vec![VoxelBlock::default(); layout.block_count()],
             pixels: vec![[f32::NAN; 2]; DEPTH_MAX_PIXELS],
-            helper: (config.threads > 1).then(crate::helper::Helper::spawn),
+            two_threads: config.threads > 1,
             tiles: DepthTiles::new(),
         };
         v.reset(config, target_min, target_max);
@@ -111,18 +112,17 @@ impl TsdfVolume {
         let rect = projection.grid_footprint(self.layout.side());
         let bps = self.layout.blocks_per_side();
         let n = frame.width * frame.height;
-        // With the helper, both steps run in two halves: rows of the footprint, then blocks
+        // With two threads, both steps run in two halves: rows of the footprint, then blocks
         // (the lower and upper half of the grid).
-        match &self.helper {
-            None => prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]),
-            Some(helper) => {
-                let mid_row = (rect.v0 + rect.v1) / 2;
-                let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
-                helper.join(
-                    &mut || prepare_rows(frame, sigma, rect, mid_row, bottom),
-                    || prepare_rows(frame, sigma, rect, 0, top),
-                );
-            }
+        if self.two_threads {
+            let mid_row = (rect.v0 + rect.v1) / 2;
+            let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
+            join(
+                || prepare_rows(frame, sigma, rect, mid_row, bottom),
+                || prepare_rows(frame, sigma, rect, 0, top),
+            );
+        } else {
+            prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
         }
         self.tiles
             .fill(&self.pixels[..n], frame.width, frame.height, rect);
@@ -132,22 +132,38 @@ impl TsdfVolume {
             pixels: &self.pixels[..n],
             tiles: &self.tiles,
         };
-        let Some(helper) = &self.helper else {
+        if !self.two_threads {
             return integrate_blocks(&projection, &inputs, bps, 0, &mut self.blocks);
-        };
+        }
         let half = self.blocks.len() / 2;
         let (a, b) = self.blocks.split_at_mut(half);
-        let mut second = IntegrationStats::default();
-        let mut first = IntegrationStats::default();
-        helper.join(
-            &mut || second = integrate_blocks(&projection, &inputs, bps, half, b),
-            || first = integrate_blocks(&projection, &inputs, bps, 0, a),
+        let (second, first) = join(
+            || integrate_blocks(&projection, &inputs, bps, half, b),
+            || integrate_blocks(&projection, &inputs, bps, 0, a),
         );
         IntegrationStats {
             blocks_visited: first.blocks_visited + second.blocks_visited,
             voxels_updated: first.voxels_updated + second.voxels_updated,
         }
     }
+}
+
+/// Runs `there` on a scoped second thread (with subnormals flushed, as on the caller's) and
+/// `here` on the calling thread; returns both results once both are done. The scope joins the
+/// second thread even when `here` panics, so nothing it borrows is freed while it runs.
+fn join<A: Send, B>(there: impl FnOnce() -> A + Send, here: impl FnOnce() -> B) -> (A, B) {
+    std::thread::scope(|scope| {
+        let helper = scope.spawn(|| {
+            let _flush = crate::subnormal::FlushSubnormals::new();
+            there()
+        });
+        let b = here();
+        let a = match helper.join() {
+            Ok(a) => a,
+            Err(panic) => std::panic::resume_unwind(panic),
+        };
+        (a, b)
+    })
 }
 
 /// Everything the voxel loop needs of one frame.

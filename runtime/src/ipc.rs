@@ -10,7 +10,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
-use wire::services::StreamSpec;
+use wire::services::{Stream, StreamSpec};
 use wire::ZeroValid;
 
 /// The iceoryx2 service flavour used everywhere (inter-process, single-threaded ports).
@@ -69,13 +69,6 @@ impl StreamCounters {
     pub fn received(&self) -> [u64; STREAM_COUNT] {
         core::array::from_fn(|i| self.received[i].get())
     }
-}
-
-fn stream_index(spec: &StreamSpec) -> usize {
-    wire::services::ALL_STREAMS
-        .iter()
-        .position(|s| s.name == spec.name)
-        .expect("every stream is listed in ALL_STREAMS")
 }
 
 /// One process's iceoryx2 node.
@@ -187,8 +180,9 @@ impl Ipc {
     /// Creates the publishing end of a stream.
     pub fn outbox<T: Debug + ZeroCopySend + ZeroValid + 'static>(
         &self,
-        spec: &StreamSpec,
+        stream: &Stream<T>,
     ) -> Result<Outbox<T>, IpcError> {
+        let spec = &stream.spec;
         let publisher = self
             .pubsub::<T>(spec)?
             .publisher_builder()
@@ -205,7 +199,7 @@ impl Ipc {
             notifier,
             sent: core::cell::Cell::new(0),
             name: spec.name,
-            index: stream_index(spec),
+            index: spec.index,
             counters: self.counters.clone(),
         })
     }
@@ -213,8 +207,9 @@ impl Ipc {
     /// Creates the receiving end of a stream.
     pub fn inbox<T: Debug + ZeroCopySend + 'static>(
         &self,
-        spec: &StreamSpec,
+        stream: &Stream<T>,
     ) -> Result<Inbox<T>, IpcError> {
+        let spec = &stream.spec;
         let subscriber = self
             .pubsub::<T>(spec)?
             .subscriber_builder()
@@ -232,7 +227,7 @@ impl Ipc {
             listener,
             received: core::cell::Cell::new(0),
             name: spec.name,
-            index: stream_index(spec),
+            index: spec.index,
             counters: self.counters.clone(),
         })
     }

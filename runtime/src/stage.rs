@@ -51,12 +51,7 @@ impl Heartbeat {
         let (stage, seq, now) = (self.stage as u32, self.seq, self.last_ns);
         // Count this status before reading the counters, so it reports itself.
         let (mut sent, received) = (ipc.counters().sent(), ipc.counters().received());
-        if let Some(i) = wire::services::ALL_STREAMS
-            .iter()
-            .position(|s| s.name == STAGE_STATUS.name)
-        {
-            sent[i] += 1;
-        }
+        sent[STAGE_STATUS.spec.index] += 1;
         self.outbox.send_with(|s| {
             s.header.seq = seq;
             s.header.sent_mono_ns = now;
@@ -116,7 +111,7 @@ pub trait MapConsumer {
 pub fn run_map_consumer<C: MapConsumer>(
     ctx: &StageContext,
     stage: Stage,
-    output: &wire::services::StreamSpec,
+    output: &wire::services::Stream<C::Plan>,
     compute_metric: &'static str,
     consumer: &mut C,
 ) -> Result<(), Box<dyn std::error::Error>> {

@@ -146,8 +146,13 @@ struct Observed {
     close_request: Option<f64>,
     /// World time and camera path when the controller stopped exploring.
     decision: Option<(u64, f64)>,
-    /// The policy frame whose plans' counters are recorded (lockstep), or `POLICY_SEQ_ANY`.
+    /// Lockstep: the policy frame whose plans are awaited; `POLICY_SEQ_ANY` in real time.
     awaiting: u64,
+    /// View plans received but not yet released: (frame, box entropy, chosen, planner's and
+    /// integrator's counters).
+    unreleased_views: Vec<(u64, f64, u32, Rejections, Rejections)>,
+    /// Grasp plans received but not yet released: (frame, grasper's counters).
+    unreleased_grasps: Vec<(u64, Rejections)>,
     integrator_rejections: Rejections,
     planner_rejections: Rejections,
     grasper_rejections: Rejections,
@@ -156,30 +161,55 @@ struct Observed {
 }
 
 impl Observed {
+    /// Records the plans of frames up to `seq` (in lockstep, the frames whose plans the sim has
+    /// waited for), so that what the result reports of them never depends on which later plans
+    /// happened to arrive before the episode ended.
+    fn release(&mut self, seq: u64) {
+        for &(s, entropy, chosen, planner, integrator) in &self.unreleased_views {
+            if s > seq {
+                continue;
+            }
+            if self.newest_recorded_plan.is_none_or(|r| s > r) {
+                self.newest_recorded_plan = Some(s);
+                self.exploration.record(entropy, chosen);
+                self.planner_rejections = planner;
+                self.integrator_rejections = integrator;
+            }
+        }
+        self.unreleased_views.retain(|v| v.0 > seq);
+        if let Some(g) = self
+            .unreleased_grasps
+            .iter()
+            .filter(|g| g.0 <= seq)
+            .max_by_key(|g| g.0)
+        {
+            self.grasper_rejections = g.1;
+        }
+        self.unreleased_grasps.retain(|g| g.0 > seq);
+    }
+
     fn drain_plans(&mut self, ports: &Ports, episode: u32) -> Result<(), BoxError> {
         while let Some(v) = ports.views.receive()? {
             if v.header.episode == episode {
                 self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
-                if self
-                    .newest_recorded_plan
-                    .is_none_or(|s| v.map_frame_seq > s)
-                {
-                    self.newest_recorded_plan = Some(v.map_frame_seq);
-                    self.exploration.record(v.box_entropy, v.chosen);
-                }
-                if self.awaiting == POLICY_SEQ_ANY || v.map_frame_seq == self.awaiting {
-                    self.planner_rejections = v.rejections;
-                    self.integrator_rejections = v.map_rejections;
-                }
+                let record = (
+                    v.map_frame_seq,
+                    v.box_entropy,
+                    v.chosen,
+                    v.rejections,
+                    v.map_rejections,
+                );
+                self.unreleased_views.push(record);
             }
         }
         while let Some(g) = ports.grasps.receive()? {
             if g.header.episode == episode {
                 self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
-                if self.awaiting == POLICY_SEQ_ANY || g.map_frame_seq == self.awaiting {
-                    self.grasper_rejections = g.rejections;
-                }
+                self.unreleased_grasps.push((g.map_frame_seq, g.rejections));
             }
+        }
+        if self.awaiting == POLICY_SEQ_ANY {
+            self.release(POLICY_SEQ_ANY);
         }
         while let Some(g) = ports.grippers.receive()? {
             if g.header.episode != episode {
@@ -288,9 +318,6 @@ fn run_episode(
             if policy_clock.is_policy_frame(t) {
                 pending_policy = Some((frame_seq, t + budget_ns));
                 timing_policy = Some((frame_seq, monotonic_ns()));
-                if lockstep {
-                    obs.awaiting = frame_seq;
-                }
             }
             let every = cfg.sim.inject_bad_frame_every as u64;
             if every > 0 && good_frames.is_multiple_of(every) {
@@ -329,6 +356,7 @@ fn run_episode(
                 }
                 latency.record_since(POLICY_WAIT, start);
                 policy_seq = seq;
+                obs.release(seq);
                 pending_policy = None;
             }
         }

@@ -206,7 +206,7 @@ fn a_bad_configuration_stops_start_up_and_names_the_key() {
     let path = dir.path().join("bad.toml");
     for (text, key) in [
         ("[clock]\ncontrol_rate_hz = 1e6\n", "clock.control_rate_hz"),
-        ("[controller]\nmax_speed = 1\n", "max_speed"),
+        ("[controller]\nmax_speed = 1\n", "controller.max_speed"),
     ] {
         std::fs::write(&path, text).unwrap();
         let out = std::process::Command::new(pcag_tests::pcag_binary())

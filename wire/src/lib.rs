@@ -10,6 +10,9 @@
 //! models and map queries in `pcag_core`, process plumbing (ports, heartbeats, latency
 //! histograms, signals, the stage runner) in `runtime`.
 
+#[macro_use]
+mod wire_enum;
+
 pub mod grid;
 pub mod messages;
 pub mod pose;

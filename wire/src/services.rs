@@ -4,46 +4,19 @@
 //! that the publisher notifies after each send, so that consumers wait on events instead of
 //! polling. Every process opens a stream with the same [`StreamSpec`], so QoS never mismatches.
 
-/// The processes of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u32)]
-pub enum Stage {
-    /// The simulated robot and camera.
-    Sim = 0,
-    /// Depth fusion.
-    Integrator = 1,
-    /// Next-best-view planning.
-    Planner = 2,
-    /// Grasp evaluation.
-    Grasper = 3,
-    /// Cartesian velocity control and grasp execution.
-    Controller = 4,
-}
-
-impl Stage {
-    /// Every stage, in start-up order.
-    pub const ALL: [Stage; 5] = [
-        Stage::Sim,
-        Stage::Integrator,
-        Stage::Planner,
-        Stage::Grasper,
-        Stage::Controller,
-    ];
-
-    /// The subcommand and file-name stem of the stage.
-    pub fn name(self) -> &'static str {
-        match self {
-            Stage::Sim => "sim",
-            Stage::Integrator => "integrator",
-            Stage::Planner => "planner",
-            Stage::Grasper => "grasper",
-            Stage::Controller => "controller",
-        }
-    }
-
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Stage> {
-        Stage::ALL.into_iter().find(|s| *s as u32 == v)
+wire_enum! {
+    /// The processes of a run.
+    pub enum Stage {
+        /// The simulated robot and camera.
+        Sim = 0 => "sim",
+        /// Depth fusion.
+        Integrator = 1 => "integrator",
+        /// Next-best-view planning.
+        Planner = 2 => "planner",
+        /// Grasp evaluation.
+        Grasper = 3 => "grasper",
+        /// Cartesian velocity control and grasp execution.
+        Controller = 4 => "controller",
     }
 }
 
@@ -52,6 +25,8 @@ impl Stage {
 pub struct StreamSpec {
     /// Service name.
     pub name: &'static str,
+    /// Index in [`ALL_STREAMS`] (and in the per-stream counters of a `StageStatus`).
+    pub index: usize,
     /// Samples a late subscriber receives on connecting (lets a restarted process catch up).
     pub history: usize,
     /// Samples queued per subscriber; older ones are overwritten (safe overflow).
@@ -65,116 +40,145 @@ pub struct StreamSpec {
     pub max_publishers: usize,
 }
 
+/// A stream tied to its payload type: ports opened from it carry exactly `T`, so a stream cannot
+/// be opened with another message type by mistake.
+#[derive(Debug)]
+pub struct Stream<T> {
+    /// Name, QoS and report index.
+    pub spec: StreamSpec,
+    payload: core::marker::PhantomData<fn() -> T>,
+}
+
+impl<T> Stream<T> {
+    const fn new(spec: StreamSpec) -> Self {
+        Self {
+            spec,
+            payload: core::marker::PhantomData,
+        }
+    }
+}
+
 /// Launcher → sim: reset or stop an episode.
-pub const EPISODE_CMD: StreamSpec = StreamSpec {
+pub const EPISODE_CMD: Stream<crate::EpisodeCmd> = Stream::new(StreamSpec {
     name: "pcag/episode_cmd",
+    index: 0,
     history: 0,
     buffer: 4,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
-};
+});
 
 /// Sim → all: the episode started (history 1: a restarted process learns it at once).
-pub const EPISODE_START: StreamSpec = StreamSpec {
+pub const EPISODE_START: Stream<crate::EpisodeStart> = Stream::new(StreamSpec {
     name: "pcag/episode_start",
+    index: 1,
     history: 1,
     buffer: 2,
     borrowed: 1,
     max_subscribers: 8,
     max_publishers: 2,
-};
+});
 
 /// Sim → integrator: depth frames at the camera rate. The buffer holds more frames than a
 /// policy period can contain, so that lockstep never overwrites an unread frame.
-pub const DEPTH_FRAME: StreamSpec = StreamSpec {
+pub const DEPTH_FRAME: Stream<crate::DepthFrame> = Stream::new(StreamSpec {
     name: "pcag/depth_frame",
+    index: 2,
     history: 1,
     buffer: 8,
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 2,
-};
+});
 
 /// Integrator → planner, grasper, launcher: the map at the policy rate, read in place.
-pub const MAP_SNAPSHOT: StreamSpec = StreamSpec {
+pub const MAP_SNAPSHOT: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     name: "pcag/map_snapshot",
+    index: 3,
     history: 1,
     buffer: 1,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
-};
+});
 
 /// Sim → controller: robot state at the control rate.
-pub const ROBOT_STATE: StreamSpec = StreamSpec {
+pub const ROBOT_STATE: Stream<crate::RobotState> = Stream::new(StreamSpec {
     name: "pcag/robot_state",
+    index: 4,
     history: 1,
     buffer: 4,
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 2,
-};
+});
 
 /// Controller → sim: one velocity command per control step.
-pub const TWIST_CMD: StreamSpec = StreamSpec {
+pub const TWIST_CMD: Stream<crate::TwistCmd> = Stream::new(StreamSpec {
     name: "pcag/twist_cmd",
+    index: 5,
     history: 0,
     buffer: 8,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
-};
+});
 
 /// Controller → sim: gripper commands.
-pub const GRIPPER_CMD: StreamSpec = StreamSpec {
+pub const GRIPPER_CMD: Stream<crate::GripperCmd> = Stream::new(StreamSpec {
     name: "pcag/gripper_cmd",
+    index: 6,
     history: 1,
     buffer: 8,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
-};
+});
 
 /// Planner → controller, sim, launcher: the next-best view.
-pub const VIEW_PLAN: StreamSpec = StreamSpec {
+pub const VIEW_PLAN: Stream<crate::ViewPlan> = Stream::new(StreamSpec {
     name: "pcag/view_plan",
+    index: 7,
     history: 1,
     buffer: 8,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
-};
+});
 
 /// Grasper → controller, sim, launcher: the best grasp.
-pub const GRASP_PLAN: StreamSpec = StreamSpec {
+pub const GRASP_PLAN: Stream<crate::GraspPlan> = Stream::new(StreamSpec {
     name: "pcag/grasp_plan",
+    index: 8,
     history: 1,
     buffer: 8,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
-};
+});
 
 /// Sim → launcher: the end of an episode.
-pub const EPISODE_RESULT: StreamSpec = StreamSpec {
+pub const EPISODE_RESULT: Stream<crate::EpisodeResult> = Stream::new(StreamSpec {
     name: "pcag/episode_result",
+    index: 9,
     history: 1,
     buffer: 4,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
-};
+});
 
 /// Every stage → launcher: readiness and heartbeats.
-pub const STAGE_STATUS: StreamSpec = StreamSpec {
+pub const STAGE_STATUS: Stream<crate::StageStatus> = Stream::new(StreamSpec {
     name: "pcag/stage_status",
+    index: 10,
     history: 0,
     buffer: 32,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 12,
-};
+});
 
 /// Event service by which a consumer asks the integrator for the current map at once (a
 /// restarted planner or grasper does at start-up).
@@ -182,15 +186,33 @@ pub const MAP_REQUEST: &str = "pcag/map_request";
 
 /// Every stream, for reports and clean-up checks.
 pub const ALL_STREAMS: [StreamSpec; 11] = [
-    EPISODE_CMD,
-    EPISODE_START,
-    DEPTH_FRAME,
-    MAP_SNAPSHOT,
-    ROBOT_STATE,
-    TWIST_CMD,
-    GRIPPER_CMD,
-    VIEW_PLAN,
-    GRASP_PLAN,
-    EPISODE_RESULT,
-    STAGE_STATUS,
+    EPISODE_CMD.spec,
+    EPISODE_START.spec,
+    DEPTH_FRAME.spec,
+    MAP_SNAPSHOT.spec,
+    ROBOT_STATE.spec,
+    TWIST_CMD.spec,
+    GRIPPER_CMD.spec,
+    VIEW_PLAN.spec,
+    GRASP_PLAN.spec,
+    EPISODE_RESULT.spec,
+    STAGE_STATUS.spec,
 ];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_stream_sits_at_its_index_with_a_unique_name() {
+        for (i, spec) in ALL_STREAMS.iter().enumerate() {
+            assert_eq!(spec.index, i, "{} is listed at {i}", spec.name);
+            assert_eq!(
+                ALL_STREAMS.iter().filter(|s| s.name == spec.name).count(),
+                1,
+                "{} is declared twice",
+                spec.name
+            );
+        }
+    }
+}

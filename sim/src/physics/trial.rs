@@ -52,10 +52,10 @@ pub struct TrialMotion {
 impl Default for TrialMotion {
     fn default() -> Self {
         Self {
-            pre_grasp_m: 0.06,
+            pre_grasp_m: pcag_core::hand::PRE_GRASP_M,
             approach_speed_m_s: 0.05,
             settle_s: 0.25,
-            lift_m: 0.1,
+            lift_m: pcag_core::hand::LIFT_M,
             lift_speed_m_s: 0.05,
             hold_s: 0.5,
         }

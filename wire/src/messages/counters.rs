@@ -1,48 +1,22 @@
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Why an input was rejected; each kind has its own counter in [`Rejections`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(usize)]
-pub enum RejectKind {
-    /// A frame whose width/height differ from the configured camera or exceed the capacity.
-    FrameSize = 0,
-    /// A frame with non-finite or non-positive intrinsics.
-    FrameIntrinsics = 1,
-    /// A non-finite or non-rigid pose.
-    NonFinitePose = 2,
-    /// A sequence number not greater than the last one accepted (stale or repeated).
-    StaleSequence = 3,
-    /// A message from another episode than the current one.
-    WrongEpisode = 4,
-    /// A command with a non-finite or out-of-range value (or an unknown action).
-    NonFiniteCommand = 5,
-    /// A message whose declared counts exceed the capacity.
-    BadCount = 6,
-}
-
-impl RejectKind {
-    /// Every kind, in counter order.
-    pub const ALL: [RejectKind; 7] = [
-        RejectKind::FrameSize,
-        RejectKind::FrameIntrinsics,
-        RejectKind::NonFinitePose,
-        RejectKind::StaleSequence,
-        RejectKind::WrongEpisode,
-        RejectKind::NonFiniteCommand,
-        RejectKind::BadCount,
-    ];
-
-    /// The name used in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            RejectKind::FrameSize => "frame_size",
-            RejectKind::FrameIntrinsics => "frame_intrinsics",
-            RejectKind::NonFinitePose => "non_finite_pose",
-            RejectKind::StaleSequence => "stale_sequence",
-            RejectKind::WrongEpisode => "wrong_episode",
-            RejectKind::NonFiniteCommand => "non_finite_command",
-            RejectKind::BadCount => "bad_count",
-        }
+wire_enum! {
+    /// Why an input was rejected; each kind has its own counter in [`Rejections`].
+    pub enum RejectKind {
+        /// A frame whose width/height differ from the configured camera or exceed the capacity.
+        FrameSize = 0 => "frame_size",
+        /// A frame with non-finite or non-positive intrinsics.
+        FrameIntrinsics = 1 => "frame_intrinsics",
+        /// A non-finite or non-rigid pose.
+        NonFinitePose = 2 => "non_finite_pose",
+        /// A sequence number not greater than the last one accepted (stale or repeated).
+        StaleSequence = 3 => "stale_sequence",
+        /// A message from another episode than the current one.
+        WrongEpisode = 4 => "wrong_episode",
+        /// A command with a non-finite or out-of-range value (or an unknown action).
+        NonFiniteCommand = 5 => "non_finite_command",
+        /// A message whose declared counts exceed the capacity.
+        BadCount = 6 => "bad_count",
     }
 }
 

@@ -2,43 +2,24 @@ use super::{Header, PlannedGrasp, Rejections, ZeroValid};
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Which of the paper's setups an episode runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Setup {
-    /// Four upright boxes or cylinders; the target is the most occluded visible one.
-    Clutter = 0,
-    /// One object.
-    Single = 1,
-}
-
-impl Setup {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        match v {
-            0 => Some(Setup::Clutter),
-            1 => Some(Setup::Single),
-            _ => None,
-        }
-    }
-
-    /// The name used on the command line and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Setup::Clutter => "clutter",
-            Setup::Single => "single",
-        }
+wire_enum! {
+    /// Which of the paper's setups an episode runs.
+    pub enum Setup {
+        /// Four upright boxes or cylinders; the target is the most occluded visible one.
+        Clutter = 0 => "clutter",
+        /// One object.
+        Single = 1 => "single",
     }
 }
 
-/// What the launcher asks of the processes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum EpisodeAction {
-    /// Start a new episode with `setup` and `seed`.
-    Reset = 1,
-    /// End the current episode now (reported as aborted).
-    Stop = 2,
+wire_enum! {
+    /// What the launcher asks of the processes.
+    pub enum EpisodeAction {
+        /// Start a new episode with `setup` and `seed`.
+        Reset = 1 => "reset",
+        /// End the current episode now (reported as aborted).
+        Stop = 2 => "stop",
+    }
 }
 
 /// A command from the launcher (`pcag`) to the sim.
@@ -84,95 +65,39 @@ pub struct EpisodeStart {
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for EpisodeStart {}
 
-/// How an episode ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Outcome {
-    /// The target was lifted and held.
-    Success = 0,
-    /// A grasp was executed and did not hold the target.
-    Failure = 1,
-    /// No grasp was executed.
-    Aborted = 2,
-}
-
-impl Outcome {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        match v {
-            0 => Some(Outcome::Success),
-            1 => Some(Outcome::Failure),
-            2 => Some(Outcome::Aborted),
-            _ => None,
-        }
-    }
-
-    /// The name used in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            Outcome::Success => "success",
-            Outcome::Failure => "failure",
-            Outcome::Aborted => "aborted",
-        }
+wire_enum! {
+    /// How an episode ended.
+    pub enum Outcome {
+        /// The target was lifted and held.
+        Success = 0 => "success",
+        /// A grasp was executed and did not hold the target.
+        Failure = 1 => "failure",
+        /// No grasp was executed.
+        Aborted = 2 => "aborted",
     }
 }
 
-/// Why an episode ended as it did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum OutcomeReason {
-    /// Success: lifted and held.
-    Held = 0,
-    /// Exploration reached the maximum number of views without a grasp.
-    MaxViews = 1,
-    /// World-time limit of the episode reached.
-    TimeLimit = 2,
-    /// The launcher stopped the episode.
-    Stopped = 3,
-    /// A stage stopped answering in lockstep for longer than the stall limit.
-    StageTimeout = 4,
-    /// Fingers closed without touching anything.
-    NoContact = 5,
-    /// The object slipped out while lifting.
-    Slipped = 6,
-    /// The hand collided on the approach.
-    CollisionOnApproach = 7,
-    /// Another object than the target was lifted.
-    WrongObject = 8,
-}
-
-impl OutcomeReason {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        use OutcomeReason::*;
-        [
-            Held,
-            MaxViews,
-            TimeLimit,
-            Stopped,
-            StageTimeout,
-            NoContact,
-            Slipped,
-            CollisionOnApproach,
-            WrongObject,
-        ]
-        .into_iter()
-        .find(|r| *r as u32 == v)
-    }
-
-    /// The name used in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            OutcomeReason::Held => "held",
-            OutcomeReason::MaxViews => "max_views",
-            OutcomeReason::TimeLimit => "time_limit",
-            OutcomeReason::Stopped => "stopped",
-            OutcomeReason::StageTimeout => "stage_timeout",
-            OutcomeReason::NoContact => "no_contact",
-            OutcomeReason::Slipped => "slipped",
-            OutcomeReason::CollisionOnApproach => "collision_on_approach",
-            OutcomeReason::WrongObject => "wrong_object",
-        }
+wire_enum! {
+    /// Why an episode ended as it did.
+    pub enum OutcomeReason {
+        /// Success: lifted and held.
+        Held = 0 => "held",
+        /// Exploration reached the maximum number of views without a grasp.
+        MaxViews = 1 => "max_views",
+        /// World-time limit of the episode reached.
+        TimeLimit = 2 => "time_limit",
+        /// The launcher stopped the episode.
+        Stopped = 3 => "stopped",
+        /// A stage stopped answering in lockstep for longer than the stall limit.
+        StageTimeout = 4 => "stage_timeout",
+        /// Fingers closed without touching anything.
+        NoContact = 5 => "no_contact",
+        /// The object slipped out while lifting.
+        Slipped = 6 => "slipped",
+        /// The hand collided on the approach.
+        CollisionOnApproach = 7 => "collision_on_approach",
+        /// Another object than the target was lifted.
+        WrongObject = 8 => "wrong_object",
     }
 }
 
@@ -181,41 +106,18 @@ pub const MAX_SCENE_OBJECTS: usize = 16;
 /// Capacity of a mesh path in an [`ObjectRecord`], bytes.
 pub const MESH_PATH_BYTES: usize = 192;
 
-/// Shape kinds of scene objects.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ShapeKind {
-    /// A box; `size` = full extents (x, y, z).
-    Box = 0,
-    /// An upright cylinder; `size` = (diameter, diameter, height).
-    Cylinder = 1,
-    /// A mesh from `mesh_path`, scaled by `scale`; `size` = scaled extents.
-    Mesh = 2,
-    /// A built-in procedural object named in `mesh_path` (`builtin:<name>`, fixed dimensions);
-    /// `size` = extents.
-    Builtin = 3,
-}
-
-impl ShapeKind {
-    /// Decodes the wire value.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        match v {
-            0 => Some(ShapeKind::Box),
-            1 => Some(ShapeKind::Cylinder),
-            2 => Some(ShapeKind::Mesh),
-            3 => Some(ShapeKind::Builtin),
-            _ => None,
-        }
-    }
-
-    /// The name used in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            ShapeKind::Box => "box",
-            ShapeKind::Cylinder => "cylinder",
-            ShapeKind::Mesh => "mesh",
-            ShapeKind::Builtin => "builtin",
-        }
+wire_enum! {
+    /// Shape kinds of scene objects.
+    pub enum ShapeKind {
+        /// A box; `size` = full extents (x, y, z).
+        Box = 0 => "box",
+        /// An upright cylinder; `size` = (diameter, diameter, height).
+        Cylinder = 1 => "cylinder",
+        /// A mesh from `mesh_path`, scaled by `scale`; `size` = scaled extents.
+        Mesh = 2 => "mesh",
+        /// A built-in procedural object named in `mesh_path` (`builtin:<name>`, fixed dimensions);
+        /// `size` = extents.
+        Builtin = 3 => "builtin",
     }
 }
 

@@ -28,28 +28,28 @@ pub struct RobotState {
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for RobotState {}
 
-/// What the controller is doing; carried in every [`TwistCmd`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum ControllerPhase {
-    /// No episode yet, or waiting for the first plan.
-    Idle = 0,
-    /// Moving the camera towards the next-best view.
-    Explore = 1,
-    /// Decelerating to zero because inputs are stale.
-    SafetyStop = 2,
-    /// Moving to the pre-grasp pose.
-    PreGrasp = 3,
-    /// Linear approach along the grasp axis.
-    Approach = 4,
-    /// Closing the fingers.
-    Close = 5,
-    /// Lifting the object.
-    Lift = 6,
-    /// Exploration ended without a grasp (maximum views): the episode is aborted.
-    Aborted = 7,
-    /// The grasp was executed; the sim decides the outcome.
-    Executed = 8,
+wire_enum! {
+    /// What the controller is doing; carried in every [`TwistCmd`].
+    pub enum ControllerPhase {
+        /// No episode yet, or waiting for the first plan.
+        Idle = 0 => "idle",
+        /// Moving the camera towards the next-best view.
+        Explore = 1 => "explore",
+        /// Decelerating to zero because inputs are stale.
+        SafetyStop = 2 => "safety_stop",
+        /// Moving to the pre-grasp pose.
+        PreGrasp = 3 => "pre_grasp",
+        /// Linear approach along the grasp axis.
+        Approach = 4 => "approach",
+        /// Closing the fingers.
+        Close = 5 => "close",
+        /// Lifting the object.
+        Lift = 6 => "lift",
+        /// Exploration ended without a grasp (maximum views): the episode is aborted.
+        Aborted = 7 => "aborted",
+        /// The grasp was executed; the sim decides the outcome.
+        Executed = 8 => "executed",
+    }
 }
 
 impl ControllerPhase {
@@ -57,16 +57,6 @@ impl ControllerPhase {
     pub fn is_execution(self) -> bool {
         use ControllerPhase::*;
         matches!(self, PreGrasp | Approach | Close | Lift | Executed)
-    }
-
-    /// Decodes the wire value; unknown values map to `None`.
-    pub fn from_u32(v: u32) -> Option<Self> {
-        use ControllerPhase::*;
-        [
-            Idle, Explore, SafetyStop, PreGrasp, Approach, Close, Lift, Aborted, Executed,
-        ]
-        .into_iter()
-        .find(|p| *p as u32 == v)
     }
 }
 
@@ -132,14 +122,14 @@ impl TwistCmd {
     }
 }
 
-/// What the gripper should do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u32)]
-pub enum GripperAction {
-    /// Open to `width`.
-    Open = 0,
-    /// Close until contact, then squeeze with `force`.
-    Close = 1,
+wire_enum! {
+    /// What the gripper should do.
+    pub enum GripperAction {
+        /// Open to `width`.
+        Open = 0 => "open",
+        /// Close until contact, then squeeze with `force`.
+        Close = 1 => "close",
+    }
 }
 
 /// A gripper command from the controller.
