@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+#[macro_use]
+mod section;
 mod physics;
 pub use physics::{FrictionCombine, PhysicsConfig, PhysicsPreset};
 
@@ -62,290 +64,187 @@ pub enum PlannerPolicy {
     Circular,
 }
 
-/// `[clock]`: time, rates and lockstep waits.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ClockConfig {
-    /// Lockstep or real time.
-    pub mode: Mode,
-    /// Control rate, Hz.
-    pub control_rate_hz: f64,
-    /// Camera rate, Hz.
-    pub camera_rate_hz: f64,
-    /// Policy rate, Hz.
-    pub policy_rate_hz: f64,
-    /// Lockstep: world time after a policy frame at which the sim waits for the plans, s.
-    pub lockstep_policy_budget_s: f64,
-    /// Lockstep: wall time to wait for a reply before re-sending, s.
-    pub lockstep_reply_timeout_s: f64,
-    /// Lockstep: wall time without progress after which the episode is aborted, s.
-    pub stall_limit_s: f64,
-    /// World-time limit of an episode, s.
-    pub max_episode_time_s: f64,
-}
-
-impl Default for ClockConfig {
-    fn default() -> Self {
-        Self {
-            mode: Mode::Lockstep,
-            control_rate_hz: 500.0,
-            camera_rate_hz: 10.0,
-            policy_rate_hz: 5.0,
-            lockstep_policy_budget_s: 0.04,
-            lockstep_reply_timeout_s: 2.0,
-            stall_limit_s: 20.0,
-            max_episode_time_s: 60.0,
-        }
+config_section! {
+    /// `[clock]`: time, rates and lockstep waits.
+    ClockConfig "clock" (c) {
+        /// "lockstep": the sim waits for every reply (deterministic per seed); "realtime": follows
+        /// the wall clock
+        mode: Mode = Mode::Lockstep;
+        /// control rate: RobotState and TwistCmd per second [Hz], 10..=1000
+        control_rate_hz: f64 = 500.0, [10.0, 1000.0];
+        /// depth frames per second [Hz]; an integer multiple (1..=6) of the policy rate
+        camera_rate_hz: f64 = 10.0, [c.policy_rate_hz, 90.0];
+        /// policy updates (map, view plan, grasp plan) per second [Hz] (paper: 5)
+        policy_rate_hz: f64 = 5.0, [0.5, 30.0];
+        /// lockstep: world time after a policy frame at which the sim waits for its plans [s]
+        lockstep_policy_budget_s: f64 = 0.04, [0.0, 1.0 / c.policy_rate_hz];
+        /// lockstep: wall time to wait for a reply before re-sending [s]
+        lockstep_reply_timeout_s: f64 = 2.0, [0.005, 10.0];
+        /// lockstep: wall time without any reply after which the episode aborts [s]
+        stall_limit_s: f64 = 20.0, [c.lockstep_reply_timeout_s, 600.0];
+        /// world-time limit of an episode [s]
+        max_episode_time_s: f64 = 60.0, [0.1, 3600.0];
     }
 }
 
-/// `[camera]`: the depth camera.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CameraConfig {
-    /// Image width, pixels.
-    pub width: u32,
-    /// Image height, pixels.
-    pub height: u32,
-    /// Vertical field of view, degrees.
-    pub vertical_fov_deg: f64,
-    /// Nearest measurable depth, m.
-    pub min_range_m: f64,
-    /// Farthest measurable depth, m.
-    pub max_range_m: f64,
-    /// Sensor noise model.
-    pub noise: NoiseModel,
-    /// Dropout probability per pixel = this × (1 − cos θ); 0 = none.
-    pub grazing_dropout: f64,
-}
-
-impl Default for CameraConfig {
-    fn default() -> Self {
-        Self {
-            width: 320,
-            height: 240,
-            vertical_fov_deg: 55.0,
-            min_range_m: 0.1,
-            max_range_m: 2.0,
-            noise: NoiseModel::Nguyen,
-            grazing_dropout: 0.5,
-        }
+config_section! {
+    /// `[camera]`: the depth camera.
+    CameraConfig "camera" (cam) {
+        /// image width [px], ≤ 640 (peer: 320)
+        width: u32 = 320, [16.0, wire::DEPTH_MAX_WIDTH as f64];
+        /// image height [px], ≤ 480 (peer: 240)
+        height: u32 = 240, [16.0, wire::DEPTH_MAX_HEIGHT as f64];
+        /// vertical field of view [deg] (peer: 55)
+        vertical_fov_deg: f64 = 55.0, [10.0, 120.0];
+        /// nearest measurable depth [m]
+        min_range_m: f64 = 0.1, [0.01, 5.0];
+        /// farthest measurable depth [m]
+        max_range_m: f64 = 2.0, [cam.min_range_m, 20.0];
+        /// sensor noise: "none", "nguyen" (Nguyen et al. 2012: axial + lateral) or "d435"
+        /// (RealSense D435 axial fit)
+        noise: NoiseModel = NoiseModel::Nguyen;
+        /// probability of a missing pixel = this × (1 − cos θ), θ the incidence angle (vcpd: 1;
+        /// ours: 0.5)
+        grazing_dropout: f64 = 0.5, [0.0, 1.0];
     }
 }
 
-/// `[sim]`: the simulated world and arm.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimConfig {
-    /// Objects in the clutter setup.
-    pub clutter_objects: u32,
-    /// Side of the square the objects are placed in, m.
-    pub workspace_side_m: f64,
-    /// Speed limit of the arm's camera motion, m/s.
-    pub arm_max_linear_speed_m_s: f64,
-    /// Angular speed limit of the arm, rad/s.
-    pub arm_max_angular_speed_rad_s: f64,
-    /// Linear acceleration limit of the arm, m/s².
-    pub arm_max_linear_accel_m_s2: f64,
-    /// Angular acceleration limit of the arm, rad/s².
-    pub arm_max_angular_accel_rad_s2: f64,
-    /// Seeded perturbation of the start position (uniform in each axis), m.
-    pub start_perturbation_m: f64,
-    /// Fault injection: publish a malformed frame after every N good ones (0 = never).
-    pub inject_bad_frame_every: u32,
-    /// Single setup: a folder of mesh folders (OBJ + model.urdf), or empty for the built-in
-    /// procedural objects.
-    pub single_mesh_dir: String,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        Self {
-            clutter_objects: 4,
-            workspace_side_m: 0.3,
-            arm_max_linear_speed_m_s: 0.5,
-            arm_max_angular_speed_rad_s: 2.0,
-            arm_max_linear_accel_m_s2: 5.0,
-            arm_max_angular_accel_rad_s2: 20.0,
-            start_perturbation_m: 0.02,
-            inject_bad_frame_every: 0,
-            single_mesh_dir: String::new(),
-        }
+config_section! {
+    /// `[sim]`: the simulated world and arm.
+    SimConfig "sim" (s) {
+        /// objects in the clutter setup (paper: 4), 1..=8
+        clutter_objects: u32 = 4, [1.0, 8.0];
+        /// side of the square the objects are placed in [m] (peer: 0.3)
+        workspace_side_m: f64 = 0.3, [0.1, 1.0];
+        /// arm's camera speed limit [m/s]
+        arm_max_linear_speed_m_s: f64 = 0.5, [0.01, 1.7];
+        /// arm's angular speed limit [rad/s]
+        arm_max_angular_speed_rad_s: f64 = 2.0, [0.01, 10.0];
+        /// arm's linear acceleration limit [m/s²]
+        arm_max_linear_accel_m_s2: f64 = 5.0, [0.01, 13.0];
+        /// arm's angular acceleration limit [rad/s²]
+        arm_max_angular_accel_rad_s2: f64 = 20.0, [0.01, 100.0];
+        /// seeded perturbation of the start position, per axis [m]
+        start_perturbation_m: f64 = 0.02, [0.0, 0.1];
+        /// fault injection: a malformed frame after every N good ones (0 = off)
+        inject_bad_frame_every: u32 = 0;
+        /// single setup: a folder of mesh folders (OBJ, one convex hull per part, model.urdf for
+        /// scale/mass/friction); "" = built-in bottle, can, mug, bowl, banana
+        single_mesh_dir: String = String::new();
     }
 }
 
-/// `[integrator]`: the TSDF volume.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct IntegratorConfig {
-    /// Side of the cubic volume, m.
-    pub volume_side_m: f64,
-    /// Voxels per side (multiple of 8, ≤ 80).
-    pub resolution: u32,
-    /// Truncation distance, voxels.
-    pub truncation_voxels: f64,
-    /// How far the volume starts below the target box's base, m.
-    pub below_base_m: f64,
-    /// Initial surface-noise estimate τ₀ (Table I), in `noise_unit_m`.
-    pub tau0: f64,
-    /// Initial variance v₀ of the τ̂² estimate (Table I), in `noise_unit_m`⁴.
-    pub v0: f64,
-    /// The length unit of τ₀ and v₀, m (Table I gives no unit; 1 mm makes τ₀ comparable with σ_s).
-    pub noise_unit_m: f64,
-    /// Threads that integrate a frame (1 or 2: the machine has two cores).
-    pub threads: u32,
-    /// Variance factor of clipped free-space measurements (≥ 1; 1 = the paper's plain update).
-    pub free_space_variance_factor: f64,
-}
-
-impl Default for IntegratorConfig {
-    fn default() -> Self {
-        Self {
-            volume_side_m: 0.3,
-            resolution: 80,
-            truncation_voxels: 4.0,
-            below_base_m: 0.05,
-            tau0: 0.9,
-            v0: 0.0375,
-            noise_unit_m: 0.001,
-            threads: 2,
-            free_space_variance_factor: 10.0,
-        }
+config_section! {
+    /// `[integrator]`: the TSDF volume.
+    IntegratorConfig "integrator" (i) {
+        /// side of the cubic TSDF volume [m] (paper: 0.3)
+        volume_side_m: f64 = 0.3, [0.05, 2.0];
+        /// voxels per side, a multiple of 8, ≤ 80 (paper: 80)
+        resolution: u32 = 80;
+        /// truncation distance [voxels] (ours: 4, as VGN)
+        truncation_voxels: f64 = 4.0, [1.0, 16.0];
+        /// how far the volume starts below the target box's base [m]
+        below_base_m: f64 = 0.05, [0.0, i.volume_side_m];
+        /// initial surface-noise estimate τ₀ [noise_unit_m] (Table I: 0.9)
+        tau0: f64 = 0.9, [0.0, 1e6];
+        /// initial variance v₀ of the τ̂² estimate [noise_unit_m⁴] (Table I: 0.0375)
+        v0: f64 = 0.0375, [1e-12, 1e12];
+        /// length unit of τ₀ and v₀ [m]; Table I gives none, 0.001 (mm) matches σ_s
+        noise_unit_m: f64 = 0.001, [1e-6, 1.0];
+        /// threads that integrate a frame, 1..=2
+        threads: u32 = 2, [1.0, 2.0];
+        /// variance factor of clipped free-space measurements, ≥ 1 (1 = plain update)
+        free_space_variance_factor: f64 = 10.0, [1.0, 1e6];
     }
 }
 
-/// `[planner]`: view candidates and utility.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerConfig {
-    /// Policy.
-    pub policy: PlannerPolicy,
-    /// Polar angles of the candidate rings (0 = straight above), degrees.
-    pub polar_angles_deg: Vec<f64>,
-    /// Candidates per ring, evenly spaced in azimuth.
-    pub azimuth_count: u32,
-    /// View-sphere radius beyond half the target box height, m.
-    pub radius_margin_m: f64,
-    /// Weight γ of the motion cost in the utility (eq. 8).
-    pub gamma: f64,
-    /// Circular baseline: distance at which a waypoint counts as reached, m.
-    pub reached_tolerance_m: f64,
-    /// Circular baseline: polar angle of its ring, degrees.
-    pub circular_polar_deg: f64,
-    /// Rays per row of the virtual image the gain is raycast from.
-    pub ray_width: u32,
-    /// Rows of rays of that image (its field of view is the camera's).
-    pub ray_height: u32,
-    /// Length unit of σ in the voxel entropy, m.
-    pub entropy_unit_m: f64,
-    /// Prior standard deviation of an unobserved voxel in the entropy, m.
-    pub unobserved_std_m: f64,
-    /// Observed voxels with μ̂ ≥ this fraction of the truncation count as free space.
-    pub free_space_margin: f64,
-}
-
-impl Default for PlannerConfig {
-    fn default() -> Self {
-        Self {
-            policy: PlannerPolicy::AverageEntropy,
-            polar_angles_deg: vec![15.0, 30.0],
-            azimuth_count: 8,
-            radius_margin_m: 0.3,
-            gamma: 0.05,
-            reached_tolerance_m: 0.02,
-            circular_polar_deg: 30.0,
-            ray_width: 80,
-            ray_height: 60,
-            entropy_unit_m: 0.001,
-            unobserved_std_m: 0.015 / 3f64.sqrt(),
-            free_space_margin: 0.98,
-        }
+config_section! {
+    /// `[planner]`: view candidates and utility.
+    PlannerConfig "planner" (p) {
+        /// "average-entropy" (paper), "summed-entropy", "rear-side" (ablations), "initial-view",
+        /// "top-view", "circular" (baselines)
+        policy: PlannerPolicy = PlannerPolicy::AverageEntropy;
+        /// polar angles of the candidate rings, 0 = above the box [deg] (peer: 15, 30)
+        polar_angles_deg: Vec<f64> = vec![15.0, 30.0];
+        /// candidates per ring, evenly spaced in azimuth (peer: 8)
+        azimuth_count: u32 = 8;
+        /// view-sphere radius beyond half the box height [m] (peer: 0.3)
+        radius_margin_m: f64 = 0.3, [0.05, 2.0];
+        /// weight γ of the motion cost in the utility, eq. 8 (paper: 0.05)
+        gamma: f64 = 0.05, [0.0, 1.0];
+        /// circular baseline: distance at which a waypoint counts as reached [m]
+        reached_tolerance_m: f64 = 0.02, [0.001, 0.2];
+        /// circular baseline: polar angle of its ring [deg]
+        circular_polar_deg: f64 = 30.0, [0.0, 85.0];
+        /// rays per row of the virtual image the gain is raycast from (only those in the projected
+        /// box are cast)
+        ray_width: u32 = 80, [1.0, 640.0];
+        /// rows of that image; its field of view is the camera's
+        ray_height: u32 = 60, [1.0, 480.0];
+        /// length unit of σ in the voxel entropy, eq. 7 [m] (ours: 0.001, as the noise unit)
+        entropy_unit_m: f64 = 0.001, [1e-6, 1.0];
+        /// prior σ of an unobserved voxel in the entropy [m] (ours: truncation/√3, uniform over the
+        /// band)
+        unobserved_std_m: f64 = 0.015 / 3f64.sqrt(), [0.0, 1.0];
+        /// observed voxels with μ̂ ≥ this fraction of the truncation are free space, not counted
+        free_space_margin: f64 = 0.98, [0.5, 1.0];
     }
 }
 
-/// `[grasper]`: grasp evaluation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GrasperConfig {
-    /// Probability a grasp needs before it is executed (P_thr, eq. 20).
-    pub probability_threshold: f64,
-    /// Largest finger opening, m.
-    pub max_opening_m: f64,
-    /// Friction-cone half-angle arctan(f), degrees (Table I).
-    pub friction_cone_deg: f64,
-    /// Start points of antipodal pairs per map at most (every k-th surface point beyond it).
-    pub max_start_points: u32,
-    /// Passing pairs checked for collision per map at most, best probability first.
-    pub max_collision_checks: u32,
-    /// Hand points must keep this far from observed surfaces (interpolated μ̂), m.
-    pub collision_clearance_m: f64,
-    /// Predict where each finger pad first touches and require P ≥ P_thr there too.
-    pub predict_finger_contacts: bool,
-}
-
-impl Default for GrasperConfig {
-    fn default() -> Self {
-        Self {
-            probability_threshold: 0.85,
-            max_opening_m: 0.08,
-            friction_cone_deg: 20.0,
-            max_start_points: 600,
-            max_collision_checks: 64,
-            collision_clearance_m: 0.001,
-            predict_finger_contacts: true,
-        }
+config_section! {
+    /// `[grasper]`: grasp evaluation.
+    GrasperConfig "grasper" (g) {
+        /// grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85), 0.5..=1 (a mean
+        /// outside the cone then rules a pair out exactly)
+        probability_threshold: f64 = 0.85, [0.5, 1.0];
+        /// largest finger opening [m] (Panda: 0.08)
+        max_opening_m: f64 = 0.08, [0.01, pcag_core::hand::MAX_OPENING];
+        /// friction-cone half-angle arctan(f) [deg] (Table I: 20)
+        friction_cone_deg: f64 = 20.0, [0.1, 89.0];
+        /// start points of antipodal pairs per map at most; beyond it every k-th surface point
+        /// (deterministic)
+        max_start_points: u32 = 600, [1.0, 1e6];
+        /// passing pairs checked for collision per map at most, most probable first, until one is
+        /// collision-free
+        max_collision_checks: u32 = 64, [1.0, 1e4];
+        /// hand points closer than this to an observed surface collide; near surfaces μ̂ is
+        /// interpolated trilinearly [m] (paper: 0, the voxel's μ̂ < 0)
+        collision_clearance_m: f64 = 0.001, [0.0, 0.05];
+        /// close each finger pad through the map to where it first touches and require P ≥ P_thr at
+        /// those contacts, not only at the pair's points (paper: false)
+        predict_finger_contacts: bool = true;
     }
 }
 
-/// `[controller]`: the Cartesian velocity controller.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerConfig {
-    /// Camera speed limit while exploring, m/s (paper: 5 cm/s).
-    pub max_linear_speed_m_s: f64,
-    /// Angular speed limit, rad/s.
-    pub max_angular_speed_rad_s: f64,
-    /// Linear acceleration limit, m/s².
-    pub max_linear_accel_m_s2: f64,
-    /// Angular acceleration limit, rad/s².
-    pub max_angular_accel_rad_s2: f64,
-    /// Proportional gain of the position error, 1/s.
-    pub position_gain_per_s: f64,
-    /// Proportional gain of the orientation error, 1/s.
-    pub orientation_gain_per_s: f64,
-    /// A plan older than this many policy periods brings the camera to a stop.
-    pub plan_timeout_periods: f64,
-    /// Views after which exploration ends as aborted (paper: 100).
-    pub max_views: u32,
-    /// Camera workspace minimum corner, world, m.
-    pub workspace_min_m: [f64; 3],
-    /// Camera workspace maximum corner, world, m.
-    pub workspace_max_m: [f64; 3],
-    /// Real time: lock the process's memory (mlockall); warns when not permitted.
-    pub lock_memory: bool,
-    /// Real time: SCHED_FIFO priority (0 = normal scheduling); warns when not permitted.
-    pub sched_fifo_priority: u32,
-    /// Real time: CPU to pin the control thread to (-1 = no pinning).
-    pub cpu: i32,
-}
-
-impl Default for ControllerConfig {
-    fn default() -> Self {
-        Self {
-            max_linear_speed_m_s: 0.05,
-            max_angular_speed_rad_s: 0.6,
-            max_linear_accel_m_s2: 1.0,
-            max_angular_accel_rad_s2: 4.0,
-            position_gain_per_s: 1.0,
-            orientation_gain_per_s: 2.0,
-            plan_timeout_periods: 3.0,
-            max_views: 100,
-            workspace_min_m: [-0.8, -0.8, 0.05],
-            workspace_max_m: [0.8, 0.8, 1.2],
-            lock_memory: false,
-            sched_fifo_priority: 0,
-            cpu: -1,
-        }
+config_section! {
+    /// `[controller]`: the Cartesian velocity controller.
+    ControllerConfig "controller" (k) {
+        /// camera speed limit while exploring [m/s] (paper: 0.05)
+        max_linear_speed_m_s: f64 = 0.05, [0.001, 1.7];
+        /// angular speed limit [rad/s]
+        max_angular_speed_rad_s: f64 = 0.6, [0.01, 5.0];
+        /// linear acceleration limit [m/s²] (Panda: 13)
+        max_linear_accel_m_s2: f64 = 1.0, [0.01, 13.0];
+        /// angular acceleration limit [rad/s²]
+        max_angular_accel_rad_s2: f64 = 4.0, [0.01, 50.0];
+        /// proportional gain on the position error [1/s] (peer: 1)
+        position_gain_per_s: f64 = 1.0, [0.01, 100.0];
+        /// proportional gain on the orientation error [1/s]
+        orientation_gain_per_s: f64 = 2.0, [0.01, 100.0];
+        /// a plan older than this many policy periods stops the camera
+        plan_timeout_periods: f64 = 3.0, [1.0, 100.0];
+        /// views after which exploration ends as aborted (paper: 100)
+        max_views: u32 = 100, [1.0, 10_000.0];
+        /// camera workspace minimum corner, world [m]
+        workspace_min_m: [f64; 3] = [-0.8, -0.8, 0.05];
+        /// camera workspace maximum corner, world [m]
+        workspace_max_m: [f64; 3] = [0.8, 0.8, 1.2];
+        /// real time: mlockall the controller; warns when not permitted
+        lock_memory: bool = false;
+        /// real time: SCHED_FIFO priority, 0 = normal scheduling; warns when not permitted
+        sched_fifo_priority: u32 = 0, [0.0, 99.0];
+        /// real time: CPU to pin the control thread to, -1 = none
+        cpu: i32 = -1, [-1.0, 1023.0];
     }
 }
 
@@ -392,93 +291,6 @@ impl core::fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
-/// Documentation of every key, `section.key` → text. `pcag config` prints it beside the
-/// default; a test keeps it in step with the structs.
-pub const KEY_DOCS: &[(&str, &str)] = &[
-    ("clock.mode", "\"lockstep\": the sim waits for every reply (deterministic per seed); \"realtime\": follows the wall clock"),
-    ("clock.control_rate_hz", "control rate: RobotState and TwistCmd per second [Hz], 10..=1000"),
-    ("clock.camera_rate_hz", "depth frames per second [Hz]; an integer multiple (1..=6) of the policy rate"),
-    ("clock.policy_rate_hz", "policy updates (map, view plan, grasp plan) per second [Hz] (paper: 5)"),
-    ("clock.lockstep_policy_budget_s", "lockstep: world time after a policy frame at which the sim waits for its plans [s]"),
-    ("clock.lockstep_reply_timeout_s", "lockstep: wall time to wait for a reply before re-sending [s]"),
-    ("clock.stall_limit_s", "lockstep: wall time without any reply after which the episode aborts [s]"),
-    ("clock.max_episode_time_s", "world-time limit of an episode [s]"),
-    ("camera.width", "image width [px], ≤ 640 (peer: 320)"),
-    ("camera.height", "image height [px], ≤ 480 (peer: 240)"),
-    ("camera.vertical_fov_deg", "vertical field of view [deg] (peer: 55)"),
-    ("camera.min_range_m", "nearest measurable depth [m]"),
-    ("camera.max_range_m", "farthest measurable depth [m]"),
-    ("camera.noise", "sensor noise: \"none\", \"nguyen\" (Nguyen et al. 2012: axial + lateral) or \"d435\" (RealSense D435 axial fit)"),
-    ("camera.grazing_dropout", "probability of a missing pixel = this × (1 − cos θ), θ the incidence angle (vcpd: 1; ours: 0.5)"),
-    ("sim.clutter_objects", "objects in the clutter setup (paper: 4), 1..=8"),
-    ("sim.workspace_side_m", "side of the square the objects are placed in [m] (peer: 0.3)"),
-    ("sim.arm_max_linear_speed_m_s", "arm's camera speed limit [m/s]"),
-    ("sim.arm_max_angular_speed_rad_s", "arm's angular speed limit [rad/s]"),
-    ("sim.arm_max_linear_accel_m_s2", "arm's linear acceleration limit [m/s²]"),
-    ("sim.arm_max_angular_accel_rad_s2", "arm's angular acceleration limit [rad/s²]"),
-    ("sim.start_perturbation_m", "seeded perturbation of the start position, per axis [m]"),
-    ("sim.single_mesh_dir", "single setup: a folder of mesh folders (OBJ, one convex hull per part, model.urdf for scale/mass/friction); \"\" = built-in bottle, can, mug, bowl, banana"),
-    ("sim.inject_bad_frame_every", "fault injection: a malformed frame after every N good ones (0 = off)"),
-    ("integrator.volume_side_m", "side of the cubic TSDF volume [m] (paper: 0.3)"),
-    ("integrator.resolution", "voxels per side, a multiple of 8, ≤ 80 (paper: 80)"),
-    ("integrator.truncation_voxels", "truncation distance [voxels] (ours: 4, as VGN)"),
-    ("integrator.below_base_m", "how far the volume starts below the target box's base [m]"),
-    ("integrator.tau0", "initial surface-noise estimate τ₀ [noise_unit_m] (Table I: 0.9)"),
-    ("integrator.v0", "initial variance v₀ of the τ̂² estimate [noise_unit_m⁴] (Table I: 0.0375)"),
-    ("integrator.threads", "threads that integrate a frame, 1..=2"),
-    ("integrator.free_space_variance_factor", "variance factor of clipped free-space measurements, ≥ 1 (1 = plain update)"),
-    ("integrator.noise_unit_m", "length unit of τ₀ and v₀ [m]; Table I gives none, 0.001 (mm) matches σ_s"),
-    ("planner.policy", "\"average-entropy\" (paper), \"summed-entropy\", \"rear-side\" (ablations), \"initial-view\", \"top-view\", \"circular\" (baselines)"),
-    ("planner.polar_angles_deg", "polar angles of the candidate rings, 0 = above the box [deg] (peer: 15, 30)"),
-    ("planner.azimuth_count", "candidates per ring, evenly spaced in azimuth (peer: 8)"),
-    ("planner.radius_margin_m", "view-sphere radius beyond half the box height [m] (peer: 0.3)"),
-    ("planner.gamma", "weight γ of the motion cost in the utility, eq. 8 (paper: 0.05)"),
-    ("planner.reached_tolerance_m", "circular baseline: distance at which a waypoint counts as reached [m]"),
-    ("planner.circular_polar_deg", "circular baseline: polar angle of its ring [deg]"),
-    ("planner.ray_width", "rays per row of the virtual image the gain is raycast from (only those in the projected box are cast)"),
-    ("planner.ray_height", "rows of that image; its field of view is the camera's"),
-    ("planner.entropy_unit_m", "length unit of σ in the voxel entropy, eq. 7 [m] (ours: 0.001, as the noise unit)"),
-    ("planner.unobserved_std_m", "prior σ of an unobserved voxel in the entropy [m] (ours: truncation/√3, uniform over the band)"),
-    ("planner.free_space_margin", "observed voxels with μ̂ ≥ this fraction of the truncation are free space, not counted"),
-    ("grasper.probability_threshold", "grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85), 0.5..=1 (a mean outside the cone then rules a pair out exactly)"),
-    ("grasper.max_opening_m", "largest finger opening [m] (Panda: 0.08)"),
-    ("grasper.friction_cone_deg", "friction-cone half-angle arctan(f) [deg] (Table I: 20)"),
-    ("grasper.max_start_points", "start points of antipodal pairs per map at most; beyond it every k-th surface point (deterministic)"),
-    ("grasper.max_collision_checks", "passing pairs checked for collision per map at most, most probable first, until one is collision-free"),
-    ("grasper.collision_clearance_m", "hand points closer than this to an observed surface collide; near surfaces μ̂ is interpolated trilinearly [m] (paper: 0, the voxel's μ̂ < 0)"),
-    ("grasper.predict_finger_contacts", "close each finger pad through the map to where it first touches and require P ≥ P_thr at those contacts, not only at the pair's points (paper: false)"),
-    ("controller.max_linear_speed_m_s", "camera speed limit while exploring [m/s] (paper: 0.05)"),
-    ("controller.max_angular_speed_rad_s", "angular speed limit [rad/s]"),
-    ("controller.max_linear_accel_m_s2", "linear acceleration limit [m/s²] (Panda: 13)"),
-    ("controller.max_angular_accel_rad_s2", "angular acceleration limit [rad/s²]"),
-    ("controller.position_gain_per_s", "proportional gain on the position error [1/s] (peer: 1)"),
-    ("controller.orientation_gain_per_s", "proportional gain on the orientation error [1/s]"),
-    ("controller.plan_timeout_periods", "a plan older than this many policy periods stops the camera"),
-    ("controller.max_views", "views after which exploration ends as aborted (paper: 100)"),
-    ("controller.workspace_min_m", "camera workspace minimum corner, world [m]"),
-    ("controller.workspace_max_m", "camera workspace maximum corner, world [m]"),
-    ("controller.lock_memory", "real time: mlockall the controller; warns when not permitted"),
-    ("controller.sched_fifo_priority", "real time: SCHED_FIFO priority, 0 = normal scheduling; warns when not permitted"),
-    ("controller.cpu", "real time: CPU to pin the control thread to, -1 = none"),
-    ("physics.preset", "\"pcag\" (objects' own friction, pads 1.0, 20 N) or \"paper\" (objects 0.2, fingers 0.5, 10 N); keys given explicitly override it"),
-    ("physics.friction_combine", "how object and finger friction combine: \"multiply\" (PyBullet), \"average\" (rapier's default), \"min\", \"max\""),
-    ("physics.finger_friction", "friction coefficient of the finger pads (paper: 0.5)"),
-    ("physics.override_object_friction", "give every object `object_friction` instead of its own (paper: true)"),
-    ("physics.object_friction", "object friction when overridden (paper: 0.2)"),
-    ("physics.finger_force_n", "squeezing force per finger [N] (paper: 10)"),
-    ("physics.mass_scale", "factor on every object's mass (from its density or URDF)"),
-    ("physics.finger_mass_kg", "mass of one finger [kg]"),
-    ("physics.step_rate_hz", "physics steps per second [Hz] (PyBullet: 240)"),
-    ("physics.substeps", "solver substeps per step, 1..=16"),
-    ("physics.inner_iterations", "solver iterations per substep, 1..=16 (1 lets cylinders squeeze out)"),
-    ("physics.length_unit_m", "rapier's length unit [m]: scales allowed penetration and prediction distance"),
-    ("physics.contact_frequency_hz", "natural frequency of contact softness [Hz] (rapier's 30 lets fingers sink 7 mm)"),
-    ("physics.contact_recycling", "rapier's contact recycling (froze finger–cylinder contacts: off)"),
-    ("physics.closing_speed_m_s", "closing speed of each finger [m/s]"),
-    ("physics.contact_tolerance_m", "a contact closer than this counts as touching [m]"),
-    ("physics.success_rise_m", "success: the target rose at least this much and both fingers still hold it [m]"),
-];
-
 fn bad(key: &str, message: impl Into<String>) -> ConfigError {
     ConfigError {
         key: key.to_string(),
@@ -486,7 +298,7 @@ fn bad(key: &str, message: impl Into<String>) -> ConfigError {
     }
 }
 
-fn check_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+pub(crate) fn check_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
@@ -541,15 +353,16 @@ impl Config {
 
     /// Checks every value against its range; the error names the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.clock.check_ranges()?;
+        self.camera.check_ranges()?;
+        self.sim.check_ranges()?;
+        self.integrator.check_ranges()?;
+        self.planner.check_ranges()?;
+        self.grasper.check_ranges()?;
+        self.controller.check_ranges()?;
+        self.physics.check_ranges()?;
         let c = &self.clock;
-        check_range("clock.control_rate_hz", c.control_rate_hz, 10.0, 1000.0)?;
-        check_range("clock.policy_rate_hz", c.policy_rate_hz, 0.5, 30.0)?;
-        check_range(
-            "clock.camera_rate_hz",
-            c.camera_rate_hz,
-            c.policy_rate_hz,
-            90.0,
-        )?;
+
         let ratio = c.camera_rate_hz / c.policy_rate_hz;
         if (ratio - ratio.round()).abs() > 1e-9 || ratio.round() > 6.0 {
             return Err(bad(
@@ -570,80 +383,8 @@ impl Config {
                 ),
             ));
         }
-        check_range(
-            "clock.lockstep_policy_budget_s",
-            c.lockstep_policy_budget_s,
-            0.0,
-            1.0 / c.policy_rate_hz,
-        )?;
-        check_range(
-            "clock.lockstep_reply_timeout_s",
-            c.lockstep_reply_timeout_s,
-            0.005,
-            10.0,
-        )?;
-        check_range(
-            "clock.stall_limit_s",
-            c.stall_limit_s,
-            c.lockstep_reply_timeout_s,
-            600.0,
-        )?;
-        check_range(
-            "clock.max_episode_time_s",
-            c.max_episode_time_s,
-            0.1,
-            3600.0,
-        )?;
-
-        let cam = &self.camera;
-        check_range(
-            "camera.width",
-            cam.width as f64,
-            16.0,
-            wire::DEPTH_MAX_WIDTH as f64,
-        )?;
-        check_range(
-            "camera.height",
-            cam.height as f64,
-            16.0,
-            wire::DEPTH_MAX_HEIGHT as f64,
-        )?;
-        check_range("camera.vertical_fov_deg", cam.vertical_fov_deg, 10.0, 120.0)?;
-        check_range("camera.min_range_m", cam.min_range_m, 0.01, 5.0)?;
-        check_range("camera.max_range_m", cam.max_range_m, cam.min_range_m, 20.0)?;
-        check_range("camera.grazing_dropout", cam.grazing_dropout, 0.0, 1.0)?;
-
-        let s = &self.sim;
-        check_range("sim.clutter_objects", s.clutter_objects as f64, 1.0, 8.0)?;
-        check_range("sim.workspace_side_m", s.workspace_side_m, 0.1, 1.0)?;
-        check_range(
-            "sim.arm_max_linear_speed_m_s",
-            s.arm_max_linear_speed_m_s,
-            0.01,
-            1.7,
-        )?;
-        check_range(
-            "sim.arm_max_angular_speed_rad_s",
-            s.arm_max_angular_speed_rad_s,
-            0.01,
-            10.0,
-        )?;
-        check_range(
-            "sim.arm_max_linear_accel_m_s2",
-            s.arm_max_linear_accel_m_s2,
-            0.01,
-            13.0,
-        )?;
-        check_range(
-            "sim.arm_max_angular_accel_rad_s2",
-            s.arm_max_angular_accel_rad_s2,
-            0.01,
-            100.0,
-        )?;
-        check_range("sim.start_perturbation_m", s.start_perturbation_m, 0.0, 0.1)?;
 
         let i = &self.integrator;
-        check_range("integrator.volume_side_m", i.volume_side_m, 0.05, 2.0)?;
         if wire::grid::GridLayout::new(i.resolution as usize).is_none() {
             return Err(bad(
                 "integrator.resolution",
@@ -654,28 +395,6 @@ impl Config {
                 ),
             ));
         }
-        check_range(
-            "integrator.truncation_voxels",
-            i.truncation_voxels,
-            1.0,
-            16.0,
-        )?;
-        check_range(
-            "integrator.below_base_m",
-            i.below_base_m,
-            0.0,
-            i.volume_side_m,
-        )?;
-        check_range("integrator.tau0", i.tau0, 0.0, 1e6)?;
-        check_range("integrator.v0", i.v0, 1e-12, 1e12)?;
-        check_range("integrator.noise_unit_m", i.noise_unit_m, 1e-6, 1.0)?;
-        check_range("integrator.threads", i.threads as f64, 1.0, 2.0)?;
-        check_range(
-            "integrator.free_space_variance_factor",
-            i.free_space_variance_factor,
-            1.0,
-            1e6,
-        )?;
 
         let p = &self.planner;
         if p.polar_angles_deg.is_empty() {
@@ -694,104 +413,8 @@ impl Config {
                 ),
             ));
         }
-        check_range("planner.radius_margin_m", p.radius_margin_m, 0.05, 2.0)?;
-        check_range("planner.gamma", p.gamma, 0.0, 1.0)?;
-        check_range(
-            "planner.reached_tolerance_m",
-            p.reached_tolerance_m,
-            0.001,
-            0.2,
-        )?;
-        check_range(
-            "planner.circular_polar_deg",
-            p.circular_polar_deg,
-            0.0,
-            85.0,
-        )?;
-        check_range("planner.ray_width", p.ray_width as f64, 1.0, 640.0)?;
-        check_range("planner.ray_height", p.ray_height as f64, 1.0, 480.0)?;
-        check_range("planner.entropy_unit_m", p.entropy_unit_m, 1e-6, 1.0)?;
-        check_range("planner.unobserved_std_m", p.unobserved_std_m, 0.0, 1.0)?;
-        check_range("planner.free_space_margin", p.free_space_margin, 0.5, 1.0)?;
-
-        let g = &self.grasper;
-        check_range(
-            "grasper.probability_threshold",
-            g.probability_threshold,
-            0.5,
-            1.0,
-        )?;
-        // The hand's own limit, not a number of this file's.
-        check_range(
-            "grasper.max_opening_m",
-            g.max_opening_m,
-            0.01,
-            pcag_core::hand::MAX_OPENING,
-        )?;
-        check_range("grasper.friction_cone_deg", g.friction_cone_deg, 0.1, 89.0)?;
-        check_range(
-            "grasper.max_start_points",
-            g.max_start_points as f64,
-            1.0,
-            1e6,
-        )?;
-        check_range(
-            "grasper.max_collision_checks",
-            g.max_collision_checks as f64,
-            1.0,
-            1e4,
-        )?;
-        check_range(
-            "grasper.collision_clearance_m",
-            g.collision_clearance_m,
-            0.0,
-            0.05,
-        )?;
 
         let k = &self.controller;
-        check_range(
-            "controller.max_linear_speed_m_s",
-            k.max_linear_speed_m_s,
-            0.001,
-            1.7,
-        )?;
-        check_range(
-            "controller.max_angular_speed_rad_s",
-            k.max_angular_speed_rad_s,
-            0.01,
-            5.0,
-        )?;
-        check_range(
-            "controller.max_linear_accel_m_s2",
-            k.max_linear_accel_m_s2,
-            0.01,
-            13.0,
-        )?;
-        check_range(
-            "controller.max_angular_accel_rad_s2",
-            k.max_angular_accel_rad_s2,
-            0.01,
-            50.0,
-        )?;
-        check_range(
-            "controller.position_gain_per_s",
-            k.position_gain_per_s,
-            0.01,
-            100.0,
-        )?;
-        check_range(
-            "controller.orientation_gain_per_s",
-            k.orientation_gain_per_s,
-            0.01,
-            100.0,
-        )?;
-        check_range(
-            "controller.plan_timeout_periods",
-            k.plan_timeout_periods,
-            1.0,
-            100.0,
-        )?;
-        check_range("controller.max_views", k.max_views as f64, 1.0, 10_000.0)?;
         for axis in 0..3 {
             if !(k.workspace_min_m[axis].is_finite()
                 && k.workspace_max_m[axis].is_finite()
@@ -803,48 +426,6 @@ impl Config {
                 ));
             }
         }
-        check_range(
-            "controller.sched_fifo_priority",
-            k.sched_fifo_priority as f64,
-            0.0,
-            99.0,
-        )?;
-        check_range("controller.cpu", k.cpu as f64, -1.0, 1023.0)?;
-        let p = &self.physics;
-        check_range("physics.finger_friction", p.finger_friction, 0.0, 10.0)?;
-        check_range("physics.object_friction", p.object_friction, 0.0, 10.0)?;
-        check_range("physics.finger_force_n", p.finger_force_n, 0.1, 1000.0)?;
-        check_range("physics.mass_scale", p.mass_scale, 0.001, 1000.0)?;
-        check_range("physics.finger_mass_kg", p.finger_mass_kg, 0.001, 10.0)?;
-        check_range("physics.step_rate_hz", p.step_rate_hz, 60.0, 10_000.0)?;
-        check_range("physics.substeps", p.substeps as f64, 1.0, 16.0)?;
-        check_range(
-            "physics.inner_iterations",
-            p.inner_iterations as f64,
-            1.0,
-            16.0,
-        )?;
-        check_range("physics.length_unit_m", p.length_unit_m, 0.001, 10.0)?;
-        check_range(
-            "physics.contact_frequency_hz",
-            p.contact_frequency_hz,
-            1.0,
-            10_000.0,
-        )?;
-        check_range("physics.closing_speed_m_s", p.closing_speed_m_s, 0.001, 1.0)?;
-        check_range(
-            "physics.contact_tolerance_m",
-            p.contact_tolerance_m,
-            0.0,
-            0.01,
-        )?;
-        // The target can rise at most as far as the hand lifts it.
-        check_range(
-            "physics.success_rise_m",
-            p.success_rise_m,
-            0.001,
-            pcag_core::hand::LIFT_M,
-        )?;
         Ok(())
     }
 
@@ -862,15 +443,35 @@ impl Config {
             };
             for (key, v) in keys {
                 let full = format!("{section}.{key}");
-                let doc = KEY_DOCS
-                    .iter()
+                let doc = Self::key_docs()
+                    .into_iter()
                     .find(|(k, _)| *k == full)
-                    .map(|(_, d)| *d)
-                    .unwrap_or("");
+                    .map_or(String::new(), |(_, d)| d);
                 out.push_str(&format!("# {doc}\n{key} = {v}\n"));
             }
         }
         out
+    }
+
+    /// Every declared `section.key` with its documentation.
+    pub fn key_docs() -> Vec<(String, String)> {
+        let sections: [(&str, &[(&str, &str)]); 8] = [
+            (ClockConfig::SECTION, ClockConfig::KEYS),
+            (CameraConfig::SECTION, CameraConfig::KEYS),
+            (SimConfig::SECTION, SimConfig::KEYS),
+            (IntegratorConfig::SECTION, IntegratorConfig::KEYS),
+            (PlannerConfig::SECTION, PlannerConfig::KEYS),
+            (GrasperConfig::SECTION, GrasperConfig::KEYS),
+            (ControllerConfig::SECTION, ControllerConfig::KEYS),
+            (PhysicsConfig::SECTION, PhysicsConfig::KEYS),
+        ];
+        sections
+            .iter()
+            .flat_map(|(section, keys)| {
+                keys.iter()
+                    .map(move |(k, d)| (format!("{section}.{k}"), d.trim().to_string()))
+            })
+            .collect()
     }
 
     /// Every `section.key` of the configuration, from the serialised form.
@@ -910,13 +511,14 @@ mod tests {
         let c = Config::default();
         c.validate().unwrap();
         let keys = c.keys();
+        let docs = Config::key_docs();
         for k in &keys {
             assert!(
-                KEY_DOCS.iter().any(|(d, _)| d == k),
+                docs.iter().any(|(d, text)| d == k && !text.is_empty()),
                 "key {k} has no documentation"
             );
         }
-        for (d, _) in KEY_DOCS {
+        for (d, _) in &docs {
             assert!(
                 keys.iter().any(|k| k == d),
                 "documented key {d} does not exist"

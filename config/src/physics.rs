@@ -33,67 +33,55 @@ pub enum FrictionCombine {
     Max,
 }
 
-/// `[physics]`: grasp physics settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PhysicsConfig {
-    /// The preset the other keys start from.
-    pub preset: PhysicsPreset,
-    /// How the object's and the finger's friction combine.
-    pub friction_combine: FrictionCombine,
-    /// Friction coefficient of the finger pads.
-    pub finger_friction: f64,
-    /// When true, every object gets `object_friction` instead of its own.
-    pub override_object_friction: bool,
-    /// Object friction used when `override_object_friction` is set.
-    pub object_friction: f64,
-    /// Squeezing force per finger, N.
-    pub finger_force_n: f64,
-    /// Factor on every object's mass (from its density or its URDF).
-    pub mass_scale: f64,
-    /// Mass of one finger, kg.
-    pub finger_mass_kg: f64,
-    /// Physics steps per second, Hz.
-    pub step_rate_hz: f64,
-    /// Solver substeps per step (rapier's `num_solver_iterations`).
-    pub substeps: u32,
-    /// Inner solver iterations per substep (rapier's `num_internal_pgs_iterations`).
-    pub inner_iterations: u32,
-    /// rapier's `length_unit`, m (sets the allowed penetration and prediction distance).
-    pub length_unit_m: f64,
-    /// Natural frequency of contact softness, Hz (rapier's default 30 lets fingers sink 7 mm).
-    pub contact_frequency_hz: f64,
-    /// rapier's contact recycling (on, it froze finger–cylinder contacts).
-    pub contact_recycling: bool,
-    /// Closing speed of each finger, m/s.
-    pub closing_speed_m_s: f64,
-    /// A contact closer than this counts as touching, m (resting contacts report ≈ 0.4 mm).
-    pub contact_tolerance_m: f64,
-    /// The target must have risen at least this much, still held by both fingers, for success, m.
-    pub success_rise_m: f64,
+config_section! {
+    /// `[physics]`: grasp physics settings.
+    PhysicsConfig "physics" (p) {
+        /// "pcag" (objects' own friction, pads 1.0, 20 N) or "paper" (objects 0.2, fingers 0.5, 10
+        /// N); keys given explicitly override it
+        preset: PhysicsPreset = PhysicsPreset::Pcag;
+        /// how object and finger friction combine: "multiply" (PyBullet), "average" (rapier's
+        /// default), "min", "max"
+        friction_combine: FrictionCombine = FrictionCombine::Multiply;
+        /// friction coefficient of the finger pads (paper: 0.5)
+        finger_friction: f64 = 1.0, [0.0, 10.0];
+        /// give every object `object_friction` instead of its own (paper: true)
+        override_object_friction: bool = false;
+        /// object friction when overridden (paper: 0.2)
+        object_friction: f64 = 0.5, [0.0, 10.0];
+        /// squeezing force per finger [N] (paper: 10)
+        finger_force_n: f64 = 20.0, [0.1, 1000.0];
+        /// factor on every object's mass (from its density or URDF)
+        mass_scale: f64 = 1.0, [0.001, 1000.0];
+        /// mass of one finger [kg]
+        finger_mass_kg: f64 = 0.05, [0.001, 10.0];
+        /// physics steps per second [Hz] (PyBullet: 240)
+        step_rate_hz: f64 = 240.0, [60.0, 10_000.0];
+        /// solver substeps per step, 1..=16
+        substeps: u32 = 4, [1.0, 16.0];
+        /// solver iterations per substep, 1..=16 (1 lets cylinders squeeze out)
+        inner_iterations: u32 = 4, [1.0, 16.0];
+        /// rapier's length unit [m]: scales allowed penetration and prediction distance
+        length_unit_m: f64 = 0.1, [0.001, 10.0];
+        /// natural frequency of contact softness [Hz] (rapier's 30 lets fingers sink 7 mm)
+        contact_frequency_hz: f64 = 300.0, [1.0, 10_000.0];
+        /// rapier's contact recycling (froze finger–cylinder contacts: off)
+        contact_recycling: bool = false;
+        /// closing speed of each finger [m/s]
+        closing_speed_m_s: f64 = 0.1, [0.001, 1.0];
+        /// a contact closer than this counts as touching [m]
+        contact_tolerance_m: f64 = 0.001, [0.0, 0.01];
+        /// success: the target rose at least this much and both fingers still hold it [m]
+        success_rise_m: f64 = 0.08, [0.001, pcag_core::hand::LIFT_M];
+    }
 }
 
 impl PhysicsConfig {
     /// The values of a preset.
     pub fn preset(preset: PhysicsPreset) -> Self {
+        // The declared defaults are preset "pcag"'s values.
         let ours = Self {
             preset,
-            friction_combine: FrictionCombine::Multiply,
-            finger_friction: 1.0,
-            override_object_friction: false,
-            object_friction: 0.5,
-            finger_force_n: 20.0,
-            mass_scale: 1.0,
-            finger_mass_kg: 0.05,
-            step_rate_hz: 240.0,
-            substeps: 4,
-            inner_iterations: 4,
-            length_unit_m: 0.1,
-            contact_frequency_hz: 300.0,
-            contact_recycling: false,
-            closing_speed_m_s: 0.1,
-            contact_tolerance_m: 0.001,
-            success_rise_m: 0.08,
+            ..Self::default()
         };
         match preset {
             PhysicsPreset::Pcag => ours,
@@ -151,12 +139,6 @@ impl PhysicsConfig {
             self.contact_frequency_hz,
             if self.contact_recycling { "on" } else { "off" },
         )
-    }
-}
-
-impl Default for PhysicsConfig {
-    fn default() -> Self {
-        Self::preset(PhysicsPreset::Pcag)
     }
 }
 

@@ -2,9 +2,9 @@
 //! mesh), with scale, mass and friction from a `model.urdf` beside the mesh when there is one.
 //!
 //! A mesh folder holds `collision_vhacd.obj` (or the mesh the URDF's `<collision>` names) and
-//! optionally `model.urdf`. The URDF is read for three values only (collision mesh scale,
-//! `<mass value>`, `<lateral_friction value>`); a missing or unreadable value falls back to
-//! scale 1 and the caller's density and friction.
+//! optionally `model.urdf`. The URDF (parsed as XML) is read for three values only (collision
+//! mesh scale, `<mass value>`, `<lateral_friction value>`); a missing value falls back to
+//! scale 1 and the caller's density and friction, a file that is not XML is an error.
 
 use crate::convex::{ConvexPart, HullError};
 use nalgebra::{Point3, Vector3};
@@ -35,16 +35,6 @@ impl From<HullError> for MeshError {
     }
 }
 
-/// The value of attribute `name` in the first element `tag` of `text` (crude but enough for
-/// the few URDF values read here).
-fn attribute<'a>(text: &'a str, tag: &str, name: &str) -> Option<&'a str> {
-    let start = text.find(&format!("<{tag}"))?;
-    let element = &text[start..start + text[start..].find('>')?];
-    let key = format!("{name}=\"");
-    let at = element.find(&key)? + key.len();
-    Some(&element[at..at + element[at..].find('"')?])
-}
-
 /// What a URDF says: the collision mesh (file name, scale), mass, lateral friction.
 #[derive(Debug, Default)]
 struct UrdfValues {
@@ -53,11 +43,25 @@ struct UrdfValues {
     friction: Option<f64>,
 }
 
-fn read_urdf(text: &str) -> UrdfValues {
-    let collision = text.find("<collision").map(|i| &text[i..]);
-    let mesh = collision.and_then(|c| {
-        let file = attribute(c, "mesh", "filename")?.to_string();
-        let scale = attribute(c, "mesh", "scale")
+/// Reads the three values pcag uses from a URDF: `<collision>`'s `<mesh filename scale>`,
+/// `<inertial>`'s `<mass value>` and `<contact>`'s `<lateral_friction value>` (the first of
+/// each). A value left out is `None`; text that is not XML is an error.
+fn read_urdf(text: &str) -> Result<UrdfValues, String> {
+    let doc = roxmltree::Document::parse(text).map_err(|e| e.to_string())?;
+    let first = |parent: &str, tag: &str| {
+        doc.descendants()
+            .filter(|n| n.has_tag_name(parent))
+            .find_map(|p| p.descendants().find(|n| n.has_tag_name(tag)))
+    };
+    let number = |parent: &str, tag: &str| {
+        first(parent, tag)
+            .and_then(|n| n.attribute("value"))
+            .and_then(|v| v.trim().parse().ok())
+    };
+    let mesh = first("collision", "mesh").and_then(|m| {
+        let file = m.attribute("filename")?.to_string();
+        let scale = m
+            .attribute("scale")
             .map(|s| {
                 let v: Vec<f64> = s
                     .split_whitespace()
@@ -72,22 +76,26 @@ fn read_urdf(text: &str) -> UrdfValues {
             .unwrap_or_else(|| Vector3::repeat(1.0));
         Some((file, scale))
     });
-    let number = |tag: &str| attribute(text, tag, "value").and_then(|v| v.trim().parse().ok());
-    UrdfValues {
+    Ok(UrdfValues {
         mesh,
-        mass: number("mass"),
-        friction: number("lateral_friction"),
-    }
+        mass: number("inertial", "mass"),
+        friction: number("contact", "lateral_friction"),
+    })
 }
 
 /// Loads the mesh object in `dir`.
 pub fn load_mesh_folder(dir: &Path) -> Result<MeshObject, MeshError> {
-    let urdf = std::fs::read_to_string(dir.join("model.urdf")).ok();
+    let urdf_path = dir.join("model.urdf");
+    let values = match std::fs::read_to_string(&urdf_path) {
+        Ok(text) => read_urdf(&text)
+            .map_err(|e| MeshError(format!("{}: not a readable URDF: {e}", urdf_path.display())))?,
+        Err(_) => UrdfValues::default(),
+    };
     let UrdfValues {
         mesh,
         mass,
         friction,
-    } = urdf.as_deref().map(read_urdf).unwrap_or_default();
+    } = values;
     let (file, scale) =
         mesh.unwrap_or_else(|| ("collision_vhacd.obj".into(), Vector3::repeat(1.0)));
     let path = dir.join(file);
@@ -156,12 +164,19 @@ mod tests {
             <visual><geometry><mesh filename="v.obj" scale="2 2 2"/></geometry></visual>
             <collision><geometry><mesh filename="c.obj" scale="0.7 0.7 0.8"/></geometry></collision>
             </link></robot>"#;
-        let values = read_urdf(text);
+        let values = read_urdf(text).unwrap();
         let (file, scale) = values.mesh.unwrap();
         assert_eq!(file, "c.obj");
         assert_eq!(scale, Vector3::new(0.7, 0.7, 0.8));
         assert_eq!(values.mass, Some(0.404));
         assert_eq!(values.friction, Some(0.5));
+        // The YCB files' declaration says version 0.0; they are read all the same.
+        let declared = format!("<?xml version=\"0.0\" ?>\n{text}");
+        assert_eq!(read_urdf(&declared).unwrap().mass, Some(0.404));
+        // A file that is not XML is an error, not silently the defaults.
+        assert!(read_urdf("<robot><link></robot>").is_err());
+        let left_out = read_urdf("<robot/>").unwrap();
+        assert!(left_out.mesh.is_none() && left_out.mass.is_none());
     }
 
     #[test]
