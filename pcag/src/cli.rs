@@ -145,6 +145,17 @@ pub enum Command {
         /// The run folder (holds result.json or result-<seed>.json, hist/, latency.json).
         run_dir: PathBuf,
     },
+    /// Run a matrix of setups × policies × physics presets over seeds, several pipelines at
+    /// once, resumable (run the same command again to continue); writes bench.md, bench.json and
+    /// plots. `pcag bench merge` combines the folders of `--shard i/n` runs.
+    #[command(args_conflicts_with_subcommands = true)]
+    Bench {
+        /// `merge` or `report`; without one, run the bench.
+        #[command(subcommand)]
+        action: Option<BenchCommand>,
+        #[command(flatten)]
+        args: BenchArgs,
+    },
     /// Print the default configuration (TOML, every key documented).
     Config,
     /// Remove the shared memory of a run whose processes all died (for example after SIGKILL of
@@ -170,6 +181,66 @@ pub enum Command {
     Grasper(StageArgs),
     /// Run the velocity controller.
     Controller(StageArgs),
+}
+
+/// Options of `pcag bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Setups, comma separated.
+    #[arg(long, default_value = "clutter")]
+    pub setups: String,
+    /// Planner policies, comma separated; the first is the reference of the paired tests.
+    #[arg(
+        long,
+        default_value = "average-entropy,summed-entropy,rear-side,top-view,circular,initial-view"
+    )]
+    pub policies: String,
+    /// Physics presets, comma separated (pcag, paper).
+    #[arg(long, default_value = "pcag")]
+    pub presets: String,
+    /// Seeds of every cell: a list or range as for `episodes`.
+    #[arg(long, default_value = "0..100")]
+    pub seeds: String,
+    /// Pipelines at once (default: the number of cores).
+    #[arg(long)]
+    pub parallel: Option<usize>,
+    /// Seeds per job (one `pcag episodes` process): the unit of parallelism and sharding.
+    #[arg(long, default_value_t = 10)]
+    pub chunk: usize,
+    /// Run only share i of n of the jobs (0-based), for example on one node of a job array.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Single setup: a folder of mesh folders (sets `[sim] single_mesh_dir`).
+    #[arg(long)]
+    pub objects: Option<PathBuf>,
+    /// Configuration file the cells start from (their policy and preset replace its own).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Bench folder (run the same command again to continue an interrupted bench).
+    #[arg(long, default_value = "runs/bench")]
+    pub out: PathBuf,
+    /// Progress display (as for `episodes`).
+    #[arg(long, value_enum, default_value_t = ProgressArg::Auto)]
+    pub progress: ProgressArg,
+}
+
+/// `pcag bench` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Combine the folders of sharded runs into one bench folder and write its report.
+    Merge {
+        /// The shard folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// The merged folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write the report of a bench folder again.
+    Report {
+        /// The bench folder.
+        dir: PathBuf,
+    },
 }
 
 /// `pcag map` subcommands.
@@ -286,6 +357,88 @@ fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<Episod
     })
 }
 
+fn split_list(text: &str) -> Vec<String> {
+    text.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .collect()
+}
+
+fn run_bench(args: BenchArgs) -> Result<i32, String> {
+    use crate::bench::matrix::{Matrix, Shard};
+    let mut config = load_config(&args.config)?;
+    if let Some(dir) = &args.objects {
+        let dir = dir
+            .canonicalize()
+            .map_err(|e| format!("--objects {}: {e}", dir.display()))?;
+        sim::mesh::mesh_folders(&dir).map_err(|e| format!("--objects: {}", e.0))?;
+        config.sim.single_mesh_dir = dir.display().to_string();
+    }
+    config.validate().map_err(|e| e.to_string())?;
+    let matrix = Matrix {
+        setups: split_list(&args.setups),
+        policies: split_list(&args.policies),
+        presets: split_list(&args.presets),
+        seeds: parse_seeds(&args.seeds)?,
+        chunk: args.chunk.max(1),
+    };
+    matrix.jobs()?; // every name is known before anything starts
+    let parallel = args
+        .parallel
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let plan = crate::bench::runner::BenchPlan {
+        matrix,
+        config,
+        out: args.out.clone(),
+        parallel,
+        shard: args.shard.as_deref().map_or(Ok(Shard::ALL), Shard::parse)?,
+        progress: args.progress.mode(),
+    };
+    let run = crate::bench::runner::run_bench(&plan)?;
+    let per_hour = if run.wall_time_s > 0.0 {
+        run.episodes_run as f64 * 3600.0 / run.wall_time_s
+    } else {
+        0.0
+    };
+    crate::report::write_json(
+        &args.out.join("bench-run.json"),
+        &serde_json::json!({
+            "episodes_run": run.episodes_run,
+            "episodes_skipped": run.episodes_skipped,
+            "wall_time_s": run.wall_time_s,
+            "parallel": parallel,
+            "episodes_per_hour": per_hour,
+            "shard": args.shard,
+            "failures": run.failures,
+            "interrupted": run.interrupted,
+        }),
+    )?;
+    let quiet = plan.progress == ProgressMode::Quiet;
+    if !quiet {
+        println!(
+            "{} episodes run ({} done before) in {:.0} s: {per_hour:.0} episodes per hour",
+            run.episodes_run, run.episodes_skipped, run.wall_time_s
+        );
+    }
+    if run.interrupted {
+        eprintln!("pcag: bench interrupted; run the same command to continue");
+        return Ok(130);
+    }
+    match crate::bench::write_bench_report(&args.out) {
+        Ok(path) if !quiet => println!("wrote {}", path.display()),
+        Ok(_) => {}
+        Err(e) => eprintln!("pcag: bench report: {e}"),
+    }
+    if !run.failures.is_empty() {
+        for f in &run.failures {
+            eprintln!("pcag: {f}");
+        }
+        return Ok(1);
+    }
+    Ok(0)
+}
+
 /// Runs a parsed command line; returns the exit code.
 pub fn run(cli: Cli) -> Result<i32, String> {
     match cli.command {
@@ -294,6 +447,19 @@ pub fn run(cli: Cli) -> Result<i32, String> {
             println!("wrote {}", path.display());
             Ok(0)
         }
+        Command::Bench { action, args } => match action {
+            Some(BenchCommand::Merge { shards, out }) => {
+                let path = crate::bench::merge(&shards, &out)?;
+                println!("wrote {}", path.display());
+                Ok(0)
+            }
+            Some(BenchCommand::Report { dir }) => {
+                let path = crate::bench::write_bench_report(&dir)?;
+                println!("wrote {}", path.display());
+                Ok(0)
+            }
+            None => run_bench(args),
+        },
         Command::Config => {
             print!("{}", Config::default().documented_toml());
             Ok(0)

@@ -1,8 +1,10 @@
 //! The pcag command line as a library: argument parsing ([`cli`]), starting and supervising
 //! the stage processes ([`supervisor`]), driving episodes and watching their progress
 //! ([`episodes`], [`progress`]), the run folder's documents ([`report`], [`trace`]), and the
-//! run's report with its plots ([`run_report`], [`plots`], [`stats`]).
+//! run's report with its plots ([`run_report`], [`plots`], [`stats`]), and the benchmark of
+//! policies over many episodes ([`bench`]).
 
+pub mod bench;
 pub mod cli;
 pub mod episodes;
 pub mod map_export;

@@ -677,3 +677,69 @@ pub fn outcome_rates(title: &str, rates: &[Rate], path: &Path) -> Result<(), Str
     }
     root.present().map_err(plot_err)
 }
+
+/// One column of points per group (a strip plot: every value, spread sideways by a fixed
+/// pattern so that equal values stay visible), with the group's mean as a bar.
+pub fn distributions(
+    title: &str,
+    y_desc: &str,
+    groups: &[(String, Vec<f64>)],
+    path: &Path,
+) -> Result<(), String> {
+    let root = canvas(path);
+    root.fill(&WHITE).map_err(plot_err)?;
+    let n = groups.len().max(1) as f64;
+    let top = groups
+        .iter()
+        .flat_map(|(_, v)| v.iter().copied())
+        .fold(0.0f64, f64::max)
+        .max(1e-3)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n, 0.0..top)
+        .map_err(plot_err)?;
+    let labels: Vec<String> = groups
+        .iter()
+        .map(|(l, v)| format!("{l} (n={})", v.len()))
+        .collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(groups.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.01 {
+                labels.get(i).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .draw()
+        .map_err(plot_err)?;
+    for (i, (_, values)) in groups.iter().enumerate() {
+        let colour = PALETTE[i % PALETTE.len()];
+        let x0 = i as f64 + 0.5;
+        chart
+            .draw_series(values.iter().enumerate().map(|(k, v)| {
+                // Golden-ratio spread in [-0.3, 0.3]: deterministic and even.
+                let dx = ((k as f64 * 0.618_034) % 1.0 - 0.5) * 0.6;
+                Circle::new((x0 + dx, *v), 3, colour.mix(0.6).filled())
+            }))
+            .map_err(plot_err)?;
+        if let Some((mean, _)) = crate::stats::mean_std(values) {
+            chart
+                .draw_series([PathElement::new(
+                    vec![(x0 - 0.35, mean), (x0 + 0.35, mean)],
+                    BLACK.stroke_width(3),
+                )])
+                .map_err(plot_err)?;
+        }
+    }
+    root.present().map_err(plot_err)
+}
