@@ -207,10 +207,18 @@ pub fn run_bench(plan: &BenchPlan) -> Result<BenchRun, String> {
         let cell_dir = cells_dir.join(job.cell.name());
         std::fs::create_dir_all(&cell_dir).map_err(|e| format!("{}: {e}", cell_dir.display()))?;
         let config_path = cell_dir.join("config.toml");
-        if !config_path.exists() {
-            let text = cell_config(&plan.config, &job.cell).documented_toml();
-            std::fs::write(&config_path, text)
-                .map_err(|e| format!("{}: {e}", config_path.display()))?;
+        let text = cell_config(&plan.config, &job.cell).documented_toml();
+        match std::fs::read_to_string(&config_path) {
+            Ok(existing) if existing != text => {
+                return Err(format!(
+                    "{} was run with another configuration; use a new --out or the same \
+                     --config",
+                    config_path.display()
+                ))
+            }
+            Ok(_) => {}
+            Err(_) => std::fs::write(&config_path, text)
+                .map_err(|e| format!("{}: {e}", config_path.display()))?,
         }
         let done = done_seeds(&cell_dir);
         let missing: Vec<u64> = job

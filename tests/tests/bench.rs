@@ -1,0 +1,150 @@
+//! `pcag bench`: a sharded bench merged gives the same Table II as the bench run in one go,
+//! and an interrupted or extended bench runs only the episodes it lacks.
+
+use pcag_tests::{pcag_binary, small_config};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+fn bench(args: &[&str], out: &Path, config: &Path) -> Value {
+    let status = Command::new(pcag_binary())
+        .arg("bench")
+        .args(args)
+        .arg("--config")
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .args(["--progress", "quiet"])
+        .status()
+        .expect("running pcag bench");
+    assert!(status.success(), "pcag bench {args:?}: {status}");
+    read(&out.join("bench-run.json"))
+}
+
+fn read(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+#[test]
+fn a_sharded_bench_merged_gives_the_tables_of_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("config.toml");
+    // Grasping on, so that the tables hold real outcomes, search times and distances.
+    std::fs::write(&config, "[controller]\nmax_views = 40\n").unwrap();
+    let matrix = [
+        "--setups",
+        "clutter",
+        "--policies",
+        "average-entropy,top-view",
+        "--seeds",
+        "0..2",
+        "--chunk",
+        "1",
+        "--parallel",
+        "2",
+    ];
+    let whole = dir.path().join("whole");
+    let run = bench(&matrix, &whole, &config);
+    assert_eq!(run["episodes_run"], 4, "{run}");
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let out = dir.path().join(format!("shard{i}"));
+        let mut args = matrix.to_vec();
+        let shard = format!("{i}/2");
+        args.extend(["--shard", &shard]);
+        let run = bench(&args, &out, &config);
+        assert_eq!(run["episodes_run"], 2, "each shard runs its half: {run}");
+        shards.push(out);
+    }
+    let merged = dir.path().join("merged");
+    let status = Command::new(pcag_binary())
+        .args(["bench", "merge"])
+        .args(&shards)
+        .arg("--out")
+        .arg(&merged)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (a, b) = (
+        read(&whole.join("bench.json")),
+        read(&merged.join("bench.json")),
+    );
+    let table = &a["table2"][0];
+    assert_eq!(table["rows"].as_array().unwrap().len(), 2, "{table}");
+    assert_eq!(table["rows"][0]["n"], 2);
+    assert_eq!(table["rows"][1]["paired"]["common"], 2);
+    assert_eq!(a["table2"], b["table2"], "Table II of the merged shards");
+    assert_eq!(a["matrix"], b["matrix"]);
+    let report = std::fs::read_to_string(merged.join("bench.md")).unwrap();
+    assert!(report.contains("McNemar p"), "{report}");
+    for png in [
+        "success-clutter-pcag.png",
+        "search-time-clutter-pcag.png",
+        "distance-clutter-pcag.png",
+    ] {
+        let bytes = std::fs::read(merged.join(png)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{png}");
+    }
+}
+
+#[test]
+fn a_bench_run_again_runs_only_the_episodes_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("config.toml");
+    std::fs::write(&config, small_config(3, "")).unwrap();
+    let out = dir.path().join("bench");
+    let first = [
+        "--seeds",
+        "0..2",
+        "--policies",
+        "average-entropy,initial-view",
+    ];
+    let run = bench(&first, &out, &config);
+    assert_eq!(
+        (
+            run["episodes_run"].as_u64(),
+            run["episodes_skipped"].as_u64()
+        ),
+        (Some(4), Some(0))
+    );
+    let result = out.join("cells/clutter-average-entropy-pcag/seeds-0-1/result-0.json");
+    let before = std::fs::metadata(&result).unwrap().modified().unwrap();
+    let extended = [
+        "--seeds",
+        "0..3",
+        "--policies",
+        "average-entropy,initial-view",
+    ];
+    let run = bench(&extended, &out, &config);
+    assert_eq!(
+        (
+            run["episodes_run"].as_u64(),
+            run["episodes_skipped"].as_u64()
+        ),
+        (Some(2), Some(4)),
+        "only seed 2 of both cells runs: {run}"
+    );
+    assert_eq!(
+        std::fs::metadata(&result).unwrap().modified().unwrap(),
+        before,
+        "a finished episode is not run again"
+    );
+    let tables = read(&out.join("bench.json"));
+    assert_eq!(tables["table2"][0]["rows"][0]["n"], 3);
+    // The matrix of a folder cannot change under it.
+    let status = Command::new(pcag_binary())
+        .args([
+            "bench",
+            "--policies",
+            "top-view",
+            "--progress",
+            "quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!status.status.success());
+    assert!(String::from_utf8_lossy(&status.stderr).contains("another bench"));
+}
