@@ -210,8 +210,9 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 latency.record_since(PUBLISH, start);
             }
         }
-        // On request: the map as it is (an episode must have started).
-        if requested && check.episode() != 0 {
+        // On request: the map as it is, once it holds a frame of the current episode (an empty
+        // map would give plans of no frame, which lockstep could not order).
+        if requested && check.episode() != 0 && progress.last_frame_seq > 0 {
             let t = progress.last_time_ns;
             publish(
                 &maps,

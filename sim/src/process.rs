@@ -146,8 +146,11 @@ struct Observed {
     close_request: Option<f64>,
     /// World time and camera path when the controller stopped exploring.
     decision: Option<(u64, f64)>,
-    /// Lockstep: the policy frame whose plans are awaited; `POLICY_SEQ_ANY` in real time.
-    awaiting: u64,
+    /// Real time: plans are recorded as they arrive (lockstep: once waited for).
+    release_on_arrival: bool,
+    /// Lockstep: the policy frames sent in this episode; only their plans are recorded (a map
+    /// published on a restarted consumer's request can hold any frame).
+    policy_frames: Vec<u64>,
     /// View plans received but not yet released: (frame, box entropy, chosen, planner's and
     /// integrator's counters).
     unreleased_views: Vec<(u64, f64, u32, Rejections, Rejections)>,
@@ -165,8 +168,9 @@ impl Observed {
     /// waited for), so that what the result reports of them never depends on which later plans
     /// happened to arrive before the episode ended.
     fn release(&mut self, seq: u64) {
+        let recorded = |s: u64| self.release_on_arrival || self.policy_frames.contains(&s);
         for &(s, entropy, chosen, planner, integrator) in &self.unreleased_views {
-            if s > seq {
+            if s > seq || !recorded(s) {
                 continue;
             }
             if self.newest_recorded_plan.is_none_or(|r| s > r) {
@@ -180,7 +184,7 @@ impl Observed {
         if let Some(g) = self
             .unreleased_grasps
             .iter()
-            .filter(|g| g.0 <= seq)
+            .filter(|g| g.0 <= seq && recorded(g.0))
             .max_by_key(|g| g.0)
         {
             self.grasper_rejections = g.1;
@@ -208,7 +212,7 @@ impl Observed {
                 self.unreleased_grasps.push((g.map_frame_seq, g.rejections));
             }
         }
-        if self.awaiting == POLICY_SEQ_ANY {
+        if self.release_on_arrival {
             self.release(POLICY_SEQ_ANY);
         }
         while let Some(g) = ports.grippers.receive()? {
@@ -264,7 +268,7 @@ fn run_episode(
     })?;
 
     let mut obs = Observed {
-        awaiting: if lockstep { 0 } else { POLICY_SEQ_ANY },
+        release_on_arrival: !lockstep,
         gripper_opening: pcag_core::hand::MAX_OPENING,
         ..Observed::default()
     };
@@ -318,6 +322,7 @@ fn run_episode(
             if policy_clock.is_policy_frame(t) {
                 pending_policy = Some((frame_seq, t + budget_ns));
                 timing_policy = Some((frame_seq, monotonic_ns()));
+                obs.policy_frames.push(frame_seq);
             }
             let every = cfg.sim.inject_bad_frame_every as u64;
             if every > 0 && good_frames.is_multiple_of(every) {
