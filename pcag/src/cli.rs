@@ -25,6 +25,8 @@ pub enum SetupArg {
     Clutter,
     /// One object.
     Single,
+    /// A short target among taller neighbours, seen only through two openings.
+    Occluded,
 }
 
 impl From<SetupArg> for Setup {
@@ -32,6 +34,7 @@ impl From<SetupArg> for Setup {
         match s {
             SetupArg::Clutter => Setup::Clutter,
             SetupArg::Single => Setup::Single,
+            SetupArg::Occluded => Setup::Occluded,
         }
     }
 }

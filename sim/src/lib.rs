@@ -2,6 +2,7 @@
 //!
 //! - [`scene`]: the clutter setup generated from a seed (upright boxes and cylinders on a
 //!   table, resampled on collision; the target is the visible object with the fewest pixels).
+//! - [`occluded`]: the occluded setup (a short target ringed by taller neighbours, two openings).
 //! - [`convex`]: convex parts, the geometry of meshes and built-in objects.
 //! - [`procedural`]: the built-in household objects (bottle, can, mug, bowl, banana).
 //! - [`mesh`]: OBJ mesh folders (one convex hull per part) with their URDF values.
@@ -18,6 +19,7 @@ pub mod convex;
 pub mod execution;
 pub mod mesh;
 pub mod noise;
+pub mod occluded;
 pub mod physics;
 pub mod procedural;
 pub mod process;

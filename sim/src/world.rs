@@ -95,16 +95,22 @@ impl World {
                         .map_err(|e| WorldError(format!("seed {seed}: {e}")))?,
                 ]
             }
+            Setup::Occluded => crate::occluded::occluded_objects(&mut rng),
         };
         let mut objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
         crate::physics::settle(&mut objects, &config.physics);
         let camera_pose = start_pose(&mut rng, config.sim.start_perturbation_m);
         let pixels = visible_pixels(&camera, &objects, &camera_pose);
-        let scene = Scene::choose_target(objects, &pixels).ok_or_else(|| {
-            WorldError(format!(
-                "seed {seed}: no object is visible from the start view"
-            ))
-        })?;
+        let scene = if setup == Setup::Occluded {
+            // The short object in the middle, whether or not the start view sees it.
+            Scene { objects, target: 0 }
+        } else {
+            Scene::choose_target(objects, &pixels).ok_or_else(|| {
+                WorldError(format!(
+                    "seed {seed}: no object is visible from the start view"
+                ))
+            })?
+        };
         Ok(World {
             setup,
             seed,

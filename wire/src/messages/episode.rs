@@ -9,6 +9,9 @@ wire_enum! {
         Clutter = 0 => "clutter",
         /// One object.
         Single = 1 => "single",
+        /// A short target packed among taller neighbours, visible only through two openings
+        /// (see the sim's `occluded` module).
+        Occluded = 2 => "occluded",
     }
 }
 
