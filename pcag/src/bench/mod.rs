@@ -48,6 +48,10 @@ fn table2_markdown(md: &mut String, t: &OutcomeTable) {
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
     for r in &t.rows {
+        if r.n == 0 {
+            let _ = writeln!(md, "| {} | 0 | not run yet | | | | | | | |", r.policy);
+            continue;
+        }
         let (versus, p) = match &r.paired {
             Some(p) => (
                 format!("{} / {} of {}", p.reference_only, p.this_only, p.common),
