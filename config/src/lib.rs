@@ -248,6 +248,17 @@ config_section! {
     }
 }
 
+config_section! {
+    /// `[supervisor]`: how the launcher restarts stage processes that die.
+    SupervisorConfig "supervisor" (v) {
+        /// restarts of one stage allowed within `restart_interval_s`; one more ends the run
+        /// with a report (systemd's StartLimitBurst)
+        restart_burst: u32 = 5, [1.0, 1000.0];
+        /// the window of `restart_burst` [s] (systemd's StartLimitIntervalSec)
+        restart_interval_s: f64 = 60.0, [1.0, 86_400.0];
+    }
+}
+
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -268,6 +279,8 @@ pub struct Config {
     pub controller: ControllerConfig,
     /// Grasp physics of the simulator.
     pub physics: PhysicsConfig,
+    /// Restarts of the stage processes.
+    pub supervisor: SupervisorConfig,
 }
 
 /// A configuration that cannot be used, naming the key.
@@ -361,6 +374,7 @@ impl Config {
         self.grasper.check_ranges()?;
         self.controller.check_ranges()?;
         self.physics.check_ranges()?;
+        self.supervisor.check_ranges()?;
         let c = &self.clock;
 
         let ratio = c.camera_rate_hz / c.policy_rate_hz;
@@ -455,7 +469,7 @@ impl Config {
 
     /// Every declared `section.key` with its documentation.
     pub fn key_docs() -> Vec<(String, String)> {
-        let sections: [(&str, &[(&str, &str)]); 8] = [
+        let sections: [(&str, &[(&str, &str)]); 9] = [
             (ClockConfig::SECTION, ClockConfig::KEYS),
             (CameraConfig::SECTION, CameraConfig::KEYS),
             (SimConfig::SECTION, SimConfig::KEYS),
@@ -464,6 +478,7 @@ impl Config {
             (GrasperConfig::SECTION, GrasperConfig::KEYS),
             (ControllerConfig::SECTION, ControllerConfig::KEYS),
             (PhysicsConfig::SECTION, PhysicsConfig::KEYS),
+            (SupervisorConfig::SECTION, SupervisorConfig::KEYS),
         ];
         sections
             .iter()

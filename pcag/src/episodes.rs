@@ -345,7 +345,7 @@ fn run_with_prefix(
         .map(|l| ws.attach_notification(*l).map_err(|e| format!("{e:?}")))
         .collect::<Result<Vec<_>, _>>()?;
 
-    let mut supervisor = Supervisor::start(config_path, prefix, out)?;
+    let mut supervisor = Supervisor::start(config_path, prefix, out, &plan.config.supervisor)?;
     wait_ready(&ports, &ws, &listeners, &mut supervisor, out)?;
     let progress = Progress::new(plan.progress, plan.seeds.len());
     let pids: Vec<String> = supervisor

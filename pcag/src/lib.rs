@@ -11,6 +11,7 @@ pub mod map_export;
 pub mod plots;
 pub mod progress;
 pub mod report;
+pub mod restart_budget;
 pub mod run_report;
 pub mod stats;
 pub mod supervisor;

@@ -1,12 +1,10 @@
 //! Starts the five stage processes, restarts one that dies, and stops them all.
 
+use crate::restart_budget::RestartBudget;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 use wire::services::Stage;
-
-/// Restarts allowed per stage in one run before the launcher gives up.
-pub const MAX_RESTARTS_PER_STAGE: u32 = 5;
 
 /// A restart the supervisor performed.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +34,7 @@ struct Slot {
     stage: Stage,
     child: Child,
     restarts: u32,
+    budget: RestartBudget,
 }
 
 /// The running stage processes of one run.
@@ -45,6 +44,8 @@ pub struct Supervisor {
     prefix: String,
     out_dir: PathBuf,
     slots: Vec<Slot>,
+    started: Instant,
+    interval: Duration,
 }
 
 /// Describes an exit status.
@@ -59,8 +60,15 @@ pub fn describe_exit(status: &ExitStatus) -> String {
 
 impl Supervisor {
     /// Starts every stage with the configuration file, the run's iceoryx2 prefix and the output
-    /// folder (histograms go to `out/hist`, stderr to `out/logs/<stage>.log`).
-    pub fn start(config_path: &Path, prefix: &str, out_dir: &Path) -> Result<Self, String> {
+    /// folder (histograms go to `out/hist`, stderr to `out/logs/<stage>.log`); each stage may be
+    /// restarted `restarts.restart_burst` times within any `restarts.restart_interval_s`.
+    pub fn start(
+        config_path: &Path,
+        prefix: &str,
+        out_dir: &Path,
+        restarts: &config::SupervisorConfig,
+    ) -> Result<Self, String> {
+        let interval = Duration::from_secs_f64(restarts.restart_interval_s);
         let exe =
             std::env::current_exe().map_err(|e| format!("finding the pcag executable: {e}"))?;
         std::fs::create_dir_all(out_dir.join("logs"))
@@ -71,6 +79,8 @@ impl Supervisor {
             prefix: prefix.to_string(),
             out_dir: out_dir.to_path_buf(),
             slots: Vec::new(),
+            started: Instant::now(),
+            interval,
         };
         for stage in Stage::ALL {
             let child = s.spawn(stage, 0)?;
@@ -78,6 +88,7 @@ impl Supervisor {
                 stage,
                 child,
                 restarts: 0,
+                budget: RestartBudget::new(restarts.restart_burst, interval),
             });
         }
         Ok(s)
@@ -121,18 +132,23 @@ impl Supervisor {
     }
 
     /// Restarts every stage whose process has exited; returns what it did. Errors when a stage
-    /// exceeded [`MAX_RESTARTS_PER_STAGE`].
+    /// has used up its restart budget (`[supervisor]`: restarts per window).
     pub fn poll(&mut self) -> Result<Vec<Restart>, String> {
         let mut done = Vec::new();
         for i in 0..self.slots.len() {
             let status = self.slots[i].child.try_wait().map_err(|e| e.to_string())?;
             let Some(status) = status else { continue };
             let stage = self.slots[i].stage;
-            if self.slots[i].restarts >= MAX_RESTARTS_PER_STAGE {
+            let now = self.started.elapsed();
+            if !self.slots[i].budget.allow(now) {
                 return Err(format!(
-                    "{} died {} times; giving up",
+                    "{} died again ({}) after {} restarts within {:?} ({} in the run); \
+                     giving up ([supervisor] restart_burst, restart_interval_s)",
                     stage.name(),
-                    MAX_RESTARTS_PER_STAGE + 1
+                    describe_exit(&status),
+                    self.slots[i].budget.in_window(),
+                    self.interval,
+                    self.slots[i].restarts
                 ));
             }
             let restarts = self.slots[i].restarts + 1;

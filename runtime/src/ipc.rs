@@ -468,8 +468,37 @@ pub fn finish_domain(prefix: &str) -> Result<(u64, u64, usize), IpcError> {
         // process uses the segment.
         unsafe { iceoryx2::testing::remove_global_mgmt_segment::<Svc>(&config) }
             .map_err(|e| err(format!("removing the node counter of prefix {prefix}"), e))?;
+        let orphans = remove_orphan_files(prefix);
+        return Ok((removed + orphans, failed, alive));
     }
     Ok((removed, failed, alive))
+}
+
+/// Removes the files of `prefix` that no node owns any more: a process killed while it was
+/// creating its node leaves node details that iceoryx2 does not list (the node has no
+/// monitoring token yet, so it is neither alive nor dead). Only call it when no node of the
+/// prefix is alive. Returns the files removed.
+fn remove_orphan_files(prefix: &str) -> u64 {
+    let root =
+        std::path::PathBuf::from(Config::default().global.root_path().as_string().to_string())
+            .join("nodes");
+    let mut removed = 0;
+    for path in leftover_files(prefix) {
+        let gone = if path.is_dir() {
+            std::fs::remove_dir_all(&path).is_ok()
+        } else {
+            std::fs::remove_file(&path).is_ok()
+        };
+        if gone {
+            removed += 1;
+            // A node's folder (under the iceoryx2 root) holds only its own files: remove it
+            // once empty.
+            if let Some(parent) = path.parent().filter(|p| p.starts_with(&root)) {
+                let _ = std::fs::remove_dir(parent);
+            }
+        }
+    }
+    removed
 }
 
 /// The wait set type of every process.

@@ -372,3 +372,71 @@ fn round_and_curved_ycb_objects_are_grasped_and_held() {
     }
     assert!(held >= 3, "{held}/4 held: {outcomes:?}");
 }
+
+/// The pids of the running stage processes of `stage` in the run with `prefix` (from /proc).
+fn stage_pids(stage: &str, prefix: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if args.get(1).is_some_and(|a| a == stage) && args.iter().any(|a| a == prefix) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+#[test]
+fn a_stage_that_keeps_dying_within_the_restart_window_ends_the_run() {
+    let config = small_config(
+        100,
+        "[supervisor]\nrestart_burst = 2\nrestart_interval_s = 600\n",
+    );
+    let mut run = Launch::start(&["demo", "--seed", "3", "--progress", "views"], &config);
+    assert!(run
+        .wait_for_line(EPISODE_TIMEOUT, |l| l.contains("views=  2"))
+        .is_some());
+    let mut killed = Vec::new();
+    for _ in 0..3 {
+        // Wait for a planner that was not killed yet (the restarted one), then kill it.
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        let pid = loop {
+            let fresh: Vec<i32> = stage_pids("planner", &run.prefix)
+                .into_iter()
+                .filter(|p| !killed.contains(p))
+                .collect();
+            if let Some(p) = fresh.first() {
+                break *p;
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no planner after {} kills",
+                killed.len()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        // SAFETY: kill with the pid of a process this test's launcher started.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+        killed.push(pid);
+    }
+    let status = run.finish(EPISODE_TIMEOUT);
+    assert!(
+        !status.success(),
+        "the third death within the window ends the run: {status}"
+    );
+    // The launcher stopped the stages and removed the run's shared memory on its way out.
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        runtime::ipc::leftover_files(&run.prefix).is_empty(),
+        "shared memory left: {:?}",
+        runtime::ipc::leftover_files(&run.prefix)
+    );
+}
