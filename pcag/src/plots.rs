@@ -670,7 +670,8 @@ pub fn outcome_rates(title: &str, rates: &[Rate], path: &Path) -> Result<(), Str
         chart
             .draw_series([Text::new(
                 format!("{:.0} % [{lo:.0}, {hi:.0}]", r.value * 100.0),
-                (x + 0.25, (hi + 3.0).min(97.0)),
+                // At the foot of the bar, clear of the interval's whiskers.
+                (x + 0.22, 3.0),
                 (FONT, 16),
             )])
             .map_err(plot_err)?;
