@@ -9,6 +9,7 @@
 
 use crate::report::Histograms;
 use crate::trace::EpisodeTrace;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -611,6 +612,44 @@ pub fn camera_path(trace: &EpisodeTrace, result: &Value, path: &Path) -> Result<
     root.present().map_err(plot_err)
 }
 
+type CategoryChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart of one category per unit of x (labelled in its middle) and y from 0 to `top`.
+fn category_chart<'a, 'b>(
+    root: &'a Area<'b>,
+    title: &str,
+    labels: &[String],
+    top: f64,
+    y_desc: &str,
+) -> Result<CategoryChart<'a, 'b>, String> {
+    let n = labels.len().max(1) as f64;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 22))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n, 0.0..top)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(labels.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.01 {
+                labels.get(i).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
+}
+
 /// One rate with its interval, for [`outcome_rates`].
 pub struct Rate {
     /// What it is (for example "success").
@@ -625,31 +664,14 @@ pub struct Rate {
 pub fn outcome_rates(title: &str, rates: &[Rate], path: &Path) -> Result<(), String> {
     let root = canvas(path);
     root.fill(&WHITE).map_err(plot_err)?;
-    let n = rates.len().max(1) as f64;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..n, 0.0..100.0)
-        .map_err(plot_err)?;
     let labels: Vec<String> = rates.iter().map(|r| r.label.clone()).collect();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(rates.len() * 2 + 1)
-        .x_label_formatter(&|x| {
-            let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 0.01 {
-                labels.get(i).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
-        .y_desc("episodes, % (bar: rate; line: 95 % Wilson interval)")
-        .label_style((FONT, 15))
-        .draw()
-        .map_err(plot_err)?;
+    let mut chart = category_chart(
+        &root,
+        title,
+        &labels,
+        100.0,
+        "episodes, % (bar: rate; line: 95 % Wilson interval)",
+    )?;
     for (i, r) in rates.iter().enumerate() {
         let x = i as f64;
         let colour = PALETTE[i % PALETTE.len()];
@@ -689,40 +711,17 @@ pub fn distributions(
 ) -> Result<(), String> {
     let root = canvas(path);
     root.fill(&WHITE).map_err(plot_err)?;
-    let n = groups.len().max(1) as f64;
     let top = groups
         .iter()
         .flat_map(|(_, v)| v.iter().copied())
         .fold(0.0f64, f64::max)
         .max(1e-3)
         * 1.1;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..n, 0.0..top)
-        .map_err(plot_err)?;
     let labels: Vec<String> = groups
         .iter()
         .map(|(l, v)| format!("{l} (n={})", v.len()))
         .collect();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(groups.len() * 2 + 1)
-        .x_label_formatter(&|x| {
-            let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 0.01 {
-                labels.get(i).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
-        .y_desc(y_desc)
-        .label_style((FONT, 15))
-        .draw()
-        .map_err(plot_err)?;
+    let mut chart = category_chart(&root, title, &labels, top, y_desc)?;
     for (i, (_, values)) in groups.iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
         let x0 = i as f64 + 0.5;
