@@ -2,7 +2,8 @@
 //! collision check.
 //!
 //! Grasp frame: origin at the TCP between the finger pads, z the approach direction, y the
-//! closing direction. Dimensions are measured from `../shared/data/panda_hand` (NOTES.md §6):
+//! closing direction. Dimensions are measured from Franka's published hand and finger meshes
+//! (franka_description, Apache-2.0):
 //! the hand body spans x ±0.032, y −0.104…0.100, z −0.026…0.066 m in the flange frame, the TCP
 //! lies 0.1034 m from the flange, and each finger is 0.021 (x) × 0.026 (y) × 0.054 (z) m,
 //! mounted at flange z = 0.0584 m and sliding 0…0.04 m along ±y.

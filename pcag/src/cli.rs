@@ -63,7 +63,7 @@ pub struct RunArgs {
     /// Folder for result.json and the histograms (default: a new folder under runs/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Single setup: a folder of mesh folders (OBJ + model.urdf), e.g. ../shared/data/ycb;
+    /// Single setup: a folder of mesh folders (OBJ + model.urdf), e.g. assets/ycb;
     /// sets `[sim] single_mesh_dir`. Default: the built-in objects.
     #[arg(long)]
     pub objects: Option<PathBuf>,
@@ -329,15 +329,22 @@ fn run_stage(stage: Stage, args: StageArgs) -> Result<i32, String> {
         .map_err(|e| format!("{}: {e}", stage.name()))
 }
 
-fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<EpisodePlan, String> {
-    let mut config = load_config(&run.config)?;
-    if let Some(dir) = &run.objects {
+/// `--objects DIR`: the single setup's mesh folders, checked and made absolute (the stage
+/// processes may run from another folder).
+fn use_objects(config: &mut Config, objects: &Option<PathBuf>) -> Result<(), String> {
+    if let Some(dir) = objects {
         let dir = dir
             .canonicalize()
             .map_err(|e| format!("--objects {}: {e}", dir.display()))?;
         sim::mesh::mesh_folders(&dir).map_err(|e| format!("--objects: {}", e.0))?;
         config.sim.single_mesh_dir = dir.display().to_string();
     }
+    Ok(())
+}
+
+fn plan_run(run: RunArgs, seeds: Vec<u64>, single_result: bool) -> Result<EpisodePlan, String> {
+    let mut config = load_config(&run.config)?;
+    use_objects(&mut config, &run.objects)?;
     if let Some(m) = run.mode {
         config.clock.mode = match m {
             ModeArg::Lockstep => Mode::Lockstep,
@@ -371,13 +378,7 @@ fn split_list(text: &str) -> Vec<String> {
 fn run_bench(args: BenchArgs) -> Result<i32, String> {
     use crate::bench::matrix::{Matrix, Shard};
     let mut config = load_config(&args.config)?;
-    if let Some(dir) = &args.objects {
-        let dir = dir
-            .canonicalize()
-            .map_err(|e| format!("--objects {}: {e}", dir.display()))?;
-        sim::mesh::mesh_folders(&dir).map_err(|e| format!("--objects: {}", e.0))?;
-        config.sim.single_mesh_dir = dir.display().to_string();
-    }
+    use_objects(&mut config, &args.objects)?;
     config.validate().map_err(|e| e.to_string())?;
     let matrix = Matrix {
         setups: split_list(&args.setups),
