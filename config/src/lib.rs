@@ -450,6 +450,7 @@ impl Config {
             "# pcag configuration. Every key is optional; the values shown are the defaults.\n\
              # Units are in brackets. Unknown keys and out-of-range values stop start-up.\n",
         );
+        let docs = Self::key_docs();
         for (section, value) in &table {
             out.push_str(&format!("\n[{section}]\n"));
             let Some(keys) = value.as_table() else {
@@ -457,10 +458,10 @@ impl Config {
             };
             for (key, v) in keys {
                 let full = format!("{section}.{key}");
-                let doc = Self::key_docs()
-                    .into_iter()
+                let doc = docs
+                    .iter()
                     .find(|(k, _)| *k == full)
-                    .map_or(String::new(), |(_, d)| d);
+                    .map_or("", |(_, d)| d.as_str());
                 out.push_str(&format!("# {doc}\n{key} = {v}\n"));
             }
         }

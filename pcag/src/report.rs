@@ -158,6 +158,15 @@ pub struct LatencyRow {
     pub max: u64,
 }
 
+/// The seed in a `result-<seed>.json` file name.
+pub fn seed_of(path: &Path) -> Option<u64> {
+    let name = path.file_name()?.to_str()?;
+    name.strip_prefix("result-")?
+        .strip_suffix(".json")?
+        .parse()
+        .ok()
+}
+
 /// Histograms of one run by `stage.metric`, µs.
 pub type Histograms = BTreeMap<String, hdrhistogram::Histogram<u64>>;
 
@@ -166,8 +175,14 @@ pub type Histograms = BTreeMap<String, hdrhistogram::Histogram<u64>>;
 /// is an empty run.
 pub fn read_histograms(hist_dir: &Path) -> Result<Histograms, String> {
     let mut merged = Histograms::new();
+    add_histograms(hist_dir, &mut merged)?;
+    Ok(merged)
+}
+
+/// Adds every histogram of `hist_dir` to `merged` by `stage.metric` (see [`read_histograms`]).
+pub fn add_histograms(hist_dir: &Path, merged: &mut Histograms) -> Result<(), String> {
     let Ok(entries) = std::fs::read_dir(hist_dir) else {
-        return Ok(merged);
+        return Ok(());
     };
     for e in entries.flatten() {
         let path = e.path();
@@ -185,7 +200,7 @@ pub fn read_histograms(hist_dir: &Path) -> Result<Histograms, String> {
             .add(&h)
             .map_err(|e| format!("{file}: {e:?}"))?;
     }
-    Ok(merged)
+    Ok(())
 }
 
 /// The summary row of one histogram.

@@ -4,7 +4,7 @@
 //! top view of the camera path.
 
 use crate::plots::{self, Rate};
-use crate::report::{latency_row, read_histograms};
+use crate::report::{latency_row, read_histograms, seed_of};
 use crate::stats::{mean_std, wilson_interval, Z95};
 use crate::trace::EpisodeTrace;
 use serde_json::Value;
@@ -43,13 +43,7 @@ fn read_episodes(dir: &Path) -> Result<Vec<Episode>, String> {
     let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut seeds: Vec<u64> = entries
         .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().into_string().ok()?;
-            name.strip_prefix("result-")?
-                .strip_suffix(".json")?
-                .parse()
-                .ok()
-        })
+        .filter_map(|e| seed_of(&e.path()))
         .collect();
     seeds.sort_unstable();
     seeds

@@ -15,11 +15,8 @@
 //!   [`NEIGHBOUR_HEIGHT`] tall), split between the two walls that line the corridor, spread
 //!   along [`WALL_SPAN`] of it, moved along it until they do not overlap.
 
-use crate::scene::{
-    SceneObject, Shape, CLUTTER_SURFACE_NOISE, PLACEMENT_MARGIN, PROCEDURAL_DENSITY,
-    PROCEDURAL_FRICTION,
-};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use crate::scene::{random_surface_noise, SceneObject, Shape, PLACEMENT_MARGIN};
+use nalgebra::Vector3;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -63,19 +60,8 @@ fn upright(rng: &mut ChaCha8Rng, width: Range<f64>, height: Range<f64>) -> Shape
 }
 
 fn object(rng: &mut ChaCha8Rng, shape: Shape, x: f64, y: f64, yaw: f64) -> SceneObject {
-    let pose = Isometry3::from_parts(
-        Translation3::new(x, y, shape.half_height()),
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
-    );
-    let mass = PROCEDURAL_DENSITY * shape.volume();
-    let noise = CLUTTER_SURFACE_NOISE[rng.random_range(0..CLUTTER_SURFACE_NOISE.len())];
-    SceneObject {
-        shape,
-        pose,
-        mass,
-        friction: PROCEDURAL_FRICTION,
-        surface_noise: noise,
-    }
+    let noise = random_surface_noise(rng);
+    SceneObject::procedural(shape, x, y, yaw, noise)
 }
 
 /// The objects of the occluded setup; the target is the first.

@@ -219,6 +219,25 @@ pub struct Scene {
     pub target: usize,
 }
 
+impl SceneObject {
+    /// A procedural box or cylinder standing on the table at (x, y) with yaw about z, its mass
+    /// from [`PROCEDURAL_DENSITY`], its friction [`PROCEDURAL_FRICTION`].
+    pub fn procedural(shape: Shape, x: f64, y: f64, yaw: f64, surface_noise: f64) -> Self {
+        let pose = Isometry3::from_parts(
+            Translation3::new(x, y, shape.half_height()),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        );
+        let mass = PROCEDURAL_DENSITY * shape.volume();
+        Self {
+            shape,
+            pose,
+            mass,
+            friction: PROCEDURAL_FRICTION,
+            surface_noise,
+        }
+    }
+}
+
 /// Density of the procedural objects, kg/m³ (light household packaging and containers).
 pub const PROCEDURAL_DENSITY: f64 = 300.0;
 /// Friction coefficient of the procedural objects.
@@ -246,7 +265,8 @@ pub fn random_object_shape(rng: &mut ChaCha8Rng) -> Shape {
 /// matte, some glossy, some hard for the camera (the noise the method exists to handle).
 pub const CLUTTER_SURFACE_NOISE: [f64; 4] = [0.0, 0.0, 0.001, 0.003];
 
-fn random_surface_noise(rng: &mut ChaCha8Rng) -> f64 {
+/// One of [`CLUTTER_SURFACE_NOISE`], drawn uniformly.
+pub fn random_surface_noise(rng: &mut ChaCha8Rng) -> f64 {
     CLUTTER_SURFACE_NOISE[rng.random_range(0..CLUTTER_SURFACE_NOISE.len())]
 }
 
@@ -359,18 +379,8 @@ pub fn clutter_objects(
             if collides {
                 continue;
             }
-            let pose = Isometry3::from_parts(
-                Translation3::new(x, y, shape.half_height()),
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
-            );
-            let mass = PROCEDURAL_DENSITY * shape.volume();
-            objects.push(SceneObject {
-                shape,
-                pose,
-                mass,
-                friction: PROCEDURAL_FRICTION,
-                surface_noise: random_surface_noise(rng),
-            });
+            let noise = random_surface_noise(rng);
+            objects.push(SceneObject::procedural(shape, x, y, yaw, noise));
             break;
         }
     }

@@ -10,6 +10,7 @@
 
 use super::matrix::{Cell, Job, Matrix, Shard};
 use crate::progress::ProgressMode;
+use crate::report::seed_of;
 use config::{Config, PhysicsConfig};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::collections::BTreeSet;
@@ -66,15 +67,6 @@ pub fn done_seeds(cell_dir: &Path) -> BTreeSet<u64> {
         }
     }
     done
-}
-
-/// The seed in a `result-<seed>.json` file name.
-pub fn seed_of(path: &Path) -> Option<u64> {
-    let name = path.file_name()?.to_str()?;
-    name.strip_prefix("result-")?
-        .strip_suffix(".json")?
-        .parse()
-        .ok()
 }
 
 /// Every `result-<seed>.json` below `dir`, in path order.
@@ -145,6 +137,26 @@ fn job_dir(cell_dir: &Path, job: &Job) -> PathBuf {
         .expect("a free folder name")
 }
 
+/// Creates a cell's folder and writes its configuration, or checks it against the one an
+/// earlier run wrote; returns the configuration's path and the seeds already done.
+fn prepare_cell(cell_dir: &Path, config: &Config) -> Result<(PathBuf, BTreeSet<u64>), String> {
+    std::fs::create_dir_all(cell_dir).map_err(|e| format!("{}: {e}", cell_dir.display()))?;
+    let config_path = cell_dir.join("config.toml");
+    let text = config.documented_toml();
+    match std::fs::read_to_string(&config_path) {
+        Ok(existing) if existing != text => {
+            return Err(format!(
+                "{} was run with another configuration; use a new --out or the same --config",
+                config_path.display()
+            ))
+        }
+        Ok(_) => {}
+        Err(_) => std::fs::write(&config_path, text)
+            .map_err(|e| format!("{}: {e}", config_path.display()))?,
+    }
+    Ok((config_path, done_seeds(cell_dir)))
+}
+
 /// A running job.
 struct Running {
     job: Job,
@@ -198,6 +210,9 @@ pub fn run_bench(plan: &BenchPlan) -> Result<BenchRun, String> {
 
     let mut run = BenchRun::default();
     let mut queue = Vec::new();
+    // Each cell is prepared once: its folder, its configuration (checked against an earlier
+    // run's), and the seeds it already has.
+    let mut cells: std::collections::HashMap<String, (PathBuf, BTreeSet<u64>)> = Default::default();
     for job in plan
         .matrix
         .jobs()?
@@ -205,22 +220,14 @@ pub fn run_bench(plan: &BenchPlan) -> Result<BenchRun, String> {
         .filter(|j| plan.shard.takes(j))
     {
         let cell_dir = cells_dir.join(job.cell.name());
-        std::fs::create_dir_all(&cell_dir).map_err(|e| format!("{}: {e}", cell_dir.display()))?;
-        let config_path = cell_dir.join("config.toml");
-        let text = cell_config(&plan.config, &job.cell).documented_toml();
-        match std::fs::read_to_string(&config_path) {
-            Ok(existing) if existing != text => {
-                return Err(format!(
-                    "{} was run with another configuration; use a new --out or the same \
-                     --config",
-                    config_path.display()
-                ))
-            }
-            Ok(_) => {}
-            Err(_) => std::fs::write(&config_path, text)
-                .map_err(|e| format!("{}: {e}", config_path.display()))?,
-        }
-        let done = done_seeds(&cell_dir);
+        let (config_path, done) = match cells.entry(job.cell.name()) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => e.insert(prepare_cell(
+                &cell_dir,
+                &cell_config(&plan.config, &job.cell),
+            )?),
+        };
+        let config_path = config_path.clone();
         let missing: Vec<u64> = job
             .seeds
             .iter()

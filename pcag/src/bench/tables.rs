@@ -3,10 +3,9 @@
 //! Table III (latency per stage from the merged histograms).
 
 use super::matrix::{policy_name, preset_name, Cell};
-use super::runner::{result_files, seed_of};
-use crate::report::{read_histograms, Histograms};
+use super::runner::result_files;
+use crate::report::{add_histograms, seed_of, Histograms};
 use crate::run_report::OutcomeSummary;
-use crate::stats::Z95;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -62,13 +61,7 @@ pub fn read_cells(bench_dir: &Path) -> Result<Vec<CellData>, String> {
         }
         let mut histograms = Histograms::new();
         for h in &hist_dirs {
-            for (name, hist) in read_histograms(h)? {
-                histograms
-                    .entry(name)
-                    .or_insert_with(runtime::latency::new_histogram)
-                    .add(&hist)
-                    .map_err(|e| format!("{}: {e:?}", h.display()))?;
-            }
+            add_histograms(h, &mut histograms)?;
         }
         cells.push(CellData {
             cell,
@@ -278,9 +271,6 @@ pub fn latency_tables(cells: &[CellData]) -> Vec<LatencyTable> {
         })
         .collect()
 }
-
-/// The z of the intervals (for the report's text).
-pub const INTERVAL_Z: f64 = Z95;
 
 #[cfg(test)]
 mod tests {
