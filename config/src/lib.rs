@@ -207,9 +207,20 @@ config_section! {
         /// passing pairs checked for collision per map at most, most probable first, until one is
         /// collision-free
         max_collision_checks: u32 = 64, [1.0, 1e4];
-        /// hand points closer than this to an observed surface collide; near surfaces μ̂ is
-        /// interpolated trilinearly [m] (paper: 0, the voxel's μ̂ < 0)
-        collision_clearance_m: f64 = 0.001, [0.0, 0.05];
+        /// fixed part of the clearance a hand point needs from an observed surface; near surfaces
+        /// μ̂ is interpolated trilinearly [m] (paper: 0, the voxel's μ̂ < 0; ours: 2 mm, as the
+        /// fused surface is off by about a millimetre at edges and corners)
+        collision_clearance_m: f64 = 0.002, [0.0, 0.05];
+        /// the clearance grows by this many standard deviations √(1/W + τ̂²) of the surface near
+        /// the point, so an uncertain surface needs more room (paper: 0)
+        clearance_sigmas: f64 = 2.0, [0.0, 10.0];
+        /// check the volume the hand sweeps on its straight approach from the pre-grasp pose, not
+        /// only the grasp pose (paper: false)
+        check_approach: bool = true;
+        /// how far the hand may be from where the map's last frame was taken when the transfer
+        /// into the pre-grasp pose starts (the camera's speed times a policy period or two): the
+        /// transfer check adds it to the clearance, shrinking to 0 at the pre-grasp pose [m]
+        transfer_start_tolerance_m: f64 = 0.02, [0.0, 0.2];
         /// close each finger pad through the map to where it first touches and require P ≥ P_thr at
         /// those contacts, not only at the pair's points (paper: false)
         predict_finger_contacts: bool = true;

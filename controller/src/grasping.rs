@@ -1,13 +1,16 @@
 //! Grasp execution: the controller's own motion once a grasp is good enough.
 //!
-//! Stages: to the pre-grasp pose 6 cm back along the approach, a linear approach to the grasp
-//! pose, close (a gripper command) and wait for the fingers, lift 10 cm, hold, executed. The hand
-//! pose is servoed (speed proportional to the error up to the speed limit, so that it arrives in
-//! bounded time rather than exponentially), and the hand's twist is turned into the camera's
-//! twist of the rigid eye-in-hand mount. The sim's physics decides the outcome.
+//! Stages: the transfer to the pre-grasp pose `PRE_GRASP_M` back along the approach, a linear
+//! approach to the grasp pose, close (a gripper command) and wait for the fingers, lift 10 cm,
+//! hold, executed. The hand pose is servoed (speed proportional to the error up to the speed
+//! limit, so that it arrives in bounded time rather than exponentially), and the hand's twist is
+//! turned into the camera's twist of the rigid eye-in-hand mount. The transfer follows the path
+//! the grasper checked ([`pcag_core::hand::transfer_pose`]): straight from where the hand was
+//! when the execution began, turning in proportion to the way covered. The sim's physics
+//! decides the outcome.
 
 use nalgebra::{Isometry3, Translation3, Vector3};
-use pcag_core::hand::{LIFT_M, PRE_GRASP_M};
+use pcag_core::hand::{transfer_pose, LIFT_M, PRE_GRASP_M};
 use wire::ControllerPhase;
 
 /// Time given to the fingers to close and settle, s.
@@ -41,6 +44,8 @@ pub struct GraspExecution {
     grasp: Isometry3<f64>,
     stage: Stage,
     stage_start_s: Option<f64>,
+    /// The hand pose the transfer started from.
+    transfer_start: Option<Isometry3<f64>>,
 }
 
 /// What the execution asks for in one control step.
@@ -63,6 +68,7 @@ impl GraspExecution {
             grasp,
             stage: Stage::PreGrasp,
             stage_start_s: None,
+            transfer_start: None,
         }
     }
 
@@ -97,6 +103,27 @@ impl GraspExecution {
         let error = goal.translation.vector - hand.translation.vector;
         let turn = (goal.rotation * hand.rotation.inverse()).scaled_axis();
         let reached = error.norm() < REACHED_M && turn.norm() < REACHED_RAD;
+        // On the transfer, the orientation follows the path's: the fraction of the way covered,
+        // with the path's turn rate fed forward at the speed commanded below.
+        let (path_turn, path_rate) = if self.stage == Stage::PreGrasp {
+            let start = *self.transfer_start.get_or_insert(*hand);
+            let length = (goal.translation.vector - start.translation.vector).norm();
+            let s = if length > REACHED_M {
+                (1.0 - error.norm() / length).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            let on_path = transfer_pose(&start, &goal, s).rotation;
+            let whole = (goal.rotation * start.rotation.inverse()).scaled_axis();
+            let rate = if s < 1.0 {
+                whole / length
+            } else {
+                Vector3::zeros()
+            };
+            ((on_path * hand.rotation.inverse()).scaled_axis(), rate)
+        } else {
+            (turn, Vector3::zeros())
+        };
         let timed_out = elapsed > STAGE_TIMEOUT_S;
         let mut close = false;
         match self.stage {
@@ -117,7 +144,7 @@ impl GraspExecution {
             let n = error.norm();
             let speed = (POSITION_GAIN * n).min(max_speed);
             let v = if n > 0.0 { error * (speed / n) } else { error };
-            (v, turn * ORIENTATION_GAIN)
+            (v, path_turn * ORIENTATION_GAIN + path_rate * speed)
         };
         // The camera and the hand are one rigid body: v_hand = v_camera + ω × (p_hand − p_camera).
         let lever = hand.translation.vector - camera.translation.vector;
@@ -184,5 +211,47 @@ mod tests {
         assert!((h.translation.vector - grasp.translation.vector).norm() < 0.0015);
         let top = (camera * mount).translation.vector;
         assert!((top - grasp.translation.vector - Vector3::new(0.0, 0.0, LIFT_M)).norm() < 0.002);
+    }
+
+    /// The transfer keeps to the path the grasper checks: on the segment, turned in proportion.
+    #[test]
+    fn the_transfer_follows_the_checked_path_while_it_turns() {
+        let mount = Isometry3::translation(0.0, 0.05, 0.1);
+        let grasp = Isometry3::from_parts(
+            Translation3::new(0.1, 0.0, 0.07),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        );
+        let start = Isometry3::from_parts(
+            Translation3::new(0.25, -0.15, 0.35),
+            UnitQuaternion::from_euler_angles(0.6, 0.4, 0.3) * grasp.rotation,
+        );
+        let pre = Translation3::from(-(grasp.rotation * Vector3::z()) * PRE_GRASP_M) * grasp;
+        let mut camera = start * mount.inverse();
+        let mut ex = GraspExecution::new(grasp);
+        let dt = 0.002;
+        let (mut worst_off, mut worst_turn) = (0.0f64, 0.0f64);
+        for i in 0..20_000 {
+            let hand = camera * mount;
+            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05);
+            if s.phase != ControllerPhase::PreGrasp {
+                break;
+            }
+            let d = pre.translation.vector - start.translation.vector;
+            let f = ((hand.translation.vector - start.translation.vector).dot(&d)
+                / d.norm_squared())
+            .clamp(0.0, 1.0);
+            let on_path = transfer_pose(&start, &pre, f);
+            worst_off =
+                worst_off.max((hand.translation.vector - on_path.translation.vector).norm());
+            worst_turn = worst_turn.max(hand.rotation.angle_to(&on_path.rotation));
+            camera.translation.vector += s.linear * dt;
+            camera.rotation = UnitQuaternion::from_scaled_axis(s.angular * dt) * camera.rotation;
+        }
+        assert!(start.rotation.angle_to(&pre.rotation) > 0.5, "a real turn");
+        assert!(worst_off < 0.001, "off the segment by {worst_off} m");
+        assert!(
+            worst_turn < 0.03,
+            "off the path's orientation by {worst_turn} rad"
+        );
     }
 }

@@ -4,14 +4,20 @@
 //! with y = p and the approach z on the upper semicircle perpendicular to p, 10° apart (19
 //! poses, both ends included); "upper" means the approach has no upward component. The hand
 //! (palm and fingers open at the largest opening) is a set of points at about the voxel spacing.
-//! A pose is discarded when any point falls in an unobserved voxel or at negative SDF (ours:
-//! closer than a clearance, with μ̂ interpolated near surfaces); of the rest the one with the
-//! largest sum of SDF values wins. Points outside the grid count as free
+//! A pose is discarded when any point falls in an unobserved voxel or at negative SDF; of the
+//! rest the one with the largest sum of SDF values wins. Points outside the grid count as free
 //! at the truncation distance (the map covers the workspace around the target).
+//!
+//! Ours differs in two ways. The points cover the volume the hand sweeps on its straight
+//! approach from the pre-grasp pose, not only the grasp pose (see [`HandPoints::swept`]). And a
+//! point collides closer to a surface than a clearance the map earns ([`Clearance`]): a fixed
+//! part plus a multiple of the surface's standard deviation where the point lies, so that a
+//! gap seen with high variance is too narrow and the same gap seen clean is not.
 
 use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::map_view::MapView;
+use wire::grid::Voxel;
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
 pub const APPROACH_STEP_DEG: f64 = 10.0;
@@ -26,11 +32,18 @@ impl HandPoints {
     /// The palm and both fingers at `opening`, points at most `spacing` apart; finger points
     /// first (they meet obstacles first, and a colliding pose stops at its first bad point).
     pub fn new(opening: f64, spacing: f64) -> Self {
-        let mut points: Vec<Vector3<f64>> = pcag_core::hand::hand_points(opening, spacing)
-            .into_iter()
-            .map(Vector3::from)
-            .collect();
-        let palm = pcag_core::hand::PALM;
+        Self::swept(opening, spacing, 0.0)
+    }
+
+    /// The volume the palm and both fingers at `opening` sweep on a straight approach of
+    /// `back` m into the grasp pose, points at most `spacing` apart, finger points first.
+    pub fn swept(opening: f64, spacing: f64, back: f64) -> Self {
+        let mut points: Vec<Vector3<f64>> =
+            pcag_core::hand::swept_hand_points(opening, spacing, back)
+                .into_iter()
+                .map(Vector3::from)
+                .collect();
+        let palm = pcag_core::hand::PALM.swept_back(back);
         let in_palm =
             |p: &Vector3<f64>| (0..3).all(|a| (p[a] - palm.centre[a]).abs() <= palm.half[a] + 1e-9);
         points.sort_by_key(|p| in_palm(p));
@@ -77,26 +90,64 @@ pub fn approach_directions(axis: &Vector3<f64>) -> Vec<Vector3<f64>> {
         .collect()
 }
 
-/// The score of eq. 21 for the hand at `pose`, `None` when it collides or touches unknown space.
-/// A point collides where μ̂ < `clearance`; within a voxel of that, μ̂ is interpolated at the
-/// point itself (see [`read`]).
+/// How close to a surface a hand point may come: `base + sigmas · σ`, where σ² = 1/W + τ̂² of
+/// the voxel the point lies in (the variance of the surface's estimated position plus its
+/// learned measurement noise: high for a surface seen few times or noisily). Voxels at the
+/// truncation distance (free space more than a band away from any surface) need no margin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clearance {
+    /// Fixed part, m.
+    pub base: f64,
+    /// Standard deviations of the surface added to it.
+    pub sigmas: f64,
+}
+
+impl Clearance {
+    /// The clearance a point in `voxel` (observed) needs, m.
+    pub fn at(&self, voxel: &Voxel) -> f64 {
+        if self.sigmas == 0.0 {
+            return self.base;
+        }
+        let variance = 1.0 / voxel.weight as f64 + voxel.tau2 as f64;
+        self.base + self.sigmas * variance.sqrt()
+    }
+}
+
+/// Fraction of the truncation at and above which a voxel is free space for the clearance
+/// (μ̂ is clipped there, so it says "at least a band away", not where a surface is).
+const FREE_SPACE: f64 = 0.98;
+
+/// The score of eq. 21 for the hand points at `pose`, `None` when one collides or lies in
+/// unknown space. A point collides where μ̂ is below its [`Clearance`]; within a voxel of that,
+/// μ̂ is interpolated at the point itself (see [`read`]).
 pub fn pose_score(
     map: &MapView,
     hand: &HandPoints,
     pose: &Isometry3<f64>,
-    clearance: f64,
+    clearance: &Clearance,
 ) -> Option<f64> {
     let g = map.geometry();
-    let near = clearance + g.voxel_size;
+    let free = FREE_SPACE * g.truncation;
     let mut sum = 0.0;
     for p in hand.points() {
         let w = pose * Point3::from(*p);
-        let mu = match read(map, &w.coords, near) {
-            Reading::Outside => g.truncation,
-            Reading::Unobserved => return None,
-            Reading::Mu(mu) => mu,
+        let Some(voxel) = map.voxel_at([w.x, w.y, w.z]) else {
+            sum += g.truncation;
+            continue;
         };
-        if mu < clearance {
+        if !voxel.is_observed() {
+            return None;
+        }
+        if voxel.mu as f64 >= free {
+            sum += voxel.mu as f64;
+            continue;
+        }
+        let needed = clearance.at(voxel);
+        let mu = match read(map, &w.coords, needed + g.voxel_size) {
+            Reading::Mu(mu) => mu,
+            Reading::Outside | Reading::Unobserved => return None,
+        };
+        if mu < needed {
             return None;
         }
         sum += mu;

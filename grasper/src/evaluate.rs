@@ -2,13 +2,18 @@
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
 use crate::antipodal::{march, Pair, PointIndex};
-use crate::collision::{approach_directions, grasp_pose, pose_score, HandPoints};
+use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
 use config::GrasperConfig;
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
+use pcag_core::hand::{transfer_pose, transfer_samples, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
+
+/// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
+/// palm's far corner lies about 0.16 m out).
+const HAND_REACH_M: f64 = 0.17;
 
 /// Quadrature nodes of the probability evaluator (outer × inner; ≤ 1e-4 error on NOTES §5).
 pub const QUADRATURE_NODES: (usize, usize) = (32, 24);
@@ -40,6 +45,9 @@ pub struct GraspStep {
     pub collision_free: u32,
     /// Poses whose predicted finger contacts failed P ≥ P_thr (not checked for collision).
     pub contact_rejected: u32,
+    /// Collision-free poses whose transfer from the hand's pose into the pre-grasp pose would
+    /// collide or cross unknown space.
+    pub transfer_rejected: u32,
     /// Highest P of any pair (collision not checked; a pair ruled out by a bound reports it).
     pub highest_probability: f64,
 }
@@ -50,7 +58,9 @@ pub struct GraspEvaluator {
     alpha: f64,
     cos_alpha: f64,
     probability: ConeProbability,
-    hand: Option<(f64, HandPoints, Pad)>,
+    /// For the voxel size: the swept hand (grasp pose and approach), the hand alone (for the
+    /// transfer) and the pad.
+    hand: Option<(f64, HandPoints, HandPoints, Pad)>,
     points: Vec<SurfacePoint>,
     starts: Vec<usize>,
     index: PointIndex,
@@ -112,7 +122,7 @@ impl GraspEvaluator {
     /// unknown space, nothing, or no surface point of the target.
     fn contact_probability(&self, map: &MapView, pose: &Isometry3<f64>, pair: &Pair) -> f64 {
         let size = map.geometry().voxel_size;
-        let pad = &self.hand.as_ref().expect("built by evaluate").2;
+        let pad = &self.hand.as_ref().expect("built by evaluate").3;
         let y = pose.rotation * Vector3::y();
         let mut probability = 1.0;
         for side in [1.0, -1.0] {
@@ -149,13 +159,61 @@ impl GraspEvaluator {
         probability
     }
 
-    /// One step on `map`.
+    /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` (the path
+    /// the controller follows, [`pcag_core::hand::transfer_pose`]) stays clear, sampled so that
+    /// no hand point moves more than two voxels between samples. The controller starts from
+    /// where the hand is at the decision, up to `transfer_start_tolerance_m` from `start`, and
+    /// its path differs from this one by that much at the start and by nothing at the pre-grasp
+    /// pose: the clearance grows by it in proportion. The pre-grasp pose itself belongs to the
+    /// swept approach, checked before.
+    fn transfer_clear(
+        &self,
+        map: &MapView,
+        start: &Isometry3<f64>,
+        grasp: &Isometry3<f64>,
+        clearance: &Clearance,
+    ) -> bool {
+        let hand = &self.hand.as_ref().expect("built by evaluate").2;
+        let approach = grasp.rotation * Vector3::z();
+        let pre = Translation3::from(-approach * PRE_GRASP_M) * grasp;
+        let step = 2.0 * map.geometry().voxel_size;
+        let n = transfer_samples(start, &pre, HAND_REACH_M, step);
+        let tolerance = self.config.transfer_start_tolerance_m;
+        (0..n).all(|k| {
+            let s = k as f64 / n as f64;
+            let pose = transfer_pose(start, &pre, s);
+            let wider = Clearance {
+                base: clearance.base + tolerance * (1.0 - s),
+                ..*clearance
+            };
+            pose_score(map, hand, &pose, &wider).is_some()
+        })
+    }
+
+    /// One step on `map`, without checking the transfer into the pre-grasp pose.
     pub fn evaluate(&mut self, map: &MapView) -> GraspStep {
+        self.evaluate_from(map, None)
+    }
+
+    /// One step on `map`; with `hand_start` (the hand's pose when the map's last frame was
+    /// taken), the chosen grasp's transfer from there is checked too.
+    pub fn evaluate_from(
+        &mut self,
+        map: &MapView,
+        hand_start: Option<&Isometry3<f64>>,
+    ) -> GraspStep {
         let mut step = GraspStep::default();
         let size = map.geometry().voxel_size;
-        if self.hand.as_ref().is_none_or(|(s, _, _)| *s != size) {
-            let hand = HandPoints::new(self.config.max_opening_m, size);
-            self.hand = Some((size, hand, Pad::new(size)));
+        if self.hand.as_ref().is_none_or(|(s, _, _, _)| *s != size) {
+            let back = if self.config.check_approach {
+                pcag_core::hand::PRE_GRASP_M
+            } else {
+                0.0
+            };
+            let opening = self.config.max_opening_m;
+            let swept = HandPoints::swept(opening, size, back);
+            let at_pose = HandPoints::new(opening, size);
+            self.hand = Some((size, swept, at_pose, Pad::new(size)));
         }
         let target = map.target_range();
         // Second contacts lie on the target too, at most a voxel or two outside its box.
@@ -195,14 +253,18 @@ impl GraspEvaluator {
         self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
         let checks = self.config.max_collision_checks as usize;
         let hand = &self.hand.as_ref().expect("built above").1;
-        let clearance = self.config.collision_clearance_m;
+        let mut free: Vec<(Isometry3<f64>, f64, f64)> = Vec::new();
+        let clearance = Clearance {
+            base: self.config.collision_clearance_m,
+            sigmas: self.config.clearance_sigmas,
+        };
         for (pair, p) in self.scored.iter().take(checks) {
             let centre =
                 (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
             // Of the approaches whose fingers touch where the grasp still holds, the
-            // collision-free one with the best score (eq. 21); the first pair that has one is
-            // the most probable, so stop there.
-            let mut best: Option<(Isometry3<f64>, f64, f64)> = None;
+            // collision-free one with the best score (eq. 21) whose transfer is clear; the
+            // first pair that has one is the most probable, so stop there.
+            free.clear();
             for approach in approach_directions(&pair.axis) {
                 let pose = grasp_pose(&centre, &pair.axis, &approach);
                 let probability = if self.config.predict_finger_contacts {
@@ -214,13 +276,18 @@ impl GraspEvaluator {
                     step.contact_rejected += 1;
                     continue;
                 }
-                if let Some(score) = pose_score(map, hand, &pose, clearance) {
-                    if best.is_none_or(|(_, s, _)| score > s) {
-                        best = Some((pose, score, probability));
-                    }
+                if let Some(score) = pose_score(map, hand, &pose, &clearance) {
+                    free.push((pose, score, probability));
                 }
             }
-            if let Some((pose, _, probability)) = best {
+            free.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let chosen = free.iter().find(|(pose, _, _)| {
+                let clear = hand_start
+                    .is_none_or(|start| self.transfer_clear(map, start, pose, &clearance));
+                step.transfer_rejected += u32::from(!clear);
+                clear
+            });
+            if let Some(&(pose, _, probability)) = chosen {
                 step.collision_free += 1;
                 step.best = Some(Grasp {
                     pose,
@@ -237,6 +304,7 @@ impl GraspEvaluator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::collision::Clearance;
     use crate::surface::tests::{analytic_map, box_sdf};
     use nalgebra::Point3;
     use wire::grid::Voxel;
@@ -313,11 +381,10 @@ mod tests {
         assert!(step.passing > 0, "pairs across x pass eq. 20: {step:?}");
         if let Some(best) = step.best {
             let hand = HandPoints::new(0.08, SIZE);
-            for p in hand.points() {
-                let w = best.pose * Point3::from(*p);
-                let inside = (0..3).all(|a| (w[a] - wall_c[a]).abs() < wall_h[a]);
-                assert!(!inside, "hand point {w:?} in the wall");
-            }
+            assert!(
+                !hand_in_box(&hand, &best.pose, wall_c, wall_h),
+                "hand in the wall"
+            );
         }
     }
 
@@ -353,6 +420,168 @@ mod tests {
         let ours = GraspEvaluator::new(&config).evaluate(&map);
         assert!(ours.passing > 0 && ours.contact_rejected > 0, "{ours:?}");
         assert_eq!(ours.best, None, "{ours:?}");
+    }
+
+    /// True when a point of `hand` at `pose` lies inside the box at `c` with half extents `h`.
+    fn hand_in_box(
+        hand: &HandPoints,
+        pose: &Isometry3<f64>,
+        c: Vector3<f64>,
+        h: Vector3<f64>,
+    ) -> bool {
+        hand.points().iter().any(|p| {
+            let w = pose * Point3::from(*p);
+            (0..3).all(|a| (w[a] - c[a]).abs() < h[a])
+        })
+    }
+
+    /// True when the hand on its straight approach into `pose` (from the pre-grasp pose)
+    /// enters the box at `c` with half extents `h` (the true geometry, points 2 mm apart).
+    fn approach_enters(pose: &Isometry3<f64>, c: Vector3<f64>, h: Vector3<f64>) -> bool {
+        hand_in_box(&HandPoints::swept(0.08, 0.002, PRE_GRASP_M), pose, c, h)
+    }
+
+    #[test]
+    fn no_grasp_is_chosen_whose_approach_passes_through_a_neighbour() {
+        // A 10 cm tall box with a plate floating above it: a top-down grasp pose leaves the
+        // palm below the plate, but the approach from the pre-grasp pose passes through it.
+        let half = Vector3::new(0.025, 0.06, 0.05);
+        let plate_c = Vector3::new(0.15, 0.15, 0.275);
+        let plate_h = Vector3::new(0.12, 0.12, 0.005);
+        let (g, v) = scene(half, &[(plate_c, plate_h)]);
+        let map = MapView::new(&g, &v).unwrap();
+        let defaults = GrasperConfig::default();
+        let clearance = Clearance {
+            base: defaults.collision_clearance_m,
+            sigmas: defaults.clearance_sigmas,
+        };
+        let top = Vector3::new(0.15, 0.15, TABLE_Z + 2.0 * half.z - 0.02);
+        let down = grasp_pose(&top, &Vector3::x(), &-Vector3::z());
+        let at_pose = HandPoints::new(0.08, SIZE);
+        assert!(!hand_in_box(&at_pose, &down, plate_c, plate_h));
+        let swept = HandPoints::swept(0.08, SIZE, PRE_GRASP_M);
+        assert!(pose_score(&map, &at_pose, &down, &clearance).is_some());
+        assert!(approach_enters(&down, plate_c, plate_h));
+        assert_eq!(pose_score(&map, &swept, &down, &clearance), None);
+        // The evaluator never chooses an approach through the plate.
+        let step = evaluate(&g, &v);
+        assert!(step.passing > 0, "the pairs pass eq. 20: {step:?}");
+        if let Some(b) = step.best {
+            assert!(!approach_enters(&b.pose, plate_c, plate_h), "{b:?}");
+        }
+    }
+
+    /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` enters
+    /// the box at `c` with half extents `h` (true geometry, 2 mm steps and points).
+    fn transfer_enters(
+        start: &Isometry3<f64>,
+        grasp: &Isometry3<f64>,
+        c: Vector3<f64>,
+        h: Vector3<f64>,
+    ) -> bool {
+        let pre = Translation3::from(-(grasp.rotation * Vector3::z()) * PRE_GRASP_M) * grasp;
+        let hand = HandPoints::new(0.08, 0.002);
+        let n = transfer_samples(start, &pre, HAND_REACH_M, 0.002);
+        (0..=n).any(|k| {
+            hand_in_box(
+                &hand,
+                &transfer_pose(start, &pre, k as f64 / n as f64),
+                c,
+                h,
+            )
+        })
+    }
+
+    #[test]
+    fn no_grasp_is_chosen_whose_transfer_from_the_hand_passes_through_a_neighbour() {
+        // The hand starts level with the top-down pre-grasp pose, 14 cm to the +y side, and a
+        // block stands in between, clear of the grasp and of its straight approach.
+        let half = Vector3::new(0.025, 0.06, 0.05);
+        let block_c = Vector3::new(0.15, 0.24, 0.21);
+        let block_h = Vector3::new(0.05, 0.005, 0.04);
+        let (g, v) = scene(half, &[(block_c, block_h)]);
+        let map = MapView::new(&g, &v).unwrap();
+        let start = grasp_pose(
+            &Vector3::new(0.15, 0.29, 0.21),
+            &Vector3::x(),
+            &-Vector3::z(),
+        );
+        let mut evaluator = GraspEvaluator::new(&GrasperConfig::default());
+        let unchecked = evaluator.evaluate(&map);
+        let b = unchecked.best.unwrap_or_else(|| panic!("{unchecked:?}"));
+        assert!(
+            transfer_enters(&start, &b.pose, block_c, block_h),
+            "without the transfer check the chosen grasp's transfer crosses the block: {b:?}"
+        );
+        let checked = evaluator.evaluate_from(&map, Some(&start));
+        assert!(checked.transfer_rejected > 0, "{checked:?}");
+        if let Some(b) = checked.best {
+            assert!(!transfer_enters(&start, &b.pose, block_c, block_h), "{b:?}");
+        }
+    }
+
+    #[test]
+    fn a_narrow_gap_seen_with_high_variance_is_rejected_and_seen_clean_accepted() {
+        // A box 5 cm across x (10 cm along y, too long to grasp across) between two walls
+        // whose inner faces are 4 mm outside the open fingers' outer faces (pads at ±4 cm,
+        // fingers 2.6 cm thick): only a top-down grasp fits, with 4 mm to spare on each side.
+        let half = Vector3::new(0.025, 0.05, 0.05);
+        let gap = 0.004;
+        let wall_h = Vector3::new(0.005, 0.08, 0.05);
+        let inner = 0.04 + pcag_core::hand::FINGER_SIZE[1] + gap;
+        let walls: Vec<_> = [1.0, -1.0]
+            .iter()
+            .map(|s| {
+                let c = Vector3::new(0.15 + s * (inner + wall_h.x), 0.15, TABLE_Z + wall_h.z);
+                (c, wall_h)
+            })
+            .collect();
+        let (g, clean) = scene(half, &walls);
+        // Only grasps high on the box clear the walls with the palm, and pairs of equal P are
+        // checked bottom first: check them all.
+        let config = GrasperConfig {
+            max_collision_checks: 1000,
+            ..GrasperConfig::default()
+        };
+        let run = |voxels: &[Voxel], config: &GrasperConfig| {
+            GraspEvaluator::new(config).evaluate(&MapView::new(&g, voxels).unwrap())
+        };
+        let step = run(&clean, &config);
+        let best = step.best.unwrap_or_else(|| panic!("clean walls: {step:?}"));
+        let closing = best.pose.rotation * Vector3::y();
+        assert!(closing.x.abs() > 0.99, "between the walls: {closing:?}");
+        // The same walls seen noisily: σ = 2 mm (W = 1/σ²) with τ̂ = 1 mm where a wall is the
+        // nearest surface, so each needs 2 mm + 2·2.2 mm > 4 mm.
+        let layout = wire::grid::GridLayout::new(g.side as usize).unwrap();
+        let mut noisy = clean.clone();
+        let mut seen_noisy = 0;
+        for z in 0..g.side as usize {
+            for y in 0..g.side as usize {
+                for x in 0..g.side as usize {
+                    let p = Vector3::from(g.voxel_centre(x, y, z));
+                    let to_wall = walls
+                        .iter()
+                        .map(|(c, h)| box_sdf(p, *c, *h))
+                        .fold(f64::INFINITY, f64::min);
+                    if to_wall < g.truncation {
+                        let v = &mut noisy[layout.flat_index(x, y, z)];
+                        v.weight = 1.0 / (0.002f32 * 0.002);
+                        v.tau2 = 0.001 * 0.001;
+                        seen_noisy += 1;
+                    }
+                }
+            }
+        }
+        assert!(seen_noisy > 0);
+        let step = run(&noisy, &config);
+        assert!(step.passing > 0, "the target's own pairs pass: {step:?}");
+        assert_eq!(step.best, None, "noisy walls leave no room: {step:?}");
+        // Without the earned margin (the fixed 2 mm alone) the noisy gap would be accepted.
+        let fixed = GrasperConfig {
+            clearance_sigmas: 0.0,
+            ..config
+        };
+        assert!(run(&noisy, &fixed).best.is_some());
     }
 
     #[test]

@@ -25,8 +25,14 @@ impl MapConsumer for Grasper {
         rejections: &Rejections,
         out: &Outbox<GraspPlan>,
     ) -> Result<(), IpcError> {
+        // The hand was where the map's last frame was taken from; the controller starts the
+        // transfer close to there (a policy period later at most).
+        let hand = map
+            .camera_pose
+            .is_rigid()
+            .then(|| pcag_core::hand::hand_of_camera(&map.camera_pose.to_isometry()));
         let step = MapView::of_snapshot(map)
-            .map(|view| self.evaluator.evaluate(&view))
+            .map(|view| self.evaluator.evaluate_from(&view, hand.as_ref()))
             .unwrap_or_default();
         out.send_with(|p| {
             p.header.episode = map.header.episode;

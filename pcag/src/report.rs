@@ -8,12 +8,45 @@ use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
 use wire::{
-    read_fixed_str, EpisodeResult, ObjectRecord, Outcome, OutcomeReason, Pose, RejectKind,
-    Rejections, Setup, ShapeKind,
+    read_fixed_str, ControllerPhase, EpisodeResult, HandPart, ObjectRecord, Outcome, OutcomeReason,
+    Pose, RejectKind, Rejections, Setup, ShapeKind,
 };
 
 fn pose_json(p: &Pose) -> Value {
     json!({ "position": p.position, "orientation_xyzw": p.orientation_xyzw })
+}
+
+/// The hand's first contact before closing, where it is relative to the planned grasp
+/// (`null` when the hand touched nothing): `hand_along_approach_m` is the hand's offset from
+/// the grasp pose along the approach (−0.06 at the pre-grasp pose), `hand_off_path_m` its
+/// distance from the approach line, `point_in_grasp` the contact in the planned grasp frame.
+fn collision_json(r: &EpisodeResult) -> Value {
+    let c = &r.approach_contact;
+    if c.touched == 0 {
+        return Value::Null;
+    }
+    let body = match usize::try_from(c.object) {
+        Ok(i) if i == r.target_index as usize => "target".to_string(),
+        Ok(i) => format!("object {i}"),
+        Err(_) => "table".to_string(),
+    };
+    let grasp = r.planned_grasp.pose.to_isometry();
+    let hand = c.hand_pose.to_isometry();
+    let approach = grasp.rotation * nalgebra::Vector3::z();
+    let offset = hand.translation.vector - grasp.translation.vector;
+    let along = offset.dot(&approach);
+    let point = grasp.inverse() * nalgebra::Point3::from(c.point);
+    json!({
+        "part": HandPart::from_u32(c.part).map_or("unknown", |p| p.name()),
+        "body": body,
+        "phase": ControllerPhase::from_u32(c.phase).map_or("unknown", |p| p.name()),
+        "point": c.point,
+        "depth_m": c.depth,
+        "point_in_grasp": [point.x, point.y, point.z],
+        "hand_along_approach_m": along,
+        "hand_off_path_m": (offset - approach * along).norm(),
+        "hand_turn_deg": grasp.rotation.angle_to(&hand.rotation).to_degrees(),
+    })
 }
 
 /// True for the counters that depend on wall-clock timing, not on configuration and seed:
@@ -112,6 +145,7 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
             "force_n": g.force,
             "probability": g.probability,
         },
+        "collision": collision_json(r),
         "exploration": {
             "plans": r.exploration.plans,
             "distinct_views": r.exploration.distinct_views(),

@@ -6,11 +6,10 @@
 //! camera +z, so that the camera looks past the fingers at what the hand approaches.
 
 use config::SimConfig;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use pcag_core::geometry::clamp_norm;
 
-/// Camera-to-hand offset expressed in the camera frame, m.
-pub const HAND_IN_CAMERA: [f64; 3] = [0.0, 0.05, 0.1];
+pub use pcag_core::hand::HAND_IN_CAMERA;
 
 /// Arm limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,7 +65,7 @@ impl Arm {
 
     /// The hand pose (grasp frame) implied by the camera pose.
     pub fn hand_pose(&self) -> Isometry3<f64> {
-        self.camera_pose * Translation3::from(Vector3::from(HAND_IN_CAMERA))
+        pcag_core::hand::hand_of_camera(&self.camera_pose)
     }
 
     /// Advances by `dt` towards the commanded twist (world frame), within the limits; returns

@@ -7,11 +7,11 @@
 //! until then the hand is far from the objects (the camera stays outside the view sphere) and
 //! nothing moves on the table.
 
-use crate::physics::{GraspWorld, Gripper, Judge, Verdict};
+use crate::physics::{Body, GraspWorld, Gripper, HandContact, Judge, Verdict};
 use crate::scene::Scene;
 use config::PhysicsConfig;
 use nalgebra::Isometry3;
-use wire::{ControllerPhase, ExecutedGrasp, Pose};
+use wire::{ApproachContact, ControllerPhase, ExecutedGrasp, Pose};
 
 /// What the sim knows about the gripper commands of this tick.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -31,6 +31,8 @@ pub struct Execution {
     closed_judged: bool,
     /// The executed grasp (filled at closing).
     pub grasp: ExecutedGrasp,
+    /// The hand's first contact before closing, when it collided.
+    pub contact: ApproachContact,
 }
 
 impl Execution {
@@ -42,6 +44,7 @@ impl Execution {
             started_at_s: 0.0,
             closed_judged: false,
             grasp: ExecutedGrasp::default(),
+            contact: ApproachContact::default(),
         }
     }
 
@@ -94,7 +97,13 @@ impl Execution {
             w.step(hand_pose);
         }
         match phase {
-            PreGrasp | Approach if self.grasp.executed == 0 => judge.approach(w),
+            PreGrasp | Approach if self.grasp.executed == 0 => {
+                let verdict = judge.approach(w);
+                if let Some(c) = verdict.and_then(|v| v.contact) {
+                    self.contact = record_contact(&c, phase);
+                }
+                verdict
+            }
             Lift | Executed if !self.closed_judged => {
                 self.closed_judged = true;
                 judge.closed(w)
@@ -102,6 +111,22 @@ impl Execution {
             _ => None,
         }
         .or_else(|| (phase == Executed).then(|| judge.lifted(w, &self.cfg)))
+    }
+}
+
+/// The wire record of a contact before closing.
+fn record_contact(c: &HandContact, phase: ControllerPhase) -> ApproachContact {
+    ApproachContact {
+        touched: 1,
+        part: c.part as u32,
+        object: match c.body {
+            Body::Object(i) => i as i32,
+            Body::Table | Body::Hand => -1,
+        },
+        phase: phase as u32,
+        point: c.point.coords.into(),
+        depth: c.depth,
+        hand_pose: Pose::from_isometry(&c.hand_pose),
     }
 }
 
@@ -199,9 +224,19 @@ mod tests {
         assert!((0..3).all(|i| (grasp.hand_pose.position[i] - p[i]).abs() < 1e-9));
         // Too deep: the palm meets the box's top on the approach, and the sim says so at once.
         let deep = GraspAttempt::top_down(&o, Vector3::zeros(), 0.06);
-        let (v, grasp) = run(&scene, &deep);
+        let mut ex = Execution::new(&PhysicsConfig::default());
+        let (v, grasp) = run_with(&mut ex, &scene, &deep);
         let v = v.expect("decided on the approach");
         assert_eq!(v.reason, OutcomeReason::CollisionOnApproach);
         assert_eq!(grasp.executed, 0);
+        // The record names the palm, the box and the approach, at the box's top face.
+        let c = ex.contact;
+        assert_eq!((c.touched, c.object), (1, 0));
+        assert_eq!(c.part, wire::HandPart::Palm as u32);
+        assert_eq!(c.phase, ControllerPhase::Approach as u32);
+        let top = o.pose.translation.z + 0.05;
+        assert!((c.point[2] - top).abs() < 0.003, "contact at {:?}", c.point);
+        let tolerance = PhysicsConfig::default().contact_tolerance_m;
+        assert!((-tolerance..0.003).contains(&c.depth), "depth {}", c.depth);
     }
 }

@@ -557,6 +557,7 @@ fn publish_result(
         r.grasp = world.execution.grasp;
         r.grasp.probability = last.planned_grasp.probability;
         r.planned_grasp = last.planned_grasp;
+        r.approach_contact = world.execution.contact;
         r.execution_views = last.execution_views;
         r.header.sent_mono_ns = monotonic_ns();
     })?;

@@ -14,6 +14,7 @@ use config::{FrictionCombine, PhysicsConfig};
 use pcag_core::hand::{self, HandBox, MAX_OPENING};
 use rapier3d::parry::shape::ConvexPolyhedron;
 use rapier3d::prelude::*;
+use wire::HandPart;
 
 /// Thickness of the table slab under z = 0, m.
 const TABLE_THICKNESS: f32 = 0.05;
@@ -394,6 +395,40 @@ impl GraspWorld {
             }
         }
         out
+    }
+
+    /// The first contact of the hand (palm, then the +y finger, then the −y finger) with
+    /// anything, by the same rule as [`Self::hand_contacts`]: which part, what it touches,
+    /// the deepest contact point on the hand (world) and how deep it overlaps (m).
+    pub fn first_hand_contact(&self) -> Option<(HandPart, Body, Point3<f64>, f64)> {
+        let parts = [
+            (HandPart::Palm, self.palm_collider),
+            (HandPart::FingerPlusY, self.fingers[0].collider),
+            (HandPart::FingerMinusY, self.fingers[1].collider),
+        ];
+        let tol = self.cfg.contact_tolerance_m as f32;
+        for (part, collider) in parts {
+            for pair in self.world.narrow_phase.contact_pairs_with(collider) {
+                let Some(b) = self.partner(pair, collider).filter(|b| *b != Body::Hand) else {
+                    continue;
+                };
+                let tol = if b == Body::Table { 0.0 } else { tol };
+                let hand_first = pair.collider1 == collider;
+                let pose = self.world.colliders[collider].position();
+                let deepest = pair
+                    .manifolds()
+                    .iter()
+                    .flat_map(|m| m.points.iter())
+                    .filter(|c| c.dist < tol)
+                    .min_by(|a, b| a.dist.total_cmp(&b.dist));
+                if let Some(c) = deepest {
+                    let local = if hand_first { c.local_p1 } else { c.local_p2 };
+                    let world = Point3::from(vec3(pose.transform_point(local)));
+                    return Some((part, b, world, -(c.dist as f64)));
+                }
+            }
+        }
+        None
     }
 
     /// Everything a finger touched while closing (an object squeezed out still counts).

@@ -13,8 +13,24 @@
 
 use super::engine::{Body, GraspWorld};
 use config::PhysicsConfig;
-use nalgebra::Point3;
-use wire::{Outcome, OutcomeReason};
+use nalgebra::{Isometry3, Point3};
+use wire::{HandPart, Outcome, OutcomeReason};
+
+/// Where the hand first touched something before closing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandContact {
+    /// The part of the hand.
+    pub part: HandPart,
+    /// What it touched.
+    pub body: Body,
+    /// The contact point on the hand, world.
+    pub point: Point3<f64>,
+    /// How far the hand overlaps the body there (negative: a gap within the contact
+    /// tolerance), m.
+    pub depth: f64,
+    /// The grasp frame then, world.
+    pub hand_pose: Isometry3<f64>,
+}
 
 /// A decided grasp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +41,8 @@ pub struct Verdict {
     pub reason: OutcomeReason,
     /// How far the target rose where the fingers hold it (its centre before closing), m.
     pub target_rise: f64,
+    /// For a collision on approach: the first contact.
+    pub contact: Option<HandContact>,
 }
 
 /// Follows one grasp and decides it.
@@ -60,13 +78,24 @@ impl Judge {
             outcome: Outcome::Failure,
             reason,
             target_rise: self.rise(w, self.target),
+            contact: None,
         }
     }
 
-    /// Before closing (pre-grasp and approach): a collision verdict once the hand touches
-    /// anything.
+    /// Before closing (pre-grasp and approach): a collision verdict, with the first contact,
+    /// once the hand touches anything.
     pub fn approach(&self, w: &GraspWorld) -> Option<Verdict> {
-        (!w.hand_contacts().is_empty()).then(|| self.fail(w, OutcomeReason::CollisionOnApproach))
+        let (part, body, point, depth) = w.first_hand_contact()?;
+        Some(Verdict {
+            contact: Some(HandContact {
+                part,
+                body,
+                point,
+                depth,
+                hand_pose: w.palm_pose(),
+            }),
+            ..self.fail(w, OutcomeReason::CollisionOnApproach)
+        })
     }
 
     /// Once the fingers have stopped: records the objects they touched while closing or touch
@@ -102,6 +131,7 @@ impl Judge {
                 outcome: Outcome::Success,
                 reason: OutcomeReason::Held,
                 target_rise: self.rise(w, self.target),
+                contact: None,
             };
         }
         let other_held = a

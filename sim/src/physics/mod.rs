@@ -15,6 +15,6 @@ pub mod settle;
 pub mod trial;
 
 pub use engine::{Body, GraspWorld, Gripper};
-pub use judge::{Judge, Verdict};
+pub use judge::{HandContact, Judge, Verdict};
 pub use settle::settle;
 pub use trial::{run_grasp, GraspAttempt, GraspReport, TrialMotion};

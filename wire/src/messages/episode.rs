@@ -182,6 +182,40 @@ pub struct ExecutedGrasp {
     pub probability: f64,
 }
 
+wire_enum! {
+    /// A part of the hand.
+    pub enum HandPart {
+        /// The hand body.
+        Palm = 0 => "palm",
+        /// The finger on the grasp frame's +y side.
+        FingerPlusY = 1 => "finger_+y",
+        /// The finger on the −y side.
+        FingerMinusY = 2 => "finger_-y",
+    }
+}
+
+/// The first contact of the hand with anything before closing: what made a grasp end in
+/// `collision_on_approach`.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct ApproachContact {
+    /// 1 when a contact was recorded.
+    pub touched: u32,
+    /// [`HandPart`] as u32.
+    pub part: u32,
+    /// Scene index of the body touched; −1 for the table.
+    pub object: i32,
+    /// [`crate::ControllerPhase`] as u32 when it happened (pre-grasp transfer or approach).
+    pub phase: u32,
+    /// The contact point on the hand, world, metres.
+    pub point: [f64; 3],
+    /// How far the hand overlaps the body there (the contact's negative distance; negative
+    /// for a gap within the physics' contact tolerance), metres.
+    pub depth: f64,
+    /// The hand's grasp frame at the contact, world.
+    pub hand_pose: Pose,
+}
+
 /// How the exploration went, as the sim saw the view plans.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -226,7 +260,7 @@ impl Exploration {
 
 /// The end of an episode, published by the sim.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.EpisodeResult.v3")]
+#[type_name("pcag.EpisodeResult.v4")]
 #[repr(C)]
 pub struct EpisodeResult {
     /// `episode` = the finished episode; world time at the end.
@@ -251,6 +285,8 @@ pub struct EpisodeResult {
     pub grasp: ExecutedGrasp,
     /// The grasp decided on, as planned (recorded from the first execution phase).
     pub planned_grasp: PlannedGrasp,
+    /// The hand's first contact before closing (set for `collision_on_approach`).
+    pub approach_contact: ApproachContact,
     /// Number of valid entries in `objects`.
     pub object_count: u32,
     /// Index of the target in `objects`.

@@ -245,6 +245,7 @@ fn episode_messages_layout() {
         grasp_probability: f64,
         grasp: ExecutedGrasp,
         planned_grasp: PlannedGrasp,
+        approach_contact: ApproachContact,
         object_count: u32,
         target_index: u32,
         execution_views: u32,
@@ -258,6 +259,15 @@ fn episode_messages_layout() {
         integrator_rejections: Rejections,
         planner_rejections: Rejections,
         grasper_rejections: Rejections,
+    });
+    let _ = assert_packed!(ApproachContact {
+        touched: u32,
+        part: u32,
+        object: i32,
+        phase: u32,
+        point: [f64; 3],
+        depth: f64,
+        hand_pose: Pose,
     });
     let _ = assert_packed!(Exploration {
         first_box_entropy: f64,
