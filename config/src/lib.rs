@@ -221,6 +221,9 @@ config_section! {
         /// into the pre-grasp pose starts (the camera's speed times a policy period or two): the
         /// transfer check adds it to the clearance, shrinking to 0 at the pre-grasp pose [m]
         transfer_start_tolerance_m: f64 = 0.02, [0.0, 0.2];
+        /// transfers checked per map at most (each costs about a millisecond); once spent, no
+        /// further grasp is accepted on that map
+        max_transfer_checks: u32 = 4, [1.0, 1000.0];
         /// close each finger pad through the map to where it first touches and require P ≥ P_thr at
         /// those contacts, not only at the pair's points (paper: false)
         predict_finger_contacts: bool = true;

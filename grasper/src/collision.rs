@@ -17,7 +17,7 @@
 use crate::sample::{read, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::map_view::MapView;
-use wire::grid::Voxel;
+use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
 pub const APPROACH_STEP_DEG: f64 = 10.0;
@@ -100,6 +100,9 @@ pub struct Clearance {
     pub base: f64,
     /// Standard deviations of the surface added to it.
     pub sigmas: f64,
+    /// Unobserved voxels whose centre lies above this height (world z, m) count as free
+    /// space; `f64::INFINITY` for the grasp pose and its approach (unobserved is occupied).
+    pub free_above_z: f64,
 }
 
 impl Clearance {
@@ -113,9 +116,102 @@ impl Clearance {
     }
 }
 
+/// What the transfer check needs to know about a map once: the top of everything it has seen
+/// and which 8³ blocks are free space as a whole, so that most hand points cost one lookup in
+/// a thousand flags rather than a voxel read from 8 MB.
+#[derive(Debug, Clone, Default)]
+pub struct FreeSpace {
+    /// The height (world z, m) of the highest observed voxel inside a surface (μ̂ < 0), plus
+    /// a truncation; −∞ when nothing is observed inside a surface. The views look down on the
+    /// scene from above it, so an object reaching higher would have been seen; unobserved
+    /// voxels up there are the grid's corners that no view covered.
+    pub top: f64,
+    /// Per block: every voxel observed at free-space distance, or unobserved above `top`.
+    free: Vec<bool>,
+}
+
+impl FreeSpace {
+    /// One pass over `map`'s blocks.
+    pub fn of(map: &MapView) -> Self {
+        let g = map.geometry();
+        let free_mu = (FREE_SPACE * g.truncation) as f32;
+        let blocks = map.voxels().chunks_exact(BLOCK_VOXELS);
+        let layout = map.layout();
+        let per_side = layout.blocks_per_side();
+        let layer_z = |b: usize, layer: usize| {
+            let z = (b / (per_side * per_side)) * BLOCK_SIDE + layer;
+            g.origin[2] + (z as f64 + 0.5) * g.voxel_size
+        };
+        // Per block: whether every observed voxel is at free-space distance, and the lowest
+        // layer holding an unobserved voxel (the block's z layers are 64 voxels each).
+        let mut summary = Vec::with_capacity(layout.block_count());
+        let mut top = f64::NEG_INFINITY;
+        for (b, voxels) in blocks.enumerate() {
+            let (mut all_far, mut lowest_unobserved) = (true, f64::INFINITY);
+            for (layer, plane) in voxels.chunks_exact(BLOCK_SIDE * BLOCK_SIDE).enumerate() {
+                let (mut unobserved, mut surface) = (false, false);
+                for v in plane {
+                    let observed = v.is_observed();
+                    unobserved |= !observed;
+                    surface |= observed && v.mu < 0.0;
+                    all_far &= !observed || v.mu >= free_mu;
+                }
+                if unobserved && lowest_unobserved.is_infinite() {
+                    lowest_unobserved = layer_z(b, layer);
+                }
+                if surface {
+                    top = top.max(layer_z(b, layer));
+                }
+            }
+            summary.push((all_far, lowest_unobserved));
+        }
+        let top = top + g.truncation;
+        let free = summary
+            .into_iter()
+            .map(|(far, unobserved)| far && unobserved > top)
+            .collect();
+        Self { top, free }
+    }
+
+    /// True when world point `w` lies in a block that is free space as a whole, or outside
+    /// the grid (which the check counts as free).
+    fn is_free(&self, map: &MapView, w: &Point3<f64>) -> bool {
+        let g = map.to_grid([w.x, w.y, w.z]);
+        let n = map.side() as f64;
+        if g.iter().any(|&c| !(0.0..n).contains(&c)) {
+            return true;
+        }
+        let (block, _) = map
+            .layout()
+            .locate(g[0] as usize, g[1] as usize, g[2] as usize);
+        self.free.get(block).copied().unwrap_or(false)
+    }
+}
+
+/// The smallest μ̂ of the hand points at `pose` (the truncation for points in blocks that
+/// `space` knows to be free), `None` when one collides or lies in unknown space (as
+/// [`pose_score`]).
+pub fn pose_nearest(
+    map: &MapView,
+    hand: &HandPoints,
+    pose: &Isometry3<f64>,
+    clearance: &Clearance,
+    space: &FreeSpace,
+) -> Option<f64> {
+    let truncation = map.geometry().truncation;
+    let mut nearest = truncation;
+    for p in hand.points() {
+        let w = pose * Point3::from(*p);
+        if !space.is_free(map, &w) {
+            nearest = nearest.min(point_mu(map, &w, clearance)?);
+        }
+    }
+    Some(nearest)
+}
+
 /// Fraction of the truncation at and above which a voxel is free space for the clearance
 /// (μ̂ is clipped there, so it says "at least a band away", not where a surface is).
-const FREE_SPACE: f64 = 0.98;
+pub const FREE_SPACE: f64 = 0.98;
 
 /// The score of eq. 21 for the hand points at `pose`, `None` when one collides or lies in
 /// unknown space. A point collides where μ̂ is below its [`Clearance`]; within a voxel of that,
@@ -126,33 +222,31 @@ pub fn pose_score(
     pose: &Isometry3<f64>,
     clearance: &Clearance,
 ) -> Option<f64> {
-    let g = map.geometry();
-    let free = FREE_SPACE * g.truncation;
     let mut sum = 0.0;
     for p in hand.points() {
-        let w = pose * Point3::from(*p);
-        let Some(voxel) = map.voxel_at([w.x, w.y, w.z]) else {
-            sum += g.truncation;
-            continue;
-        };
-        if !voxel.is_observed() {
-            return None;
-        }
-        if voxel.mu as f64 >= free {
-            sum += voxel.mu as f64;
-            continue;
-        }
-        let needed = clearance.at(voxel);
-        let mu = match read(map, &w.coords, needed + g.voxel_size) {
-            Reading::Mu(mu) => mu,
-            Reading::Outside | Reading::Unobserved => return None,
-        };
-        if mu < needed {
-            return None;
-        }
-        sum += mu;
+        sum += point_mu(map, &(pose * Point3::from(*p)), clearance)?;
     }
     Some(sum)
+}
+
+/// μ̂ at hand point `w` for eq. 21's sum (the truncation outside the grid), `None` when the
+/// point collides or lies in unknown space.
+fn point_mu(map: &MapView, w: &Point3<f64>, clearance: &Clearance) -> Option<f64> {
+    let g = map.geometry();
+    let Some(voxel) = map.voxel_at([w.x, w.y, w.z]) else {
+        return Some(g.truncation);
+    };
+    if !voxel.is_observed() {
+        return (w.z > clearance.free_above_z).then_some(g.truncation);
+    }
+    if voxel.mu as f64 >= FREE_SPACE * g.truncation {
+        return Some(voxel.mu as f64);
+    }
+    let needed = clearance.at(voxel);
+    match read(map, &w.coords, needed + g.voxel_size) {
+        Reading::Mu(mu) if mu >= needed => Some(mu),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

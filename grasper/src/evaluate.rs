@@ -2,7 +2,10 @@
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
 use crate::antipodal::{march, Pair, PointIndex};
-use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};
+use crate::collision::{
+    approach_directions, grasp_pose, pose_nearest, pose_score, Clearance, FreeSpace, HandPoints,
+    FREE_SPACE,
+};
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
@@ -58,8 +61,8 @@ pub struct GraspEvaluator {
     alpha: f64,
     cos_alpha: f64,
     probability: ConeProbability,
-    /// For the voxel size: the swept hand (grasp pose and approach), the hand alone (for the
-    /// transfer) and the pad.
+    /// For the voxel size: the swept hand (grasp pose and approach), the hand alone at two
+    /// voxels' spacing (for the transfer) and the pad.
     hand: Option<(f64, HandPoints, HandPoints, Pad)>,
     points: Vec<SurfacePoint>,
     starts: Vec<usize>,
@@ -161,33 +164,72 @@ impl GraspEvaluator {
 
     /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` (the path
     /// the controller follows, [`pcag_core::hand::transfer_pose`]) stays clear, sampled so that
-    /// no hand point moves more than two voxels between samples. The controller starts from
-    /// where the hand is at the decision, up to `transfer_start_tolerance_m` from `start`, and
-    /// its path differs from this one by that much at the start and by nothing at the pre-grasp
-    /// pose: the clearance grows by it in proportion. The pre-grasp pose itself belongs to the
-    /// swept approach, checked before.
+    /// no hand point moves more than two voxels between samples near surfaces and five in free
+    /// space, from the pre-grasp end (where the neighbours are) back; samples whose hand cannot
+    /// reach the map are skipped.
+    /// Unobserved voxels above everything the map has seen ([`FreeSpace::top`]) count as free
+    /// here: the transfer passes through the grid's upper corners, which no view covers.
+    ///
+    /// The hand's points lie two voxels apart here (a quarter of the work), and the clearance
+    /// grows by the extra distance an obstacle can keep from the nearest point, (2 − 1)/√2
+    /// voxels. The controller starts from where the hand is at the decision, up to
+    /// `transfer_start_tolerance_m` from `start`, and its path differs from this one by that much
+    /// at the start and by nothing at the pre-grasp pose: the clearance grows by it in
+    /// proportion. The pre-grasp pose itself belongs to the swept approach, checked before.
     fn transfer_clear(
         &self,
         map: &MapView,
         start: &Isometry3<f64>,
         grasp: &Isometry3<f64>,
         clearance: &Clearance,
+        space: &FreeSpace,
     ) -> bool {
         let hand = &self.hand.as_ref().expect("built by evaluate").2;
+        let g = map.geometry();
         let approach = grasp.rotation * Vector3::z();
         let pre = Translation3::from(-approach * PRE_GRASP_M) * grasp;
-        let step = 2.0 * map.geometry().voxel_size;
-        let n = transfer_samples(start, &pre, HAND_REACH_M, step);
+        // How far a hand point moves per unit of the path parameter, at most.
+        let per_unit = transfer_samples(start, &pre, HAND_REACH_M, 1.0) as f64;
+        let per_unit = per_unit.max(1e-9);
         let tolerance = self.config.transfer_start_tolerance_m;
-        (0..n).all(|k| {
-            let s = k as f64 / n as f64;
+        let coarse = g.voxel_size * std::f64::consts::FRAC_1_SQRT_2;
+        let grid_max = g.origin.map(|o| o + g.side as f64 * g.voxel_size);
+        let reaches_map = |p: &Vector3<f64>| {
+            let outside: f64 = (0..3)
+                .map(|a| {
+                    (g.origin[a] - p[a])
+                        .max(p[a] - grid_max[a])
+                        .max(0.0)
+                        .powi(2)
+                })
+                .sum();
+            outside.sqrt() <= HAND_REACH_M
+        };
+        let near_step = 2.0 * g.voxel_size;
+        let far_step = 5.0 * g.voxel_size;
+        let mut s = 1.0 - near_step / per_unit;
+        while s > 0.0 {
             let pose = transfer_pose(start, &pre, s);
-            let wider = Clearance {
-                base: clearance.base + tolerance * (1.0 - s),
-                ..*clearance
-            };
-            pose_score(map, hand, &pose, &wider).is_some()
-        })
+            let mut step = far_step;
+            if reaches_map(&pose.translation.vector) {
+                let wider = Clearance {
+                    base: clearance.base + coarse + tolerance * (1.0 - s),
+                    free_above_z: space.top,
+                    ..*clearance
+                };
+                let Some(nearest) = pose_nearest(map, hand, &pose, &wider, space) else {
+                    return false;
+                };
+                // Near a surface, neighbouring samples move a point at most two voxels (an
+                // obstacle between them would come closer than the clearance to one); in free
+                // space (every point a band from anything) five.
+                if nearest < FREE_SPACE * g.truncation {
+                    step = near_step;
+                }
+            }
+            s -= step / per_unit;
+        }
+        true
     }
 
     /// One step on `map`, without checking the transfer into the pre-grasp pose.
@@ -212,7 +254,7 @@ impl GraspEvaluator {
             };
             let opening = self.config.max_opening_m;
             let swept = HandPoints::swept(opening, size, back);
-            let at_pose = HandPoints::new(opening, size);
+            let at_pose = HandPoints::new(opening, 2.0 * size);
             self.hand = Some((size, swept, at_pose, Pad::new(size)));
         }
         let target = map.target_range();
@@ -254,9 +296,12 @@ impl GraspEvaluator {
         let checks = self.config.max_collision_checks as usize;
         let hand = &self.hand.as_ref().expect("built above").1;
         let mut free: Vec<(Isometry3<f64>, f64, f64)> = Vec::new();
+        let mut transfer_checks = 0;
+        let mut space: Option<FreeSpace> = None;
         let clearance = Clearance {
             base: self.config.collision_clearance_m,
             sigmas: self.config.clearance_sigmas,
+            free_above_z: f64::INFINITY,
         };
         for (pair, p) in self.scored.iter().take(checks) {
             let centre =
@@ -282,8 +327,15 @@ impl GraspEvaluator {
             }
             free.sort_by(|a, b| b.1.total_cmp(&a.1));
             let chosen = free.iter().find(|(pose, _, _)| {
-                let clear = hand_start
-                    .is_none_or(|start| self.transfer_clear(map, start, pose, &clearance));
+                let Some(start) = hand_start else {
+                    return true;
+                };
+                if transfer_checks >= self.config.max_transfer_checks {
+                    return false;
+                }
+                transfer_checks += 1;
+                let space = space.get_or_insert_with(|| FreeSpace::of(map));
+                let clear = self.transfer_clear(map, start, pose, &clearance, space);
                 step.transfer_rejected += u32::from(!clear);
                 clear
             });
@@ -454,6 +506,7 @@ mod tests {
         let clearance = Clearance {
             base: defaults.collision_clearance_m,
             sigmas: defaults.clearance_sigmas,
+            free_above_z: f64::INFINITY,
         };
         let top = Vector3::new(0.15, 0.15, TABLE_Z + 2.0 * half.z - 0.02);
         let down = grasp_pose(&top, &Vector3::x(), &-Vector3::z());

@@ -3,7 +3,7 @@
 
 use config::Config;
 use integrator::{FrameView, SigmaTable, TsdfVolume};
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 use pcag_core::geometry::look_at;
 use wire::Setup;
 
@@ -33,6 +33,16 @@ pub fn fused_clutter_map(config: &Config, seed: u64, views: usize) -> TsdfVolume
 /// The fused map of `setup`'s seed `seed` under `config`, from the start view and the first
 /// `views` of [`SPHERE_VIEWS`].
 pub fn fused_map(config: &Config, setup: Setup, seed: u64, views: usize) -> TsdfVolume {
+    fused_map_and_camera(config, setup, seed, views).0
+}
+
+/// [`fused_map`] and the camera pose of its last view.
+pub fn fused_map_and_camera(
+    config: &Config,
+    setup: Setup,
+    seed: u64,
+    views: usize,
+) -> (TsdfVolume, Isometry3<f64>) {
     let mut world = sim::world::World::new(config, setup, seed, 1).expect("scene");
     let (tmin, tmax) = world.scene.target_box();
     let mut volume = TsdfVolume::new(&config.integrator, tmin, tmax);
@@ -49,6 +59,7 @@ pub fn fused_map(config: &Config, setup: Setup, seed: u64, views: usize) -> Tsdf
     }
     let (w, h) = (config.camera.width as usize, config.camera.height as usize);
     let mut depth = vec![0.0f32; w * h];
+    let last = *poses.last().expect("the start view at least");
     for pose in poses {
         world.arm.camera_pose = pose;
         world.render_depth(&mut depth);
@@ -61,5 +72,5 @@ pub fn fused_map(config: &Config, setup: Setup, seed: u64, views: usize) -> Tsdf
         };
         volume.integrate(&frame, &sigma);
     }
-    volume
+    (volume, last)
 }
