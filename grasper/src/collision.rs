@@ -131,39 +131,48 @@ pub struct FreeSpace {
 }
 
 impl FreeSpace {
-    /// One pass over `map`'s blocks.
+    /// One pass over `map`'s blocks from the top down, stopping below the highest layer of
+    /// blocks that holds a surface (the blocks further down are not marked free: their points
+    /// are read one by one).
     pub fn of(map: &MapView) -> Self {
         let g = map.geometry();
         let free_mu = (FREE_SPACE * g.truncation) as f32;
-        let blocks = map.voxels().chunks_exact(BLOCK_VOXELS);
+        let voxels = map.voxels();
         let layout = map.layout();
         let per_side = layout.blocks_per_side();
+        let per_layer = per_side * per_side;
         let layer_z = |b: usize, layer: usize| {
-            let z = (b / (per_side * per_side)) * BLOCK_SIDE + layer;
+            let z = (b / per_layer) * BLOCK_SIDE + layer;
             g.origin[2] + (z as f64 + 0.5) * g.voxel_size
         };
         // Per block: whether every observed voxel is at free-space distance, and the lowest
-        // layer holding an unobserved voxel (the block's z layers are 64 voxels each).
-        let mut summary = Vec::with_capacity(layout.block_count());
+        // voxel layer holding an unobserved voxel (a block's z layers are 64 voxels each).
+        let mut summary = vec![(false, f64::NEG_INFINITY); layout.block_count()];
         let mut top = f64::NEG_INFINITY;
-        for (b, voxels) in blocks.enumerate() {
-            let (mut all_far, mut lowest_unobserved) = (true, f64::INFINITY);
-            for (layer, plane) in voxels.chunks_exact(BLOCK_SIDE * BLOCK_SIDE).enumerate() {
-                let (mut unobserved, mut surface) = (false, false);
-                for v in plane {
-                    let observed = v.is_observed();
-                    unobserved |= !observed;
-                    surface |= observed && v.mu < 0.0;
-                    all_far &= !observed || v.mu >= free_mu;
+        for block_layer in (0..per_side).rev() {
+            for b in block_layer * per_layer..(block_layer + 1) * per_layer {
+                let block = &voxels[b * BLOCK_VOXELS..(b + 1) * BLOCK_VOXELS];
+                let (mut all_far, mut lowest_unobserved) = (true, f64::INFINITY);
+                for (layer, plane) in block.chunks_exact(BLOCK_SIDE * BLOCK_SIDE).enumerate() {
+                    let (mut unobserved, mut surface) = (false, false);
+                    for v in plane {
+                        let observed = v.is_observed();
+                        unobserved |= !observed;
+                        surface |= observed && v.mu < 0.0;
+                        all_far &= !observed || v.mu >= free_mu;
+                    }
+                    if unobserved && lowest_unobserved.is_infinite() {
+                        lowest_unobserved = layer_z(b, layer);
+                    }
+                    if surface {
+                        top = top.max(layer_z(b, layer));
+                    }
                 }
-                if unobserved && lowest_unobserved.is_infinite() {
-                    lowest_unobserved = layer_z(b, layer);
-                }
-                if surface {
-                    top = top.max(layer_z(b, layer));
-                }
+                summary[b] = (all_far, lowest_unobserved);
             }
-            summary.push((all_far, lowest_unobserved));
+            if top.is_finite() {
+                break;
+            }
         }
         let top = top + g.truncation;
         let free = summary

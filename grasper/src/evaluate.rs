@@ -164,8 +164,8 @@ impl GraspEvaluator {
 
     /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` (the path
     /// the controller follows, [`pcag_core::hand::transfer_pose`]) stays clear, sampled so that
-    /// no hand point moves more than two voxels between samples near surfaces and five in free
-    /// space, from the pre-grasp end (where the neighbours are) back; samples whose hand cannot
+    /// no hand point moves more than two voxels between samples near surfaces and about six
+    /// (with a truncation of four voxels) in free space, from the pre-grasp end (where the neighbours are) back; samples whose hand cannot
     /// reach the map are skipped.
     /// Unobserved voxels above everything the map has seen ([`FreeSpace::top`]) count as free
     /// here: the transfer passes through the grid's upper corners, which no view covers.
@@ -206,7 +206,10 @@ impl GraspEvaluator {
             outside.sqrt() <= HAND_REACH_M
         };
         let near_step = 2.0 * g.voxel_size;
-        let far_step = 5.0 * g.voxel_size;
+        // In free space every point is at least 0.98 truncation from any surface at its voxel's
+        // centre, less half a voxel diagonal at the point: twice that between samples is safe.
+        let far_step =
+            (2.0 * (FREE_SPACE * g.truncation - 0.5 * 3f64.sqrt() * g.voxel_size)).max(near_step);
         let mut s = 1.0 - near_step / per_unit;
         while s > 0.0 {
             let pose = transfer_pose(start, &pre, s);
@@ -221,8 +224,7 @@ impl GraspEvaluator {
                     return false;
                 };
                 // Near a surface, neighbouring samples move a point at most two voxels (an
-                // obstacle between them would come closer than the clearance to one); in free
-                // space (every point a band from anything) five.
+                // obstacle between them would come closer than the clearance to one).
                 if nearest < FREE_SPACE * g.truncation {
                     step = near_step;
                 }
