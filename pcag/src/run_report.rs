@@ -11,6 +11,17 @@ use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// The reason of an episode, with what touched what for a collision on the approach
+/// (`collision_on_approach: palm on object 2, pre_grasp`).
+fn reason_text(r: &Value) -> String {
+    let reason = r["reason"].as_str().unwrap_or("?");
+    let c = &r["collision"];
+    match (c["part"].as_str(), c["body"].as_str(), c["phase"].as_str()) {
+        (Some(part), Some(body), Some(phase)) => format!("{reason}: {part} on {body}, {phase}"),
+        _ => reason.to_string(),
+    }
+}
+
 /// Episodes that get their own timeline and camera-path plots.
 pub const EPISODE_PLOTS: usize = 10;
 
@@ -201,7 +212,7 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
             "| {} | {} | {} | {:.2} | {:.3} | {} | {} | {} |",
             r["seed"],
             r["outcome"].as_str().unwrap_or("?"),
-            r["reason"].as_str().unwrap_or("?"),
+            reason_text(r),
             r["search_time_s"].as_f64().unwrap_or(0.0),
             r["distance_m"].as_f64().unwrap_or(0.0),
             r["views"],
@@ -294,6 +305,20 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
 mod tests {
     use super::*;
     use serde_json::json;
+
+    #[test]
+    fn a_collision_line_names_the_part_the_body_and_the_phase() {
+        let hit = json!({
+            "reason": "collision_on_approach",
+            "collision": { "part": "palm", "body": "object 2", "phase": "pre_grasp" },
+        });
+        assert_eq!(
+            reason_text(&hit),
+            "collision_on_approach: palm on object 2, pre_grasp"
+        );
+        let held = json!({ "reason": "held", "collision": null });
+        assert_eq!(reason_text(&held), "held");
+    }
 
     #[test]
     fn the_summary_counts_outcomes_and_averages_successes_only() {
