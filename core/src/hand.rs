@@ -39,6 +39,13 @@ pub fn transfer_pose(start: &Isometry3<f64>, goal: &Isometry3<f64>, s: f64) -> I
     Isometry3::from_parts(Translation3::from(p), r)
 }
 
+/// How far a point within `reach` (m) of the grasp frame's origin moves at most on the whole
+/// transfer from `start` to `goal`, m: the shift plus `reach` times the turn.
+pub fn transfer_path_length(start: &Isometry3<f64>, goal: &Isometry3<f64>, reach: f64) -> f64 {
+    let shift = (goal.translation.vector - start.translation.vector).norm();
+    shift + reach * start.rotation.angle_to(&goal.rotation)
+}
+
 /// Intermediate poses for checking a transfer: enough that no point within `reach` (m) of the
 /// grasp frame's origin moves more than `step` (m) between neighbours.
 pub fn transfer_samples(
@@ -47,9 +54,9 @@ pub fn transfer_samples(
     reach: f64,
     step: f64,
 ) -> usize {
-    let shift = (goal.translation.vector - start.translation.vector).norm();
-    let turn = start.rotation.angle_to(&goal.rotation);
-    ((shift + reach * turn) / step).ceil().max(1.0) as usize
+    (transfer_path_length(start, goal, reach) / step)
+        .ceil()
+        .max(1.0) as usize
 }
 
 /// Distance of the TCP from the flange along z, m.
@@ -200,6 +207,8 @@ mod tests {
         let turned = start.rotation.angle_to(&half.rotation);
         assert!((turned - 0.5 * start.rotation.angle_to(&goal.rotation)).abs() < 1e-9);
         let n = transfer_samples(&start, &goal, 0.2, 0.005);
+        let length = transfer_path_length(&start, &goal, 0.2);
+        assert_eq!(n, (length / 0.005).ceil() as usize);
         // Neighbouring samples move a point 0.2 m out by at most the step.
         let corner = nalgebra::Point3::new(0.0, 0.2, 0.0);
         for k in 0..n {

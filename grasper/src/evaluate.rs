@@ -11,7 +11,7 @@ use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
-use pcag_core::hand::{transfer_pose, transfer_samples, PRE_GRASP_M};
+use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
 
 /// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
@@ -189,8 +189,7 @@ impl GraspEvaluator {
         let approach = grasp.rotation * Vector3::z();
         let pre = Translation3::from(-approach * PRE_GRASP_M) * grasp;
         // How far a hand point moves per unit of the path parameter, at most.
-        let per_unit = transfer_samples(start, &pre, HAND_REACH_M, 1.0) as f64;
-        let per_unit = per_unit.max(1e-9);
+        let per_unit = transfer_path_length(start, &pre, HAND_REACH_M).max(1e-9);
         let tolerance = self.config.transfer_start_tolerance_m;
         let coarse = g.voxel_size * std::f64::consts::FRAC_1_SQRT_2;
         let grid_max = g.origin.map(|o| o + g.side as f64 * g.voxel_size);
@@ -361,6 +360,7 @@ mod tests {
     use crate::collision::Clearance;
     use crate::surface::tests::{analytic_map, box_sdf};
     use nalgebra::Point3;
+    use pcag_core::hand::transfer_samples;
     use wire::grid::Voxel;
     use wire::MapGeometry;
 
