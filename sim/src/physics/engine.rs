@@ -361,18 +361,25 @@ impl GraspWorld {
             .map(|&(_, b)| b)
     }
 
-    /// Bodies (other than the hand) that `collider` touches: objects within the contact
-    /// tolerance, the table where it overlaps.
+    /// The contact distance below which the hand touches `b`, m. Objects rest about 0.4 mm
+    /// off what they lean on, so touching them needs a tolerance; the fixed table is only
+    /// touched where the hand overlaps it.
+    fn touch_tolerance(&self, b: Body) -> f32 {
+        if b == Body::Table {
+            0.0
+        } else {
+            self.cfg.contact_tolerance_m as f32
+        }
+    }
+
+    /// Bodies (other than the hand) that `collider` touches (see [`Self::touch_tolerance`]).
     fn touching(&self, collider: ColliderHandle) -> Vec<Body> {
-        let tol = self.cfg.contact_tolerance_m as f32;
         let mut out = Vec::new();
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
             let Some(b) = self.partner(pair, collider) else {
                 continue;
             };
-            // Objects rest about 0.4 mm off what they lean on, so touching them needs a
-            // tolerance; the fixed table is only touched where the hand overlaps it.
-            let tol = if b == Body::Table { 0.0 } else { tol };
+            let tol = self.touch_tolerance(b);
             let close = pair
                 .manifolds()
                 .iter()
@@ -384,35 +391,21 @@ impl GraspWorld {
         out
     }
 
-    /// What the palm or either finger touches.
-    pub fn hand_contacts(&self) -> Vec<Body> {
-        let mut out = self.touching(self.palm_collider);
-        for f in &self.fingers {
-            for b in self.touching(f.collider) {
-                if !out.contains(&b) {
-                    out.push(b);
-                }
-            }
-        }
-        out
-    }
-
     /// The first contact of the hand (palm, then the +y finger, then the −y finger) with
-    /// anything, by the same rule as [`Self::hand_contacts`]: which part, what it touches,
-    /// the deepest contact point on the hand (world) and how deep it overlaps (m).
+    /// anything it touches (see [`Self::touch_tolerance`]): which part, what it touches, the
+    /// deepest contact point on the hand (world) and how deep it overlaps (m).
     pub fn first_hand_contact(&self) -> Option<(HandPart, Body, Point3<f64>, f64)> {
         let parts = [
             (HandPart::Palm, self.palm_collider),
             (HandPart::FingerPlusY, self.fingers[0].collider),
             (HandPart::FingerMinusY, self.fingers[1].collider),
         ];
-        let tol = self.cfg.contact_tolerance_m as f32;
         for (part, collider) in parts {
             for pair in self.world.narrow_phase.contact_pairs_with(collider) {
                 let Some(b) = self.partner(pair, collider).filter(|b| *b != Body::Hand) else {
                     continue;
                 };
-                let tol = if b == Body::Table { 0.0 } else { tol };
+                let tol = self.touch_tolerance(b);
                 let hand_first = pair.collider1 == collider;
                 let pose = self.world.colliders[collider].position();
                 let deepest = pair
