@@ -138,15 +138,8 @@ mod tests {
     use nalgebra::{Translation3, Vector3};
     use wire::{Outcome, OutcomeReason};
 
-    /// The controller's sequence at 500 Hz: pre-grasp, approach, close, lift, executed.
-    fn run(scene: &Scene, attempt: &GraspAttempt) -> (Option<Verdict>, ExecutedGrasp) {
-        run_with(
-            &mut Execution::new(&PhysicsConfig::default()),
-            scene,
-            attempt,
-        )
-    }
-
+    /// The controller's sequence at 500 Hz on `ex`: pre-grasp, approach, close, lift,
+    /// executed.
     fn run_with(
         ex: &mut Execution,
         scene: &Scene,
