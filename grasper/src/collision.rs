@@ -14,7 +14,7 @@
 //! part plus a multiple of the surface's standard deviation where the point lies, so that a
 //! gap seen with high variance is too narrow and the same gap seen clean is not.
 
-use crate::sample::{read, Reading};
+use crate::sample::refine;
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::map_view::MapView;
 use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
@@ -224,7 +224,7 @@ pub const FREE_SPACE: f64 = 0.98;
 
 /// The score of eq. 21 for the hand points at `pose`, `None` when one collides or lies in
 /// unknown space. A point collides where μ̂ is below its [`Clearance`]; within a voxel of that,
-/// μ̂ is interpolated at the point itself (see [`read`]).
+/// μ̂ is interpolated at the point itself (see [`crate::sample::read`]).
 pub fn pose_score(
     map: &MapView,
     hand: &HandPoints,
@@ -252,10 +252,8 @@ fn point_mu(map: &MapView, w: &Point3<f64>, clearance: &Clearance) -> Option<f64
         return Some(voxel.mu as f64);
     }
     let needed = clearance.at(voxel);
-    match read(map, &w.coords, needed + g.voxel_size) {
-        Reading::Mu(mu) if mu >= needed => Some(mu),
-        _ => None,
-    }
+    let mu = refine(map, &w.coords, voxel, needed + g.voxel_size);
+    (mu >= needed).then_some(mu)
 }
 
 #[cfg(test)]

@@ -55,15 +55,26 @@ pub struct GraspStep {
     pub highest_probability: f64,
 }
 
+/// The hand as the checks see it, built for one voxel size.
+struct HandModel {
+    /// Voxel size it was built for, m.
+    voxel_size: f64,
+    /// The volume the hand sweeps on its approach (the grasp pose alone when the approach is
+    /// not checked), points a voxel apart.
+    swept: HandPoints,
+    /// The hand alone, points two voxels apart (for the transfer).
+    transfer: HandPoints,
+    /// The finger pad, points a voxel apart.
+    pad: Pad,
+}
+
 /// The grasp evaluator, with buffers reused between maps.
 pub struct GraspEvaluator {
     config: GrasperConfig,
     alpha: f64,
     cos_alpha: f64,
     probability: ConeProbability,
-    /// For the voxel size: the swept hand (grasp pose and approach), the hand alone at two
-    /// voxels' spacing (for the transfer) and the pad.
-    hand: Option<(f64, HandPoints, HandPoints, Pad)>,
+    hand: Option<HandModel>,
     points: Vec<SurfacePoint>,
     starts: Vec<usize>,
     index: PointIndex,
@@ -125,7 +136,7 @@ impl GraspEvaluator {
     /// unknown space, nothing, or no surface point of the target.
     fn contact_probability(&self, map: &MapView, pose: &Isometry3<f64>, pair: &Pair) -> f64 {
         let size = map.geometry().voxel_size;
-        let pad = &self.hand.as_ref().expect("built by evaluate").3;
+        let pad = &self.hand.as_ref().expect("built by evaluate").pad;
         let y = pose.rotation * Vector3::y();
         let mut probability = 1.0;
         for side in [1.0, -1.0] {
@@ -165,8 +176,8 @@ impl GraspEvaluator {
     /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` (the path
     /// the controller follows, [`pcag_core::hand::transfer_pose`]) stays clear, sampled so that
     /// no hand point moves more than two voxels between samples near surfaces and about six
-    /// (with a truncation of four voxels) in free space, from the pre-grasp end (where the neighbours are) back; samples whose hand cannot
-    /// reach the map are skipped.
+    /// (with a truncation of four voxels) in free space, from the pre-grasp end (where the
+    /// neighbours are) back; samples whose hand cannot reach the map are skipped.
     /// Unobserved voxels above everything the map has seen ([`FreeSpace::top`]) count as free
     /// here: the transfer passes through the grid's upper corners, which no view covers.
     ///
@@ -184,7 +195,7 @@ impl GraspEvaluator {
         clearance: &Clearance,
         space: &FreeSpace,
     ) -> bool {
-        let hand = &self.hand.as_ref().expect("built by evaluate").2;
+        let hand = &self.hand.as_ref().expect("built by evaluate").transfer;
         let g = map.geometry();
         let approach = grasp.rotation * Vector3::z();
         let pre = Translation3::from(-approach * PRE_GRASP_M) * grasp;
@@ -247,16 +258,19 @@ impl GraspEvaluator {
     ) -> GraspStep {
         let mut step = GraspStep::default();
         let size = map.geometry().voxel_size;
-        if self.hand.as_ref().is_none_or(|(s, _, _, _)| *s != size) {
+        if self.hand.as_ref().is_none_or(|h| h.voxel_size != size) {
             let back = if self.config.check_approach {
-                pcag_core::hand::PRE_GRASP_M
+                PRE_GRASP_M
             } else {
                 0.0
             };
             let opening = self.config.max_opening_m;
-            let swept = HandPoints::swept(opening, size, back);
-            let at_pose = HandPoints::new(opening, 2.0 * size);
-            self.hand = Some((size, swept, at_pose, Pad::new(size)));
+            self.hand = Some(HandModel {
+                voxel_size: size,
+                swept: HandPoints::swept(opening, size, back),
+                transfer: HandPoints::new(opening, 2.0 * size),
+                pad: Pad::new(size),
+            });
         }
         let target = map.target_range();
         // Second contacts lie on the target too, at most a voxel or two outside its box.
@@ -295,7 +309,7 @@ impl GraspEvaluator {
         step.passing = self.scored.len() as u32;
         self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
         let checks = self.config.max_collision_checks as usize;
-        let hand = &self.hand.as_ref().expect("built above").1;
+        let hand = &self.hand.as_ref().expect("built above").swept;
         let mut free: Vec<(Isometry3<f64>, f64, f64)> = Vec::new();
         let mut transfer_checks = 0;
         let mut space: Option<FreeSpace> = None;

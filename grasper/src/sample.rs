@@ -2,6 +2,7 @@
 
 use nalgebra::Vector3;
 use pcag_core::map_view::MapView;
+use wire::grid::Voxel;
 
 /// What the map says at a point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,8 +22,19 @@ pub fn read(map: &MapView, x: &Vector3<f64>, interpolate_below: f64) -> Reading 
     match map.voxel_at([x.x, x.y, x.z]) {
         None => Reading::Outside,
         Some(v) if !v.is_observed() => Reading::Unobserved,
-        Some(v) if (v.mu as f64) >= interpolate_below => Reading::Mu(v.mu as f64),
-        Some(v) => Reading::Mu(trilinear(map, x).unwrap_or(v.mu as f64)),
+        Some(v) => Reading::Mu(refine(map, x, v, interpolate_below)),
+    }
+}
+
+/// μ̂ at `x` from `voxel`, the observed voxel containing it: its value, or, where that is below
+/// `interpolate_below`, μ̂ interpolated at `x` itself (the second half of [`read`], for a caller
+/// that has the voxel already).
+pub fn refine(map: &MapView, x: &Vector3<f64>, voxel: &Voxel, interpolate_below: f64) -> f64 {
+    let mu = voxel.mu as f64;
+    if mu >= interpolate_below {
+        mu
+    } else {
+        trilinear(map, x).unwrap_or(mu)
     }
 }
 
