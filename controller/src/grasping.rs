@@ -169,14 +169,23 @@ mod tests {
     use super::*;
     use nalgebra::UnitQuaternion;
 
+    /// The eye-in-hand mount: the hand's grasp frame in the camera frame.
+    fn mount() -> Isometry3<f64> {
+        Translation3::from(Vector3::from(pcag_core::hand::HAND_IN_CAMERA)).into()
+    }
+
+    /// A top-down grasp 7 cm above the table (approach −z).
+    fn top_down_grasp() -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(0.1, 0.0, 0.07),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+        )
+    }
+
     /// A kinematic hand on a camera with the sim's mount, following the steps exactly.
     #[test]
     fn the_stages_follow_each_other_and_the_hand_reaches_each_pose() {
-        let mount = Isometry3::translation(0.0, 0.05, 0.1);
-        let grasp = Isometry3::from_parts(
-            Translation3::new(0.1, 0.0, 0.07),
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-        );
+        let (mount, grasp) = (mount(), top_down_grasp());
         let mut camera = Translation3::new(0.0, -0.2, 0.4) * grasp * mount.inverse();
         let mut ex = GraspExecution::new(grasp);
         let dt = 0.002;
@@ -216,11 +225,7 @@ mod tests {
     /// The transfer keeps to the path the grasper checks: on the segment, turned in proportion.
     #[test]
     fn the_transfer_follows_the_checked_path_while_it_turns() {
-        let mount = Isometry3::translation(0.0, 0.05, 0.1);
-        let grasp = Isometry3::from_parts(
-            Translation3::new(0.1, 0.0, 0.07),
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
-        );
+        let (mount, grasp) = (mount(), top_down_grasp());
         let start = Isometry3::from_parts(
             Translation3::new(0.25, -0.15, 0.35),
             UnitQuaternion::from_euler_angles(0.6, 0.4, 0.3) * grasp.rotation,
