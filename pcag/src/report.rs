@@ -18,8 +18,9 @@ fn pose_json(p: &Pose) -> Value {
 
 /// The hand's first contact before closing, where it is relative to the planned grasp
 /// (`null` when the hand touched nothing): `hand_along_approach_m` is the hand's offset from
-/// the grasp pose along the approach (−0.06 at the pre-grasp pose), `hand_off_path_m` its
-/// distance from the approach line, `point_in_grasp` the contact in the planned grasp frame.
+/// the grasp pose along the approach (−`PRE_GRASP_M` at the pre-grasp pose),
+/// `hand_off_path_m` its distance from the approach line, `point_in_grasp` the contact in the
+/// planned grasp frame.
 fn collision_json(r: &EpisodeResult) -> Value {
     let c = &r.approach_contact;
     if c.touched == 0 {

@@ -126,7 +126,7 @@ fn a_cylinder_grasped_two_centimetres_off_its_axis_slips_out() {
 fn a_grasp_whose_pre_grasp_pose_is_in_the_table_fails_before_closing() {
     let cfg = PhysicsConfig::default();
     let b = light_box(0.2);
-    // Approach from below at 45°: the pre-grasp pose, 6 cm back, lies under the table top.
+    // Approach from below at 45°: the pre-grasp pose, PRE_GRASP_M back, lies under the table top.
     let at = Vector3::new(-0.03, 0.0, 0.03);
     let attempt = GraspAttempt {
         pose: grasp_frame(&at, &Vector3::new(1.0, 0.0, 1.0), &Vector3::y()),
