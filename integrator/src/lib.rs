@@ -10,11 +10,13 @@ pub mod export;
 pub mod frame;
 pub mod fusion;
 pub mod process;
+pub mod publish;
 mod subnormal;
 pub mod volume;
 
 pub use frame::{FrameCheck, FrameView, SigmaTable};
 pub use fusion::FusionParams;
+pub use publish::{MapHeader, MapWriter, WriteStats};
 pub use volume::{IntegrationStats, TsdfVolume};
 
 /// Flushes subnormal floats to zero on this thread until the returned guard is dropped (what

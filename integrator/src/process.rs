@@ -8,6 +8,7 @@
 //! sequence are counted and dropped.
 
 use crate::frame::{FrameCheck, SigmaTable};
+use crate::publish::{MapHeader, MapWriter};
 use crate::volume::TsdfVolume;
 use runtime::clock::monotonic_ns;
 use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
@@ -21,9 +22,11 @@ const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
 
-/// Publishes the map in place as of world time `t` (the newest frame's).
+/// Publishes the map as of world time `t` (the newest frame's), copying only the blocks the
+/// reused sample lacks (see [`crate::publish`]).
 fn publish(
     maps: &runtime::ipc::Outbox<MapSnapshot>,
+    writer: &mut MapWriter,
     volume: &TsdfVolume,
     check: &FrameCheck,
     progress: &mut EpisodeProgress,
@@ -31,7 +34,7 @@ fn publish(
     policy_period_ns: u64,
 ) -> Result<(), Box<dyn std::error::Error>> {
     progress.published += 1;
-    let snapshot = MapHeader {
+    let header = MapHeader {
         episode: check.episode(),
         seq: progress.published,
         world_time_ns: t,
@@ -41,60 +44,12 @@ fn publish(
         // without remembering anything.
         update_index: policy_period_index(t, policy_period_ns) as u32 + 1,
         camera_pose: progress.camera_pose,
-        geometry: *volume.geometry(),
         rejections: check.rejections,
     };
-    let blocks = volume.blocks();
-    // SAFETY: `write_snapshot` writes every byte of the sample.
-    unsafe { maps.send_with_raw(|m| write_snapshot(m, &snapshot, blocks)) }?;
+    // SAFETY: the samples come from this process's one publisher of the map, which `writer`
+    // serves alone; `write` writes every byte a sample lacks.
+    unsafe { maps.send_with_raw(|m| writer.write(m, &header, volume)) }?;
     Ok(())
-}
-
-/// Everything of a MapSnapshot but its voxels.
-struct MapHeader {
-    episode: u32,
-    seq: u64,
-    world_time_ns: u64,
-    frame_seq: u64,
-    frames_integrated: u64,
-    update_index: u32,
-    camera_pose: Pose,
-    geometry: wire::MapGeometry,
-    rejections: wire::Rejections,
-}
-
-/// Writes a whole MapSnapshot in place, every byte exactly once: the fields, the used blocks
-/// copied from the volume, and zeros for the unused tail. (Zeroing the 8 MB sample first and
-/// then copying would double the memory traffic.)
-///
-/// # Safety
-/// `m` points to a writable, possibly uninitialised MapSnapshot. MapSnapshot has no padding
-/// (see the layout tests in `wire`), so the fields and blocks below are all its bytes.
-unsafe fn write_snapshot(m: *mut MapSnapshot, h: &MapHeader, blocks: &[wire::grid::VoxelBlock]) {
-    use core::ptr::addr_of_mut;
-    // SAFETY: only raw-pointer writes into the sample, within its bounds.
-    unsafe {
-        let header = wire::Header {
-            episode: h.episode,
-            reserved: 0,
-            seq: h.seq,
-            world_time_ns: h.world_time_ns,
-            sent_mono_ns: 0,
-        };
-        addr_of_mut!((*m).header).write(header);
-        addr_of_mut!((*m).frame_seq).write(h.frame_seq);
-        addr_of_mut!((*m).frames_integrated).write(h.frames_integrated);
-        addr_of_mut!((*m).update_index).write(h.update_index);
-        addr_of_mut!((*m).reserved).write(0);
-        addr_of_mut!((*m).camera_pose).write(h.camera_pose);
-        addr_of_mut!((*m).geometry).write(h.geometry);
-        addr_of_mut!((*m).rejections).write(h.rejections);
-        let dst = addr_of_mut!((*m).blocks).cast::<wire::grid::VoxelBlock>();
-        core::ptr::copy_nonoverlapping(blocks.as_ptr(), dst, blocks.len());
-        let tail = wire::grid::MAX_BLOCKS - blocks.len();
-        core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
-        addr_of_mut!((*m).header.sent_mono_ns).write(monotonic_ns());
-    }
 }
 
 /// Per-episode bookkeeping of the integrator.
@@ -136,6 +91,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut check = FrameCheck::new(cfg.camera.width, cfg.camera.height);
     let mut clock = PolicyClock::new(cfg.policy_period_ns());
     let mut progress = EpisodeProgress::new();
+    let mut writer = MapWriter::new();
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
@@ -201,6 +157,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 progress.last_time_ns = progress.last_time_ns.max(frame.header.world_time_ns);
                 publish(
                     &maps,
+                    &mut writer,
                     &volume,
                     &check,
                     &mut progress,
@@ -216,6 +173,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             let t = progress.last_time_ns;
             publish(
                 &maps,
+                &mut writer,
                 &volume,
                 &check,
                 &mut progress,

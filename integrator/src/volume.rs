@@ -16,7 +16,12 @@ pub struct IntegrationStats {
     pub blocks_visited: usize,
     /// Voxels updated.
     pub voxels_updated: usize,
+    /// Blocks with at least one voxel updated (their version moved).
+    pub blocks_changed: usize,
 }
+
+/// Source of [`TsdfVolume::id`].
+static NEXT_VOLUME_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// The map: a cube of voxels in 8³ blocks, placed on the target box.
 pub struct TsdfVolume {
@@ -24,6 +29,13 @@ pub struct TsdfVolume {
     geometry: MapGeometry,
     params: FusionParams,
     blocks: Vec<VoxelBlock>,
+    /// Per block, the [`TsdfVolume::version`] at which it last changed.
+    block_versions: Vec<u64>,
+    /// Counts every change of the map (a fused frame, a reset, a load); never goes back, so a
+    /// copy of the map stamped with a version knows which blocks it lacks.
+    version: u64,
+    /// Unique among the volumes of this process, so that versions of two volumes never mix.
+    id: u64,
     pixels: Vec<[f32; 2]>,
     /// Fuse each frame in two halves on two threads (`[integrator] threads` > 1).
     two_threads: bool,
@@ -41,6 +53,9 @@ impl TsdfVolume {
             geometry: MapGeometry::default(),
             params,
             blocks: vec![VoxelBlock::default(); layout.block_count()],
+            block_versions: vec![0; layout.block_count()],
+            version: 0,
+            id: NEXT_VOLUME_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             pixels: vec![[f32::NAN; 2]; DEPTH_MAX_PIXELS],
             two_threads: config.threads > 1,
             tiles: DepthTiles::new(),
@@ -71,6 +86,47 @@ impl TsdfVolume {
         for b in &mut self.blocks {
             b.voxels.fill(empty);
         }
+        self.touch_all();
+    }
+
+    /// Marks every block changed at a new version.
+    fn touch_all(&mut self) {
+        self.version += 1;
+        self.block_versions.fill(self.version);
+    }
+
+    /// This volume's identity within the process (see [`TsdfVolume::version`]).
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// The map's version: it grows with every fused frame, reset and load.
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// Per block (layout order), the version at which it last changed. A copy of the map taken
+    /// at version `v` differs from the map at most in the blocks whose version is above `v`.
+    pub fn block_versions(&self) -> &[u64] {
+        &self.block_versions
+    }
+
+    /// Replaces the whole state with a published map's voxels (a restarted integrator resumes
+    /// from the last MapSnapshot). The geometry must have this volume's side.
+    pub fn load(&mut self, geometry: &MapGeometry, blocks: &[VoxelBlock]) -> Result<(), String> {
+        if geometry.side as usize != self.layout.side() || blocks.len() < self.blocks.len() {
+            return Err(format!(
+                "a map of side {} with {} blocks cannot be loaded into a volume of side {}",
+                geometry.side,
+                blocks.len(),
+                self.layout.side()
+            ));
+        }
+        self.geometry = *geometry;
+        let n = self.blocks.len();
+        self.blocks.copy_from_slice(&blocks[..n]);
+        self.touch_all();
+        Ok(())
     }
 
     /// Where the grid sits.
@@ -126,24 +182,47 @@ impl TsdfVolume {
         }
         self.tiles
             .fill(&self.pixels[..n], frame.width, frame.height, rect);
+        self.version += 1;
         let inputs = FrameInputs {
             frame,
             sigma,
             pixels: &self.pixels[..n],
             tiles: &self.tiles,
+            version: self.version,
         };
         if !self.two_threads {
-            return integrate_blocks(&projection, &inputs, bps, 0, &mut self.blocks);
+            let whole = BlockRange {
+                first: 0,
+                blocks: &mut self.blocks,
+                versions: &mut self.block_versions,
+            };
+            return integrate_blocks(&projection, &inputs, bps, whole);
         }
         let half = self.blocks.len() / 2;
         let (a, b) = self.blocks.split_at_mut(half);
+        let (va, vb) = self.block_versions.split_at_mut(half);
         let (second, first) = join(
-            || integrate_blocks(&projection, &inputs, bps, half, b),
-            || integrate_blocks(&projection, &inputs, bps, 0, a),
+            || {
+                let upper = BlockRange {
+                    first: half,
+                    blocks: b,
+                    versions: vb,
+                };
+                integrate_blocks(&projection, &inputs, bps, upper)
+            },
+            || {
+                let lower = BlockRange {
+                    first: 0,
+                    blocks: a,
+                    versions: va,
+                };
+                integrate_blocks(&projection, &inputs, bps, lower)
+            },
         );
         IntegrationStats {
             blocks_visited: first.blocks_visited + second.blocks_visited,
             voxels_updated: first.voxels_updated + second.voxels_updated,
+            blocks_changed: first.blocks_changed + second.blocks_changed,
         }
     }
 }
@@ -336,8 +415,6 @@ impl DepthTiles {
     }
 }
 
-/// Integrates the blocks `first_block..first_block + blocks.len()` (block-major indices);
-/// `pixels` holds (depth, σ_s²) per pixel.
 /// What the voxel loop reads of one frame besides the projection.
 #[derive(Clone, Copy)]
 struct FrameInputs<'a> {
@@ -346,21 +423,37 @@ struct FrameInputs<'a> {
     /// (depth, frontal σ_s²) per pixel.
     pixels: &'a [[f32; 2]],
     tiles: &'a DepthTiles,
+    /// The version a block that this frame changes gets.
+    version: u64,
 }
 
+/// A run of consecutive blocks of the volume and their versions.
+struct BlockRange<'a> {
+    /// Block-major index of the first block.
+    first: usize,
+    blocks: &'a mut [VoxelBlock],
+    versions: &'a mut [u64],
+}
+
+/// Integrates the blocks of `range`; `inputs.pixels` holds (depth, σ_s²) per pixel.
 fn integrate_blocks(
     p: &Projection,
     inputs: &FrameInputs,
     blocks_per_side: usize,
-    first_block: usize,
-    blocks: &mut [VoxelBlock],
+    range: BlockRange,
 ) -> IntegrationStats {
     let FrameInputs {
         frame,
         sigma,
         pixels,
         tiles,
+        version,
     } = *inputs;
+    let BlockRange {
+        first: first_block,
+        blocks,
+        versions,
+    } = range;
     let mut stats = IntegrationStats::default();
     let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
     let [sx, sy, sz] = [f(p.steps[0]), f(p.steps[1]), f(p.steps[2])];
@@ -379,6 +472,7 @@ fn integrate_blocks(
             continue;
         }
         stats.blocks_visited += 1;
+        let updated_before = stats.voxels_updated;
         let b0 = f(p.at(base[0] as f64, base[1] as f64, base[2] as f64));
         for iz in 0..BLOCK_SIDE {
             for iy in 0..BLOCK_SIDE {
@@ -435,6 +529,10 @@ fn integrate_blocks(
                     stats.voxels_updated += 1;
                 }
             }
+        }
+        if stats.voxels_updated > updated_before {
+            versions[offset] = version;
+            stats.blocks_changed += 1;
         }
     }
     stats

@@ -259,17 +259,19 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
 
     /// Loans a sample and lets `fill` initialise it through a raw pointer, then sends it and
     /// wakes consumers. For payloads where zeroing first would double the memory traffic
-    /// (the 8 MB map).
+    /// (the 8 MB map). Returns what `fill` returned.
     ///
     /// # Safety
     /// `fill` must write every byte of the `T` behind the pointer (fields through raw pointers,
     /// for example `addr_of_mut!`), and must not create a reference to the whole `T` before.
-    pub unsafe fn send_with_raw(&self, fill: impl FnOnce(*mut T)) -> Result<(), IpcError> {
+    /// A sample is loaned from the publisher's own pool; it may hold what an earlier `fill`
+    /// wrote into it, and then `fill` may leave those bytes as they are.
+    pub unsafe fn send_with_raw<R>(&self, fill: impl FnOnce(*mut T) -> R) -> Result<R, IpcError> {
         let mut sample = self
             .publisher
             .loan_uninit()
             .map_err(|e| err(format!("loan on {}", self.name), e))?;
-        fill(sample.payload_mut().as_mut_ptr());
+        let filled = fill(sample.payload_mut().as_mut_ptr());
         // SAFETY: the caller initialised every byte.
         let sample = unsafe { sample.assume_init() };
         sample
@@ -279,7 +281,7 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
         let c = &self.counters.sent[self.index];
         c.set(c.get() + 1);
         let _ = self.notifier.notify();
-        Ok(())
+        Ok(filled)
     }
 
     /// Connects subscribers that appeared since the last send and hands them the history.
@@ -503,3 +505,31 @@ fn remove_orphan_files(prefix: &str) -> u64 {
 
 /// The wait set type of every process.
 pub type WaitSet = iceoryx2::prelude::WaitSet<Svc>;
+
+/// Ends the iceoryx2 domain of `prefix` ([`finish_domain`]) when dropped, also when a test
+/// panics. Declare it before the [`Ipc`] handles of the domain, so that it is dropped after
+/// them.
+#[derive(Debug)]
+pub struct DomainCleanup {
+    prefix: String,
+}
+
+impl DomainCleanup {
+    /// Guards the domain `prefix`.
+    pub fn new(prefix: impl Into<String>) -> Self {
+        Self {
+            prefix: prefix.into(),
+        }
+    }
+
+    /// The guarded prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+}
+
+impl Drop for DomainCleanup {
+    fn drop(&mut self) {
+        let _ = finish_domain(&self.prefix);
+    }
+}
