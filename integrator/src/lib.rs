@@ -11,6 +11,7 @@ pub mod frame;
 pub mod fusion;
 pub mod process;
 pub mod publish;
+pub mod resume;
 mod subnormal;
 pub mod volume;
 

@@ -6,6 +6,9 @@
 //! it still closes its policy period: the map is published unchanged with that frame's sequence,
 //! so a garbage frame cannot stall a lockstep episode. Frames of another episode or with a stale
 //! sequence are counted and dropped.
+//!
+//! In lockstep a started integrator first resumes (see [`crate::resume`]): from the map of the
+//! newest released policy frame and the frames after it, which the sim sends on request.
 
 use crate::frame::{FrameCheck, SigmaTable};
 use crate::publish::{MapHeader, MapWriter};
@@ -14,9 +17,13 @@ use runtime::clock::monotonic_ns;
 use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::stage::{Heartbeat, StageContext};
-use wire::services::{Stage, DEPTH_FRAME, EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
+use crate::resume::{FrameAction, RestoreAction, Resume};
+use config::Mode;
+use wire::services::{
+    Stage, DEPTH_FRAME, EPISODE_START, MAP_RESTORE, MAP_SNAPSHOT, RESUME_REQUEST,
+};
 use wire::time::{policy_period_index, PolicyClock};
-use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind};
+use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind, ResumeRequest};
 
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
@@ -52,6 +59,29 @@ fn publish(
     Ok(())
 }
 
+/// Takes up the state of a published map: its voxels, counters and camera pose.
+fn restore(
+    map: &MapSnapshot,
+    volume: &mut TsdfVolume,
+    check: &mut FrameCheck,
+    clock: &mut PolicyClock,
+    progress: &mut EpisodeProgress,
+) -> Result<(), Box<dyn std::error::Error>> {
+    volume.load(&map.geometry, &map.blocks)?;
+    let t = map.header.world_time_ns;
+    check.resume(map.header.episode, map.frame_seq, t, map.rejections);
+    clock.reset();
+    clock.is_policy_frame(t);
+    *progress = EpisodeProgress {
+        frames_integrated: map.frames_integrated,
+        published: map.header.seq,
+        last_frame_seq: map.frame_seq,
+        last_time_ns: t,
+        camera_pose: map.camera_pose,
+    };
+    Ok(())
+}
+
 /// Per-episode bookkeeping of the integrator.
 struct EpisodeProgress {
     frames_integrated: u64,
@@ -84,8 +114,9 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _frame_guard = ws.attach_notification(frames.listener())?;
-    let requests = ipc.request_listener(MAP_REQUEST)?;
-    let _request_guard = ws.attach_notification(&requests)?;
+    let restores = ipc.inbox::<MapSnapshot>(&MAP_RESTORE)?;
+    let _restore_guard = ws.attach_notification(restores.listener())?;
+    let resume_requests = ipc.outbox::<ResumeRequest>(&RESUME_REQUEST)?;
 
     let mut volume = TsdfVolume::new(&cfg.integrator, [0.0; 3], [0.0; 3]);
     let mut check = FrameCheck::new(cfg.camera.width, cfg.camera.height);
@@ -96,6 +127,23 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
     heartbeat.send(&ipc)?;
+    // A restarted integrator in lockstep resumes; it asks until the sim answers.
+    let mut resume = if ctx.restart > 0 && cfg.clock.mode == Mode::Lockstep {
+        Resume::AwaitingMap
+    } else {
+        Resume::Off
+    };
+    let nonce = (u64::from(std::process::id()) << 32) | u64::from(ctx.restart);
+    let ask = |episode: u32| {
+        resume_requests.send_with(|r| {
+            r.header.episode = episode;
+            r.nonce = nonce;
+            r.header.sent_mono_ns = monotonic_ns();
+        })
+    };
+    if resume == Resume::AwaitingMap {
+        ask(0)?;
+    }
 
     let take_episode = |episodes: &runtime::ipc::Inbox<EpisodeStart>,
                         volume: &mut TsdfVolume,
@@ -115,12 +163,11 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         Ok(())
     };
 
+    let listeners = [episodes.listener(), frames.listener(), restores.listener()];
     loop {
-        if wait_any(&ws, &[episodes.listener(), frames.listener()], MAX_WAIT) == Wake::Terminate {
+        if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
             break;
         }
-        let mut requested = false;
-        let _ = requests.try_wait(|_| requested = true);
         take_episode(
             &episodes,
             &mut volume,
@@ -128,6 +175,24 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             &mut clock,
             &mut progress,
         )?;
+        if let Some(map) = restores.receive_newest()? {
+            if map.header.episode > check.episode() {
+                take_episode(
+                    &episodes,
+                    &mut volume,
+                    &mut check,
+                    &mut clock,
+                    &mut progress,
+                )?;
+            }
+            match resume.on_restore(map.header.episode, map.frame_seq, check.episode()) {
+                RestoreAction::Load if map.frame_seq > 0 => {
+                    restore(&map, &mut volume, &mut check, &mut clock, &mut progress)?;
+                }
+                RestoreAction::Load | RestoreAction::Ignore => {}
+                RestoreAction::AskAgain => ask(check.episode())?,
+            }
+        }
         while let Some(frame) = frames.receive()? {
             latency.record_since(FRAME_LATENCY, frame.header.sent_mono_ns);
             if frame.header.episode > check.episode() {
@@ -139,6 +204,9 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     &mut clock,
                     &mut progress,
                 )?;
+            }
+            if resume.on_frame(frame.header.seq) == FrameAction::Drop {
+                continue;
             }
             let start = monotonic_ns();
             match volume.ingest(&mut check, &frame, &sigma) {
@@ -167,21 +235,13 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 latency.record_since(PUBLISH, start);
             }
         }
-        // On request: the map as it is, once it holds a frame of the current episode (an empty
-        // map would give plans of no frame, which lockstep could not order).
-        if requested && check.episode() != 0 && progress.last_frame_seq > 0 {
-            let t = progress.last_time_ns;
-            publish(
-                &maps,
-                &mut writer,
-                &volume,
-                &check,
-                &mut progress,
-                t,
-                cfg.policy_period_ns(),
-            )?;
+        if heartbeat.tick(&ipc)? {
+            // Hands the newest map to a consumer that connected since (a restarted one).
+            maps.refresh();
+            if resume == Resume::AwaitingMap {
+                ask(check.episode())?;
+            }
         }
-        heartbeat.tick(&ipc)?;
     }
     ctx.write_histograms(&latency);
     Ok(())

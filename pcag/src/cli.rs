@@ -118,9 +118,9 @@ pub struct StageArgs {
     /// Folder for the latency histograms written on exit.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Suffix of the histogram file names (set by the launcher for restarted processes).
-    #[arg(long, default_value = "")]
-    pub file_suffix: String,
+    /// Restarts of this stage before this process (set by the launcher).
+    #[arg(long, default_value_t = 0)]
+    pub restart: u32,
 }
 
 /// Subcommands.
@@ -314,7 +314,7 @@ fn run_stage(stage: Stage, args: StageArgs) -> Result<i32, String> {
     let ctx = StageContext {
         prefix: args.ipc_prefix,
         out_dir: args.out,
-        file_suffix: args.file_suffix,
+        restart: args.restart,
         config,
     };
     let result = match stage {

@@ -104,11 +104,6 @@ impl Supervisor {
             .append(true)
             .open(&log_path)
             .map_err(|e| format!("{}: {e}", log_path.display()))?;
-        let suffix = if restart == 0 {
-            String::new()
-        } else {
-            format!("-restart{restart}")
-        };
         Command::new(&self.exe)
             .arg(stage.name())
             .arg("--config")
@@ -117,8 +112,8 @@ impl Supervisor {
             .arg(&self.prefix)
             .arg("--out")
             .arg(self.out_dir.join("hist"))
-            // `=` form: the suffix starts with '-' and must not parse as a flag.
-            .arg(format!("--file-suffix={suffix}"))
+            .arg("--restart")
+            .arg(restart.to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::from(log))

@@ -19,6 +19,9 @@ pub type Svc = ipc::Service;
 /// The wake-up listener of a stream, to wait on with [`wait_any`].
 pub type StreamListener = Listener<Svc>;
 
+/// A received sample, read in place; released when dropped.
+pub type Received<T> = Sample<Svc, T, ()>;
+
 /// Longest single wait: every loop re-checks the termination flag at least this often, so a
 /// process ends within 100 ms of SIGINT/SIGTERM.
 pub const MAX_WAIT: Duration = Duration::from_millis(50);

@@ -16,8 +16,9 @@ pub struct StageContext {
     pub prefix: String,
     /// Where histograms go on exit (none: not written).
     pub out_dir: Option<PathBuf>,
-    /// Appended to histogram file names (a restarted process gets `-restart1`, …).
-    pub file_suffix: String,
+    /// How many times the launcher restarted this stage before starting this process (0: the
+    /// first start). A restarted stage may have to resume where its predecessor stopped.
+    pub restart: u32,
     /// The validated configuration.
     pub config: Config,
 }
@@ -75,11 +76,20 @@ impl Heartbeat {
 }
 
 impl StageContext {
+    /// Appended to histogram file names: empty for the first start, `-restart1`, … after.
+    pub fn file_suffix(&self) -> String {
+        if self.restart == 0 {
+            String::new()
+        } else {
+            format!("-restart{}", self.restart)
+        }
+    }
+
     /// Writes the recorder's histograms into the output folder, if there is one, and reports
     /// failures on stderr (exit paths have no one else to tell).
     pub fn write_histograms(&self, recorder: &LatencyRecorder) {
         if let Some(dir) = &self.out_dir {
-            if let Err(e) = recorder.write_all(dir, &self.file_suffix) {
+            if let Err(e) = recorder.write_all(dir, &self.file_suffix()) {
                 eprintln!("writing latency histograms to {}: {e}", dir.display());
             }
         }
@@ -106,7 +116,7 @@ pub trait MapConsumer {
 
 /// Runs a [`MapConsumer`] as the process `stage` until SIGINT/SIGTERM: waits on maps and
 /// episode starts, rejects maps of another episode or with a bad geometry or pose (counted),
-/// asks the integrator for the current map at start-up (a restarted process needs it at once),
+/// takes the newest map as history at start-up (a restarted process answers the map it missed),
 /// and records `<stage>.map_latency` and `<stage>.<compute_metric>`.
 pub fn run_map_consumer<C: MapConsumer>(
     ctx: &StageContext,
@@ -116,7 +126,7 @@ pub fn run_map_consumer<C: MapConsumer>(
     consumer: &mut C,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use crate::ipc::{wait_any, waitset, Wake, MAX_WAIT};
-    use wire::services::{EPISODE_START, MAP_REQUEST, MAP_SNAPSHOT};
+    use wire::services::{EPISODE_START, MAP_SNAPSHOT};
     use wire::{EpisodeStart, MapSnapshot, RejectKind, Rejections};
 
     let ipc = Ipc::open(&ctx.prefix, stage.name())?;
@@ -131,7 +141,6 @@ pub fn run_map_consumer<C: MapConsumer>(
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     heartbeat.send(&ipc)?;
-    let _ = ipc.request_notifier(MAP_REQUEST)?.notify();
 
     loop {
         if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {

@@ -12,11 +12,14 @@
 //! - [`physics`]: grasp physics (rapier3d) and the outcome rules.
 //! - [`execution`]: the physics following the controller through a grasp in an episode.
 //! - [`world`]: one episode's world: scene, arm, camera, and the result record.
+//! - [`lockstep`]: the lockstep protocol as a state machine (policy frames, replies, stalls).
+//! - [`restore`]: what the sim keeps for a restarted integrator (lockstep).
 //! - [`process`]: the sim process (lockstep and real-time loops).
 
 pub mod arm;
 pub mod convex;
 pub mod execution;
+pub mod lockstep;
 pub mod mesh;
 pub mod noise;
 pub mod occluded;
@@ -24,5 +27,6 @@ pub mod physics;
 pub mod procedural;
 pub mod process;
 pub mod render;
+pub mod restore;
 pub mod scene;
 pub mod world;

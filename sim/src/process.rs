@@ -2,15 +2,19 @@
 //!
 //! Per control step it publishes a RobotState and applies the controller's TwistCmd; every
 //! `control_rate / camera_rate` steps it renders and publishes a DepthFrame. In **lockstep** it
-//! waits for the controller's reply to every state (re-sending after
-//! `clock.lockstep_reply_timeout_s`, aborting after `clock.stall_limit_s`), and at
+//! follows [`crate::lockstep`]: it waits for the controller's reply to every state, and at
 //! `clock.lockstep_policy_budget_s` of world time after each policy frame it waits until the
 //! view plan and the grasp plan of that frame have arrived, then tells the controller (via
-//! `RobotState::policy_seq`) that plans up to that frame may be used. An episode is then a pure
+//! `RobotState::policy_seq`) that plans up to that frame may be used. It never steps without
+//! them: a wait longer than `clock.lockstep_reply_timeout_s` is counted as a stall (and a state
+//! re-sent), and only `clock.stall_limit_s` without progress ends the episode. It also keeps
+//! what a restarted integrator needs to resume ([`crate::restore`]). An episode is then a pure
 //! function of configuration and seed. In **real time** it follows the wall clock with absolute
 //! sleeps, waits for nobody, and uses the newest command.
 
 use crate::execution::GripperInput;
+use crate::lockstep::{Gate, Lockstep, PlansSeen, ReplyGate, Timing};
+use crate::restore::RestoreSource;
 use crate::world::World;
 use config::{Config, Mode};
 use nalgebra::Vector3;
@@ -19,7 +23,6 @@ use runtime::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::signals;
 use runtime::stage::{Heartbeat, StageContext};
-use std::time::Duration;
 use wire::services::*;
 use wire::time::{period_ns, PolicyClock};
 use wire::*;
@@ -54,6 +57,15 @@ struct Ports {
     frames: Outbox<DepthFrame>,
     states: Outbox<RobotState>,
     results: Outbox<EpisodeResult>,
+    /// Lockstep: the integrator's maps (the released one is held), the restore stream and the
+    /// restarted integrator's request for it.
+    resume: Option<ResumePorts>,
+}
+
+struct ResumePorts {
+    maps: Inbox<MapSnapshot>,
+    restores: Outbox<MapSnapshot>,
+    requests: Inbox<ResumeRequest>,
 }
 
 /// Runs the sim until SIGINT/SIGTERM.
@@ -70,12 +82,25 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
         frames: ipc.outbox(&DEPTH_FRAME)?,
         states: ipc.outbox(&ROBOT_STATE)?,
         results: ipc.outbox(&EPISODE_RESULT)?,
+        resume: if cfg.clock.mode == Mode::Lockstep {
+            Some(ResumePorts {
+                maps: ipc.inbox(&MAP_SNAPSHOT)?,
+                restores: ipc.outbox(&MAP_RESTORE)?,
+                requests: ipc.inbox(&RESUME_REQUEST)?,
+            })
+        } else {
+            None
+        },
     };
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?;
     // The lockstep plan wait blocks on these two streams.
     let ws = waitset()?;
     let _view_guard = ws.attach_notification(ports.views.listener())?;
     let _grasp_guard = ws.attach_notification(ports.grasps.listener())?;
+    let _resume_guard = match &ports.resume {
+        Some(r) => Some(ws.attach_notification(r.requests.listener())?),
+        None => None,
+    };
     let mut latency = LatencyRecorder::new(
         "sim",
         &[
@@ -249,9 +274,12 @@ fn run_episode(
     let episode = world.episode;
     let dt = cfg.control_period_ns();
     let steps_per_frame = cfg.control_steps_per_frame();
-    let budget_ns = (cfg.clock.lockstep_policy_budget_s * 1e9).round() as u64;
-    let reply_timeout = Duration::from_secs_f64(cfg.clock.lockstep_reply_timeout_s);
-    let stall_limit_ns = (cfg.clock.stall_limit_s * 1e9) as u64;
+    let mut protocol = Lockstep::new(Timing {
+        budget_ns: (cfg.clock.lockstep_policy_budget_s * 1e9).round() as u64,
+        liveness_ns: (cfg.clock.lockstep_reply_timeout_s * 1e9).round() as u64,
+        stall_limit_ns: (cfg.clock.stall_limit_s * 1e9).round() as u64,
+    });
+    let mut restore = RestoreSource::new();
     let max_time_ns = (cfg.clock.max_episode_time_s * 1e9) as u64;
     let mut policy_clock = PolicyClock::new(period_ns(cfg.clock.policy_rate_hz));
 
@@ -276,7 +304,6 @@ fn run_episode(
     let mut good_frames = 0u64;
     let mut state_seq = 0u64;
     let mut step = 0u64;
-    let mut pending_policy: Option<(u64, u64)> = None;
     // The policy frame whose update time is being measured, and when it was sent (mono, ns).
     let mut timing_policy: Option<(u64, u64)> = None;
     let mut policy_seq = if lockstep { 0 } else { POLICY_SEQ_ANY };
@@ -313,56 +340,82 @@ fn run_episode(
             good_frames += 1;
             let t = world.time_ns;
             let (cam, pose) = (world.camera, Pose::from_isometry(&world.arm.camera_pose));
+            let log = lockstep.then(|| restore.log());
             ports.frames.send_with(|f| {
                 describe_frame(f, episode, frame_seq, t, &cam, pose);
-                world.render_depth(&mut f.depth[..cam.width * cam.height]);
+                let depth = &mut f.depth[..cam.width * cam.height];
+                world.render_depth(depth);
+                if let Some(log) = log {
+                    log.rendered(frame_seq, t, pose, depth);
+                }
                 f.header.sent_mono_ns = monotonic_ns();
             })?;
             latency.record_since(RENDER, start);
-            if policy_clock.is_policy_frame(t) {
-                pending_policy = Some((frame_seq, t + budget_ns));
+            let policy = policy_clock.is_policy_frame(t);
+            protocol.frame_sent(frame_seq, t, policy && lockstep);
+            if policy {
                 timing_policy = Some((frame_seq, monotonic_ns()));
                 obs.policy_frames.push(frame_seq);
             }
             let every = cfg.sim.inject_bad_frame_every as u64;
             if every > 0 && good_frames.is_multiple_of(every) {
                 frame_seq += 1;
-                send_bad_frame(
-                    &ports.frames,
-                    episode,
-                    frame_seq,
-                    t,
-                    &cam,
-                    pose,
-                    good_frames / every,
-                )?;
+                let index = good_frames / every;
+                send_bad_frame(&ports.frames, episode, frame_seq, t, &cam, pose, index)?;
+                if lockstep {
+                    restore.log().malformed(frame_seq, t, pose, index);
+                }
             }
         }
 
-        // Lockstep: wait for the plans of the pending policy frame once its budget is spent.
-        if let Some((seq, due)) = pending_policy {
-            if lockstep && world.time_ns >= due {
-                let start = monotonic_ns();
-                while obs.newest_view_seq < seq || obs.newest_grasp_seq < seq {
-                    if wait_any(
-                        ws,
-                        &[ports.views.listener(), ports.grasps.listener()],
-                        MAX_WAIT,
-                    ) == Wake::Terminate
-                    {
-                        return Ok(EpisodeEnd::Terminate);
+        // Lockstep: wait for the plans of the pending policy frame once its budget is spent;
+        // never step without them (see `lockstep`).
+        if lockstep {
+            let start = monotonic_ns();
+            let released = loop {
+                serve_restore(ports, &mut restore, episode, &world.camera)?;
+                let seen = PlansSeen {
+                    view: obs.newest_view_seq,
+                    grasp: obs.newest_grasp_seq,
+                };
+                match protocol.before_step(world.time_ns, seen, monotonic_ns()) {
+                    Gate::Step { release } => break release,
+                    Gate::Wait { .. } => {}
+                    Gate::Stall { frame, missing } => {
+                        obs.sim_rejections.timeouts = protocol.stalls();
+                        eprintln!(
+                            "sim: still waiting for the plans of frame {frame} (view plan {}, \
+                             grasp plan {}); waiting on",
+                            if missing.view { "missing" } else { "here" },
+                            if missing.grasp { "missing" } else { "here" },
+                        );
                     }
-                    obs.drain_plans(ports, episode)?;
-                    record_policy_update(&obs, &mut timing_policy, latency);
-                    if monotonic_ns() - start > reply_timeout.as_nanos() as u64 {
-                        obs.sim_rejections.timeouts += 1;
-                        break;
+                    Gate::GiveUp { .. } => {
+                        let end = (
+                            Outcome::Aborted,
+                            OutcomeReason::StageTimeout,
+                            world.time_ns,
+                            world.distance,
+                        );
+                        publish_result(ports, &world, &obs, end, frame_seq, step)?;
+                        return Ok(EpisodeEnd::Finished);
                     }
                 }
+                let listeners = [ports.views.listener(), ports.grasps.listener()];
+                if wait_any(ws, &listeners, MAX_WAIT) == Wake::Terminate {
+                    return Ok(EpisodeEnd::Terminate);
+                }
+                heartbeat.tick(ipc)?;
+                obs.drain_plans(ports, episode)?;
+                record_policy_update(&obs, &mut timing_policy, latency);
+            };
+            if let Some(seq) = released {
                 latency.record_since(POLICY_WAIT, start);
                 policy_seq = seq;
                 obs.release(seq);
-                pending_policy = None;
+                if let Some(r) = &ports.resume {
+                    restore.on_release(&r.maps, episode)?;
+                }
             }
         }
 
@@ -372,29 +425,28 @@ fn run_episode(
         let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
         publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
         let cmd = if lockstep {
-            let mut last_send = round_trip_start;
+            protocol.state_sent(state_seq, round_trip_start);
+            let mut got = None;
             loop {
-                let mut got = None;
                 while let Some(c) = ports.twists.receive()? {
                     if c.header.episode == episode && c.reply_to_seq == state_seq {
                         got = Some(*c.payload());
                     }
                 }
-                if let Some(c) = got {
-                    break Some(c);
+                let replied = if got.is_some() { state_seq } else { 0 };
+                match protocol.await_reply(replied, monotonic_ns()) {
+                    ReplyGate::Got => break got,
+                    ReplyGate::Wait => {}
+                    ReplyGate::Resend => {
+                        obs.sim_rejections.timeouts = protocol.stalls();
+                        publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
+                    }
+                    ReplyGate::GiveUp => break None,
                 }
                 if signals::termination_requested() {
                     return Ok(EpisodeEnd::Terminate);
                 }
-                let now = monotonic_ns();
-                if now - round_trip_start > stall_limit_ns {
-                    break None;
-                }
-                if now - last_send > reply_timeout.as_nanos() as u64 {
-                    obs.sim_rejections.timeouts += 1;
-                    publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
-                    last_send = now;
-                }
+                heartbeat.tick(ipc)?;
                 ports.twists.wait(MAX_WAIT);
             }
         } else {
@@ -474,6 +526,32 @@ fn run_episode(
     };
     publish_result(ports, &world, &obs, end, frame_seq, step)?;
     Ok(EpisodeEnd::Finished)
+}
+
+/// Lockstep: answers a restarted integrator's request with the held map and the frames after
+/// it.
+fn serve_restore(
+    ports: &Ports,
+    restore: &mut RestoreSource,
+    episode: u32,
+    camera: &crate::render::Camera,
+) -> Result<(), BoxError> {
+    let Some(r) = &ports.resume else {
+        return Ok(());
+    };
+    r.requests.drain_events();
+    while let Some(request) = r.requests.receive()? {
+        if restore.answered(request.nonce) {
+            continue;
+        }
+        eprintln!(
+            "sim: a restarted integrator resumes from frame {} of episode {episode}",
+            restore.held_frame()
+        );
+        restore.serve(&r.restores, &ports.frames, episode, camera)?;
+        restore.mark_answered(request.nonce);
+    }
+    Ok(())
 }
 
 /// Records the policy update time once both plans of the timed policy frame have arrived.
@@ -565,7 +643,7 @@ fn publish_result(
 }
 
 /// Writes a frame's header, size, intrinsics and pose (everything but the depth).
-fn describe_frame(
+pub(crate) fn describe_frame(
     f: &mut DepthFrame,
     episode: u32,
     seq: u64,
@@ -584,7 +662,7 @@ fn describe_frame(
 
 /// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
 /// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, a non-finite pose.
-fn send_bad_frame(
+pub(crate) fn send_bad_frame(
     frames: &Outbox<DepthFrame>,
     episode: u32,
     seq: u64,

@@ -92,7 +92,10 @@ pub const DEPTH_FRAME: Stream<crate::DepthFrame> = Stream::new(StreamSpec {
     max_publishers: 2,
 });
 
-/// Integrator → planner, grasper, launcher: the map at the policy rate, read in place.
+/// Integrator → planner, grasper, sim: the map at every policy frame, read in place. A restarted
+/// consumer gets the newest map as history (the integrator refreshes its connections with
+/// every heartbeat), so it answers the same policy frame it would have answered; the sim holds
+/// the map of the newest released policy frame for a restarted integrator ([`MAP_RESTORE`]).
 pub const MAP_SNAPSHOT: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     name: "pcag/map_snapshot",
     index: 3,
@@ -180,12 +183,33 @@ pub const STAGE_STATUS: Stream<crate::StageStatus> = Stream::new(StreamSpec {
     max_publishers: 12,
 });
 
-/// Event service by which a consumer asks the integrator for the current map at once (a
-/// restarted planner or grasper does at start-up).
-pub const MAP_REQUEST: &str = "pcag/map_request";
+/// Sim → a restarted integrator (lockstep): the map of the newest released policy frame, from
+/// which the integrator resumes; the frames after it follow on [`DEPTH_FRAME`]. A map with
+/// `frame_seq` 0 means "start from the reset; every frame of the episode follows".
+pub const MAP_RESTORE: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
+    name: "pcag/map_restore",
+    index: 11,
+    history: 0,
+    buffer: 1,
+    borrowed: 1,
+    max_subscribers: 2,
+    max_publishers: 1,
+});
+
+/// A restarted integrator → sim (lockstep): the request for [`MAP_RESTORE`] and the frames
+/// after it.
+pub const RESUME_REQUEST: Stream<crate::ResumeRequest> = Stream::new(StreamSpec {
+    name: "pcag/resume_request",
+    index: 12,
+    history: 0,
+    buffer: 4,
+    borrowed: 1,
+    max_subscribers: 1,
+    max_publishers: 2,
+});
 
 /// Every stream, for reports and clean-up checks.
-pub const ALL_STREAMS: [StreamSpec; 11] = [
+pub const ALL_STREAMS: [StreamSpec; 13] = [
     EPISODE_CMD.spec,
     EPISODE_START.spec,
     DEPTH_FRAME.spec,
@@ -197,6 +221,8 @@ pub const ALL_STREAMS: [StreamSpec; 11] = [
     GRASP_PLAN.spec,
     EPISODE_RESULT.spec,
     STAGE_STATUS.spec,
+    MAP_RESTORE.spec,
+    RESUME_REQUEST.spec,
 ];
 
 #[cfg(test)]

@@ -320,7 +320,7 @@ unsafe impl ZeroValid for EpisodeResult {}
 
 /// Heartbeat and readiness of a stage process; see [`crate::services::STAGE_STATUS`].
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.StageStatus.v1")]
+#[type_name("pcag.StageStatus.v2")]
 #[repr(C)]
 pub struct StageStatus {
     /// `seq` = heartbeat count.
@@ -338,7 +338,7 @@ pub struct StageStatus {
 }
 
 /// Stream slots in a [`StageStatus`] (at least the number of streams).
-pub const STATUS_STREAMS: usize = 12;
+pub const STATUS_STREAMS: usize = 13;
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for StageStatus {}

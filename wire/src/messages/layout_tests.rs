@@ -154,6 +154,10 @@ fn control_messages_layout() {
         width: f64,
         force: f64
     });
+    let _ = assert_packed!(ResumeRequest {
+        header: Header,
+        nonce: u64
+    });
 }
 
 #[test]
@@ -305,6 +309,7 @@ fn type_names_carry_a_version() {
             EpisodeStart::type_name(),
             EpisodeResult::type_name(),
             StageStatus::type_name(),
+            ResumeRequest::type_name(),
         ]
     };
     for n in names {

@@ -81,3 +81,20 @@ impl MapSnapshot {
         Some(blocks_as_voxels(&self.blocks[..layout.block_count()]))
     }
 }
+
+/// A restarted integrator's request (lockstep) for the map to resume from: the sim answers each
+/// `nonce` once per episode on `MAP_RESTORE`, then sends the frames after that map again. The
+/// integrator repeats the request until it is answered, so a request sent while the sim was
+/// not listening is not lost.
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+#[type_name("pcag.ResumeRequest.v1")]
+#[repr(C)]
+pub struct ResumeRequest {
+    /// Episode the integrator knows of (0: none), sequence of the request, world time 0.
+    pub header: Header,
+    /// Identifies the requesting integrator process (its pid and start time).
+    pub nonce: u64,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for ResumeRequest {}

@@ -1,0 +1,120 @@
+//! Lockstep: what the sim keeps so that a restarted integrator resumes bit for bit.
+//!
+//! At every release of a policy frame the sim takes the integrator's map of that frame from
+//! the map stream and holds it (read in place: iceoryx2 keeps a sample valid after its
+//! publisher died); the frames sent after it stay in a [`FrameLog`]. When a restarted
+//! integrator asks, the sim sends it the held map on `MAP_RESTORE` and the logged frames again,
+//! unchanged, on the frame stream (see `integrator::resume`).
+
+use crate::lockstep::{FrameLog, LoggedFrame};
+use crate::render::Camera;
+use runtime::clock::monotonic_ns;
+use runtime::ipc::{Inbox, IpcError, Outbox, Received};
+use wire::{DepthFrame, MapSnapshot};
+
+/// The held map and the frames after it.
+pub struct RestoreSource {
+    held: Option<Received<MapSnapshot>>,
+    log: FrameLog,
+    /// The requests answered in this episode (each integrator process asks until answered).
+    answered: Vec<u64>,
+}
+
+impl RestoreSource {
+    /// Nothing held yet.
+    pub fn new() -> Self {
+        Self {
+            held: None,
+            log: FrameLog::new(),
+            answered: Vec::new(),
+        }
+    }
+
+    /// The frame log, to record each frame sent.
+    pub fn log(&mut self) -> &mut FrameLog {
+        &mut self.log
+    }
+
+    /// Frames up to this one are in the held map (0: none held).
+    pub fn held_frame(&self) -> u64 {
+        self.held.as_ref().map_or(0, |m| m.frame_seq)
+    }
+
+    /// A policy frame was released: hold the newest map of this episode and drop the frames it
+    /// contains from the log. (The held sample is released first: one borrowed sample per
+    /// subscriber.)
+    pub fn on_release(&mut self, maps: &Inbox<MapSnapshot>, episode: u32) -> Result<(), IpcError> {
+        self.held = None;
+        if let Some(map) = maps.receive_newest()? {
+            if map.header.episode == episode {
+                self.held = Some(map);
+            }
+        }
+        self.log.forget_through(self.held_frame());
+        Ok(())
+    }
+
+    /// Sends a restarted integrator the held map (or "from the reset" if none is held) and
+    /// every logged frame after it.
+    pub fn serve(
+        &mut self,
+        restores: &Outbox<MapSnapshot>,
+        frames: &Outbox<DepthFrame>,
+        episode: u32,
+        camera: &Camera,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        match self.held.as_deref() {
+            // SAFETY: copying the whole held map writes every byte of the sample.
+            Some(map) => unsafe {
+                restores.send_with_raw(|m| {
+                    core::ptr::copy_nonoverlapping(map as *const MapSnapshot, m, 1);
+                    core::ptr::addr_of_mut!((*m).header.sent_mono_ns).write(monotonic_ns());
+                })?
+            },
+            None => restores.send_with(|m| {
+                m.header.episode = episode;
+                m.frame_seq = 0;
+                m.header.sent_mono_ns = monotonic_ns();
+            })?,
+        }
+        for frame in self.log.after(self.held_frame()) {
+            match frame {
+                LoggedFrame::Rendered {
+                    seq,
+                    t_ns,
+                    pose,
+                    depth,
+                } => frames.send_with(|f| {
+                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera, *pose);
+                    f.depth[..depth.len()].copy_from_slice(depth);
+                    f.header.sent_mono_ns = monotonic_ns();
+                })?,
+                LoggedFrame::Malformed {
+                    seq,
+                    t_ns,
+                    pose,
+                    index,
+                } => crate::process::send_bad_frame(
+                    frames, episode, *seq, *t_ns, camera, *pose, *index,
+                )?,
+            }
+        }
+        Ok(())
+    }
+
+    /// True if the request `nonce` was answered in this episode.
+    pub fn answered(&self, nonce: u64) -> bool {
+        self.answered.contains(&nonce)
+    }
+
+    /// Records that the request `nonce` was answered.
+    pub fn mark_answered(&mut self, nonce: u64) {
+        self.answered.push(nonce);
+    }
+}
+
+impl Default for RestoreSource {
+    fn default() -> Self {
+        Self::new()
+    }
+}
