@@ -73,7 +73,13 @@ impl FrameCheck {
 
     /// Takes up an episode where a published map left it: frames up to `last_seq` (at
     /// world time `last_time_ns`) are in, and `rejections` were counted.
-    pub fn resume(&mut self, episode: u32, last_seq: u64, last_time_ns: u64, rejections: Rejections) {
+    pub fn resume(
+        &mut self,
+        episode: u32,
+        last_seq: u64,
+        last_time_ns: u64,
+        rejections: Rejections,
+    ) {
         self.episode = episode;
         self.last_seq = Some(last_seq);
         self.last_time_ns = Some(last_time_ns);

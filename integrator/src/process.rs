@@ -12,13 +12,13 @@
 
 use crate::frame::{FrameCheck, SigmaTable};
 use crate::publish::{MapHeader, MapWriter};
+use crate::resume::{FrameAction, RestoreAction, Resume};
 use crate::volume::TsdfVolume;
+use config::Mode;
 use runtime::clock::monotonic_ns;
 use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::stage::{Heartbeat, StageContext};
-use crate::resume::{FrameAction, RestoreAction, Resume};
-use config::Mode;
 use wire::services::{
     Stage, DEPTH_FRAME, EPISODE_START, MAP_RESTORE, MAP_SNAPSHOT, RESUME_REQUEST,
 };
@@ -185,7 +185,12 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     &mut progress,
                 )?;
             }
-            match resume.on_restore(map.header.episode, map.frame_seq, check.episode()) {
+            match resume.on_restore(
+                map.header.episode,
+                map.frame_seq,
+                map.header.sent_mono_ns,
+                check.episode(),
+            ) {
                 RestoreAction::Load if map.frame_seq > 0 => {
                     restore(&map, &mut volume, &mut check, &mut clock, &mut progress)?;
                 }
@@ -205,7 +210,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     &mut progress,
                 )?;
             }
-            if resume.on_frame(frame.header.seq) == FrameAction::Drop {
+            if resume.on_frame(frame.header.seq, frame.header.sent_mono_ns) == FrameAction::Drop {
                 continue;
             }
             let start = monotonic_ns();

@@ -141,6 +141,9 @@ pub fn run_map_consumer<C: MapConsumer>(
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     heartbeat.send(&ipc)?;
+    // A map of an episode whose start has not arrived yet: a restarted process can get the
+    // newest map (history) before the episode start (history of another publisher).
+    let mut early: Option<crate::ipc::Received<MapSnapshot>> = None;
 
     loop {
         if wait_any(&ws, &[episodes.listener(), maps.listener()], MAX_WAIT) == Wake::Terminate {
@@ -153,8 +156,23 @@ pub fn run_map_consumer<C: MapConsumer>(
                 consumer.start_episode(&start);
             }
         }
-        if let Some(map) = maps.receive_newest()? {
-            latency.record_since(0, map.header.sent_mono_ns);
+        // The held early map first (one borrowed sample at a time).
+        let next = match early.take() {
+            Some(map) => Some(map),
+            None => {
+                let map = maps.receive_newest()?;
+                if let Some(m) = &map {
+                    latency.record_since(0, m.header.sent_mono_ns);
+                }
+                map
+            }
+        };
+        if let Some(map) = next {
+            if map.header.episode > episode {
+                early = Some(map);
+                heartbeat.tick(&ipc)?;
+                continue;
+            }
             if map.header.episode != episode {
                 rejections.reject(RejectKind::WrongEpisode);
             } else if map.geometry.layout().is_none() {

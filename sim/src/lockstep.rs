@@ -359,7 +359,10 @@ mod tests {
     #[test]
     fn steps_freely_until_the_budget_of_a_policy_frame_is_spent() {
         let mut l = Lockstep::new(timing());
-        assert_eq!(l.before_step(0, seen(0, 0), 0), Gate::Step { release: None });
+        assert_eq!(
+            l.before_step(0, seen(0, 0), 0),
+            Gate::Step { release: None }
+        );
         l.frame_sent(1, 0, true);
         assert_eq!(
             l.before_step(39 * MS, seen(0, 0), 0),
@@ -392,7 +395,10 @@ mod tests {
         );
         assert_eq!(l.released(), 7);
         // Released once: the next steps go on freely.
-        assert_eq!(l.before_step(t, seen(7, 7), 3), Gate::Step { release: None });
+        assert_eq!(
+            l.before_step(t, seen(7, 7), 3),
+            Gate::Step { release: None }
+        );
     }
 
     #[test]
@@ -452,7 +458,10 @@ mod tests {
     fn a_new_wait_starts_its_own_liveness_period() {
         let mut l = Lockstep::new(timing());
         l.frame_sent(1, 0, true);
-        assert!(matches!(l.before_step(40 * MS, seen(0, 0), 0), Gate::Wait { .. }));
+        assert!(matches!(
+            l.before_step(40 * MS, seen(0, 0), 0),
+            Gate::Wait { .. }
+        ));
         assert!(matches!(
             l.before_step(40 * MS, seen(0, 0), 2_500 * MS),
             Gate::Stall { .. }

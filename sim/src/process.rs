@@ -405,7 +405,7 @@ fn run_episode(
                 if wait_any(ws, &listeners, MAX_WAIT) == Wake::Terminate {
                     return Ok(EpisodeEnd::Terminate);
                 }
-                heartbeat.tick(ipc)?;
+                beat(heartbeat, ipc, ports)?;
                 obs.drain_plans(ports, episode)?;
                 record_policy_update(&obs, &mut timing_policy, latency);
             };
@@ -446,7 +446,7 @@ fn run_episode(
                 if signals::termination_requested() {
                     return Ok(EpisodeEnd::Terminate);
                 }
-                heartbeat.tick(ipc)?;
+                beat(heartbeat, ipc, ports)?;
                 ports.twists.wait(MAX_WAIT);
             }
         } else {
@@ -515,10 +515,7 @@ fn run_episode(
                 world.distance,
             );
         }
-        if heartbeat.tick(ipc)? {
-            ports.starts.refresh();
-            ports.results.refresh();
-        }
+        beat(heartbeat, ipc, ports)?;
         if !lockstep {
             next_wall += dt;
             sleep_until_mono_ns(next_wall);
@@ -526,6 +523,16 @@ fn run_episode(
     };
     publish_result(ports, &world, &obs, end, frame_seq, step)?;
     Ok(EpisodeEnd::Finished)
+}
+
+/// Sends a heartbeat when one is due, and then hands the episode start and the last result to
+/// processes that connected since (restarted ones wait for them, also while the sim waits).
+fn beat(heartbeat: &mut Heartbeat, ipc: &Ipc, ports: &Ports) -> Result<(), BoxError> {
+    if heartbeat.tick(ipc)? {
+        ports.starts.refresh();
+        ports.results.refresh();
+    }
+    Ok(())
 }
 
 /// Lockstep: answers a restarted integrator's request with the held map and the frames after
