@@ -270,6 +270,9 @@ config_section! {
         restart_burst: u32 = 5, [1.0, 1000.0];
         /// the window of `restart_burst` [s] (systemd's StartLimitIntervalSec)
         restart_interval_s: f64 = 60.0, [1.0, 86_400.0];
+        /// a stage that sent no heartbeat for this long is stuck: it is killed and restarted
+        /// (systemd's WatchdogSec; stages beat every 0.1 s) [s]
+        liveness_timeout_s: f64 = 5.0, [0.5, 3600.0];
     }
 }
 

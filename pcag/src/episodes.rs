@@ -209,6 +209,7 @@ fn wait_ready(
             if let Some(stage) = Stage::from_u32(s.stage) {
                 ready[stage as usize] = true;
             }
+            supervisor.beat(&s);
         }
         if let Some(r) = supervisor.poll()?.first() {
             return Err(format!(
@@ -258,6 +259,7 @@ fn run_seed(
         }
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
             state.stage_counts.record(&s);
+            state.supervisor.beat(&s);
         }
         while let Some(g) = ports.grasps.receive().map_err(ipc_err)? {
             if g.header.episode == *episode_id {
@@ -418,6 +420,7 @@ fn run_with_prefix(
         let _ = wait_any(&ws, &listeners, MAX_WAIT);
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
             state.stage_counts.record(&s);
+            state.supervisor.beat(&s);
         }
     }
     let streams = state.stage_counts.streams_json(ipc.counters());

@@ -1,6 +1,7 @@
-//! Starts the five stage processes, restarts one that dies, and stops them all.
+//! Starts the five stage processes, restarts one that dies or stops beating, and stops them all.
 
 use crate::restart_budget::RestartBudget;
+use runtime::clock::monotonic_ns;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -35,6 +36,10 @@ struct Slot {
     child: Child,
     restarts: u32,
     budget: RestartBudget,
+    /// Send time (monotonic ns) of the newest heartbeat of this process, or its start.
+    last_beat_ns: u64,
+    /// Set when the supervisor killed the process for missing heartbeats: how long, s.
+    stuck_s: Option<f64>,
 }
 
 /// The running stage processes of one run.
@@ -46,6 +51,7 @@ pub struct Supervisor {
     slots: Vec<Slot>,
     started: Instant,
     interval: Duration,
+    liveness_ns: u64,
 }
 
 /// Describes an exit status.
@@ -81,6 +87,7 @@ impl Supervisor {
             slots: Vec::new(),
             started: Instant::now(),
             interval,
+            liveness_ns: (restarts.liveness_timeout_s * 1e9) as u64,
         };
         for stage in Stage::ALL {
             let child = s.spawn(stage, 0)?;
@@ -89,6 +96,8 @@ impl Supervisor {
                 child,
                 restarts: 0,
                 budget: RestartBudget::new(restarts.restart_burst, interval),
+                last_beat_ns: monotonic_ns(),
+                stuck_s: None,
             });
         }
         Ok(s)
@@ -126,13 +135,42 @@ impl Supervisor {
         self.slots.iter().map(|s| (s.stage, s.child.id())).collect()
     }
 
-    /// Restarts every stage whose process has exited; returns what it did. Errors when a stage
-    /// has used up its restart budget (`[supervisor]`: restarts per window).
+    /// Records a heartbeat (drain the status stream before each [`Supervisor::poll`]).
+    pub fn beat(&mut self, status: &wire::StageStatus) {
+        for slot in &mut self.slots {
+            if slot.stage as u32 == status.stage && u64::from(slot.child.id()) == status.pid {
+                slot.last_beat_ns = slot.last_beat_ns.max(status.header.sent_mono_ns);
+            }
+        }
+    }
+
+    /// Kills every stage that sent no heartbeat within `[supervisor] liveness_timeout_s` (a
+    /// stopped or hung process), restarts every stage whose process has exited, and returns
+    /// what it did. Errors when a stage has used up its restart budget (`[supervisor]`:
+    /// restarts per window).
     pub fn poll(&mut self) -> Result<Vec<Restart>, String> {
+        let now_ns = monotonic_ns();
+        for slot in &mut self.slots {
+            let silent_ns = now_ns.saturating_sub(slot.last_beat_ns);
+            if slot.stuck_s.is_none() && silent_ns > self.liveness_ns {
+                // SAFETY: kill with a pid we spawned and still own (not yet reaped).
+                unsafe {
+                    libc::kill(slot.child.id() as libc::pid_t, libc::SIGKILL);
+                }
+                slot.stuck_s = Some(silent_ns as f64 * 1e-9);
+            }
+        }
         let mut done = Vec::new();
         for i in 0..self.slots.len() {
             let status = self.slots[i].child.try_wait().map_err(|e| e.to_string())?;
             let Some(status) = status else { continue };
+            let exit = match self.slots[i].stuck_s.take() {
+                Some(s) => format!(
+                    "{}, killed: no heartbeat for {s:.1} s",
+                    describe_exit(&status)
+                ),
+                None => describe_exit(&status),
+            };
             let stage = self.slots[i].stage;
             let now = self.started.elapsed();
             if !self.slots[i].budget.allow(now) {
@@ -140,7 +178,7 @@ impl Supervisor {
                     "{} died again ({}) after {} restarts within {:?} ({} in the run); \
                      giving up ([supervisor] restart_burst, restart_interval_s)",
                     stage.name(),
-                    describe_exit(&status),
+                    exit,
                     self.slots[i].budget.in_window(),
                     self.interval,
                     self.slots[i].restarts
@@ -151,9 +189,10 @@ impl Supervisor {
             let new_pid = child.id();
             self.slots[i].child = child;
             self.slots[i].restarts = restarts;
+            self.slots[i].last_beat_ns = monotonic_ns();
             done.push(Restart {
                 stage,
-                exit: describe_exit(&status),
+                exit,
                 new_pid,
             });
         }

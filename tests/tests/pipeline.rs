@@ -32,6 +32,18 @@ fn episodes_carry_messages_on_every_stream_and_leave_no_shared_memory() {
     }
     let runinfo = run.json("run.json");
     for (name, s) in runinfo["streams"].as_object().unwrap() {
+        let spec = wire::services::ALL_STREAMS
+            .iter()
+            .find(|spec| spec.name == name)
+            .unwrap_or_else(|| panic!("{name} is not a stream"));
+        if spec.recovery_only {
+            // Used only when a stage restarts; the kill tests check them.
+            assert_eq!(
+                s["sent"], 0,
+                "{name} carried a message without a fault: {s}"
+            );
+            continue;
+        }
         assert!(
             s["sent"].as_u64().unwrap() > 0,
             "{name} carried no message: {s}"
@@ -121,7 +133,9 @@ fn the_same_seed_in_lockstep_gives_byte_identical_results() {
     );
 }
 
-fn kill_stage_mid_episode(stage: &str) {
+/// Kills `stage` once mid-episode (seed 3) and checks that it is restarted, that the episode
+/// runs to its end and that no shared memory is left; returns the episode's `result.json`.
+fn kill_stage_mid_episode(stage: &str) -> Vec<u8> {
     let mut run = Launch::start(
         &["demo", "--seed", "3", "--progress", "views"],
         &small_config(20, ""),
@@ -146,6 +160,12 @@ fn kill_stage_mid_episode(stage: &str) {
     assert_eq!(restarts.len(), 1, "{runinfo}");
     assert_eq!(restarts[0]["stage"], stage);
     assert_eq!(restarts[0]["exit"], "signal 9");
+    if stage == "integrator" {
+        // It resumed through the sim: one restore, one request (or more, until answered).
+        let streams = &runinfo["streams"];
+        assert_eq!(streams["pcag/map_restore"]["received"], 1, "{streams}");
+        assert!(streams["pcag/resume_request"]["sent"].as_u64().unwrap() >= 1);
+    }
     let result = run.json("result.json");
     assert_eq!(result["outcome"], "aborted");
     assert_eq!(
@@ -157,15 +177,86 @@ fn kill_stage_mid_episode(stage: &str) {
         0,
         "{runinfo}"
     );
+    std::fs::read(run.out.path().join("result.json")).unwrap()
+}
+
+/// `result.json` of seed 3 without faults, as [`kill_stage_mid_episode`] runs it.
+fn fault_free_result() -> Vec<u8> {
+    let mut run = Launch::start(&["demo", "--seed", "3", "--quiet"], &small_config(20, ""));
+    assert!(run.finish(EPISODE_TIMEOUT).success());
+    std::fs::read(run.out.path().join("result.json")).unwrap()
+}
+
+/// In lockstep a killed integrator, planner or grasper comes back to exactly the state it
+/// would have had: the episode's result is byte-identical to the fault-free run.
+fn a_killed_stage_leaves_the_result_unchanged(stage: &str) {
+    let reference = fault_free_result();
+    let killed = kill_stage_mid_episode(stage);
+    assert!(reference.len() > 1000);
+    assert!(
+        killed == reference,
+        "result.json after killing the {stage} differs from the fault-free run"
+    );
+}
+
+/// A stage stopped (SIGSTOP) for less than the liveness timeout is waited for; one stopped for
+/// longer is killed and restarted by the supervisor. Neither changes the lockstep result.
+#[test]
+fn a_stopped_stage_is_waited_for_or_restarted_and_the_result_is_unchanged() {
+    let config = small_config(20, "[supervisor]\nliveness_timeout_s = 2.0\n");
+    let mut reference = Launch::start(&["demo", "--seed", "3", "--quiet"], &config);
+    assert!(reference.finish(EPISODE_TIMEOUT).success());
+    let reference = std::fs::read(reference.out.path().join("result.json")).unwrap();
+
+    let mut run = Launch::start(&["demo", "--seed", "3", "--progress", "views"], &config);
+    let signal = |pid: i32, sig: i32| {
+        // SAFETY: a signal to a process this test's launcher started.
+        assert_eq!(unsafe { libc::kill(pid, sig) }, 0);
+    };
+    assert!(run
+        .wait_for_line(EPISODE_TIMEOUT, |l| l.contains("views=  4"))
+        .is_some());
+    let planner = run.stage_pid("planner");
+    signal(planner, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(500));
+    signal(planner, libc::SIGCONT);
+    assert!(run
+        .wait_for_line(EPISODE_TIMEOUT, |l| l.contains("views=  8"))
+        .is_some());
+    // Stopped for good: only the supervisor's liveness check gets the episode going again.
+    signal(run.stage_pid("grasper"), libc::SIGSTOP);
+    let status = run.finish(EPISODE_TIMEOUT);
+    assert!(status.success(), "{status}");
+    let runinfo = run.json("run.json");
+    let restarts = runinfo["restarts"].as_array().unwrap();
+    assert_eq!(
+        restarts.len(),
+        1,
+        "only the grasper is restarted: {runinfo}"
+    );
+    assert_eq!(restarts[0]["stage"], "grasper");
+    let exit = restarts[0]["exit"].as_str().unwrap();
+    assert!(exit.contains("no heartbeat"), "{exit}");
+    let result = std::fs::read(run.out.path().join("result.json")).unwrap();
+    assert!(
+        result == reference,
+        "result.json after stopping the planner and the grasper differs from the fault-free run"
+    );
 }
 
 #[test]
-fn a_killed_integrator_is_restarted_and_the_episode_ends() {
-    kill_stage_mid_episode("integrator");
+fn a_killed_integrator_resumes_and_the_result_is_unchanged() {
+    a_killed_stage_leaves_the_result_unchanged("integrator");
+}
+
+#[test]
+fn a_killed_grasper_resumes_and_the_result_is_unchanged() {
+    a_killed_stage_leaves_the_result_unchanged("grasper");
 }
 
 #[test]
 fn a_killed_controller_is_restarted_and_the_episode_ends() {
+    // The controller's episode state is not restored yet: the episode ends, with any result.
     kill_stage_mid_episode("controller");
 }
 
@@ -242,8 +333,8 @@ fn a_real_time_episode_follows_the_wall_clock_and_ends() {
 }
 
 #[test]
-fn a_killed_planner_is_restarted_and_the_episode_ends() {
-    kill_stage_mid_episode("planner");
+fn a_killed_planner_resumes_and_the_result_is_unchanged() {
+    a_killed_stage_leaves_the_result_unchanged("planner");
 }
 
 #[test]

@@ -38,6 +38,8 @@ pub struct StreamSpec {
     /// Publishers the service accepts (a restarted publisher needs a slot while the dead one is
     /// cleaned up).
     pub max_publishers: usize,
+    /// Carries messages only when a stage is restarted (a fault-free run sends none).
+    pub recovery_only: bool,
 }
 
 /// A stream tied to its payload type: ports opened from it carry exactly `T`, so a stream cannot
@@ -67,6 +69,7 @@ pub const EPISODE_CMD: Stream<crate::EpisodeCmd> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Sim → all: the episode started (history 1: a restarted process learns it at once).
@@ -78,6 +81,7 @@ pub const EPISODE_START: Stream<crate::EpisodeStart> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 8,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Sim → integrator: depth frames at the camera rate. The buffer holds more frames than a
@@ -90,6 +94,7 @@ pub const DEPTH_FRAME: Stream<crate::DepthFrame> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Integrator → planner, grasper, sim: the map at every policy frame, read in place. A restarted
@@ -104,6 +109,7 @@ pub const MAP_SNAPSHOT: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Sim → controller: robot state at the control rate.
@@ -115,6 +121,7 @@ pub const ROBOT_STATE: Stream<crate::RobotState> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Controller → sim: one velocity command per control step.
@@ -126,6 +133,7 @@ pub const TWIST_CMD: Stream<crate::TwistCmd> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Controller → sim: gripper commands.
@@ -137,6 +145,7 @@ pub const GRIPPER_CMD: Stream<crate::GripperCmd> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Planner → controller, sim, launcher: the next-best view.
@@ -148,6 +157,7 @@ pub const VIEW_PLAN: Stream<crate::ViewPlan> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Grasper → controller, sim, launcher: the best grasp.
@@ -159,6 +169,7 @@ pub const GRASP_PLAN: Stream<crate::GraspPlan> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Sim → launcher: the end of an episode.
@@ -170,6 +181,7 @@ pub const EPISODE_RESULT: Stream<crate::EpisodeResult> = Stream::new(StreamSpec 
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 2,
+    recovery_only: false,
 });
 
 /// Every stage → launcher: readiness and heartbeats.
@@ -181,6 +193,7 @@ pub const STAGE_STATUS: Stream<crate::StageStatus> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 12,
+    recovery_only: false,
 });
 
 /// Sim → a restarted integrator (lockstep): the map of the newest released policy frame, from
@@ -194,6 +207,7 @@ pub const MAP_RESTORE: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
+    recovery_only: true,
 });
 
 /// A restarted integrator → sim (lockstep): the request for [`MAP_RESTORE`] and the frames
@@ -206,6 +220,7 @@ pub const RESUME_REQUEST: Stream<crate::ResumeRequest> = Stream::new(StreamSpec 
     borrowed: 1,
     max_subscribers: 1,
     max_publishers: 2,
+    recovery_only: true,
 });
 
 /// Every stream, for reports and clean-up checks.
