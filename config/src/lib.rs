@@ -78,9 +78,11 @@ config_section! {
         policy_rate_hz: f64 = 5.0, [0.5, 30.0];
         /// lockstep: world time after a policy frame at which the sim waits for its plans [s]
         lockstep_policy_budget_s: f64 = 0.04, [0.0, 1.0 / c.policy_rate_hz];
-        /// lockstep: wall time to wait for a reply before re-sending [s]
+        /// lockstep: a wait (for a reply or a policy frame's plans) longer than this is a stall:
+        /// counted and reported, a state re-sent, and the wait goes on [s]
         lockstep_reply_timeout_s: f64 = 2.0, [0.005, 10.0];
-        /// lockstep: wall time without any reply after which the episode aborts [s]
+        /// lockstep: wall time of one wait without progress after which the episode ends
+        /// (`stage_timeout`) [s]
         stall_limit_s: f64 = 20.0, [c.lockstep_reply_timeout_s, 600.0];
         /// world-time limit of an episode [s]
         max_episode_time_s: f64 = 60.0, [0.1, 3600.0];

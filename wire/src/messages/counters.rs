@@ -36,7 +36,8 @@ pub struct Rejections {
     pub clamps: u64,
     /// Safety stops (stale inputs) entered.
     pub stops: u64,
-    /// Lockstep waits that timed out (a stage did not answer in time).
+    /// Lockstep stalls: waits that outlasted `clock.lockstep_reply_timeout_s`, once per such
+    /// period (the wait went on; nothing was skipped).
     pub timeouts: u64,
 }
 
