@@ -319,6 +319,10 @@ impl GraspEvaluator {
             free_above_z: f64::INFINITY,
         };
         for (pair, p) in self.scored.iter().take(checks) {
+            if hand_start.is_some() && transfer_checks >= self.config.max_transfer_checks {
+                // No pose can be chosen without a transfer check: the rest would be wasted.
+                break;
+            }
             let centre =
                 (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
             // Of the approaches whose fingers touch where the grasp still holds, the
