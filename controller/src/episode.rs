@@ -17,8 +17,8 @@ use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limit
 use config::Config;
 use nalgebra::Vector3;
 use wire::{
-    ControllerPhase, EpisodeStart, GraspPlan, PlannedGrasp, Pose, RejectKind, Rejections,
-    RobotState, ViewPlan,
+    ControllerMemory, ControllerPhase, EpisodeStart, GraspPlan, PlannedGrasp, Pose, RejectKind,
+    Rejections, RobotState, ViewPlan,
 };
 
 /// What the controller takes from a ViewPlan.
@@ -89,6 +89,8 @@ pub struct Controller {
     execution: Option<GraspExecution>,
     /// The executed grasp as planned, and the views when it was decided.
     decision: Option<(PlannedGrasp, u32)>,
+    /// Plans up to this frame were released (the newest state's `policy_seq`).
+    released_seq: u64,
     /// Counters of this episode.
     pub rejections: Rejections,
 }
@@ -112,6 +114,7 @@ impl Controller {
             grasp_force: config.physics.finger_force_n,
             execution: None,
             decision: None,
+            released_seq: 0,
             rejections: Rejections::default(),
         }
     }
@@ -139,7 +142,60 @@ impl Controller {
         self.phase = ControllerPhase::Idle;
         self.execution = None;
         self.decision = None;
+        self.released_seq = 0;
         self.rejections = Rejections::default();
+    }
+
+    /// True when a view plan and a grasp plan of frame `seq` or later are held.
+    pub fn holds_plans_of(&self, seq: u64) -> bool {
+        let has = |newest: Option<u64>| newest.is_some_and(|q| q >= seq);
+        has(self.views.newest_seq()) && has(self.grasps.newest_seq())
+    }
+
+    /// Everything the controller remembers of the episode (carried in every command).
+    pub fn memory(&self) -> ControllerMemory {
+        let mut m = ControllerMemory {
+            valid: 1,
+            phase: self.phase as u32,
+            released_seq: self.released_seq,
+            best_probability: self.best_probability,
+            rejections: self.rejections,
+            ..ControllerMemory::default()
+        };
+        if let Some(v) = &self.current {
+            m.has_view = 1;
+            m.view_index = v.view_index;
+            m.view_pose = v.pose;
+            m.view_look_at = v.look_at;
+            m.view_radius = v.radius;
+            m.view_world_time_ns = v.world_time_ns;
+        }
+        if let Some((planned, views)) = self.decision {
+            m.decision = planned;
+            m.decision_views = views;
+        }
+        if let Some(e) = &self.execution {
+            e.remember(&mut m);
+        }
+        m
+    }
+
+    /// Takes up the episode where a predecessor's memory left it (a restarted controller; the
+    /// episode must have been started). Plans still to be released come from their streams.
+    pub fn resume(&mut self, m: &ControllerMemory) {
+        self.phase = ControllerPhase::from_u32(m.phase).unwrap_or(ControllerPhase::Idle);
+        self.released_seq = m.released_seq;
+        self.best_probability = m.best_probability;
+        self.rejections = m.rejections;
+        self.current = (m.has_view != 0).then_some(ViewTarget {
+            pose: m.view_pose,
+            look_at: m.view_look_at,
+            radius: m.view_radius,
+            view_index: m.view_index,
+            world_time_ns: m.view_world_time_ns,
+        });
+        self.decision = (m.decision.decided != 0).then_some((m.decision, m.decision_views));
+        self.execution = GraspExecution::recall(m);
     }
 
     /// Offers a view plan; it takes effect once the robot state allows its frame.
@@ -233,6 +289,7 @@ impl Controller {
             let phase = self.phase;
             return self.output(zero, phase);
         }
+        self.released_seq = state.policy_seq;
         if let Some((_, v)) = self.views.release(state.policy_seq) {
             self.current = Some(v);
         }
@@ -342,6 +399,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
     use pcag_core::geometry::look_at;
     use wire::{Header, ViewCandidate, MAX_VIEW_CANDIDATES};
 
@@ -472,5 +530,82 @@ mod tests {
         let cmd = c.update(&state(1, 0, u64::MAX, [0.0, -0.4, 0.4], [0.0; 6]));
         assert_eq!(cmd.phase, ControllerPhase::Aborted);
         assert_eq!(cmd.views, 2);
+    }
+
+    /// A controller restored from the memory of its predecessor's last reply answers every
+    /// following state exactly as the predecessor does, in exploration and through every stage
+    /// of a grasp execution.
+    #[test]
+    fn a_controller_resumed_from_memory_gives_the_same_commands() {
+        let mut c = Controller::new(&Config::default());
+        c.start_episode(&start());
+        c.offer_view(&plan(1, 0, 1, [0.3, 0.0, 0.3]));
+        let grasp = GraspPlan {
+            header: Header {
+                episode: 1,
+                seq: 300,
+                ..Header::default()
+            },
+            map_frame_seq: 300,
+            found: 1,
+            pose: Pose::from_isometry(&Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.05),
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            )),
+            width: 0.04,
+            probability: 0.99,
+            ..GraspPlan::default()
+        };
+        c.offer_grasp(&grasp);
+        let mount = Isometry3::from_parts(
+            Translation3::from(Vector3::from(pcag_core::hand::HAND_IN_CAMERA)),
+            UnitQuaternion::identity(),
+        );
+        let mut camera = look_at(&Vector3::new(0.0, -0.4, 0.4), &Vector3::new(0.0, 0.0, 0.05));
+        let mut twist = [0.0; 6];
+        let dt = 0.002;
+        let mut phases = std::collections::BTreeSet::new();
+        for k in 1..15_000u64 {
+            let t = k * 2_000_000;
+            // The grasp plan is released after 300 steps of exploration.
+            let policy_seq = if k < 300 { 1 } else { 300 };
+            let mut s = state(k, t, policy_seq, [0.0; 3], twist);
+            s.camera_pose = Pose::from_isometry(&camera);
+            s.hand_pose = Pose::from_isometry(&(camera * mount));
+            let memory = c.memory();
+            let mut resumed = Controller::new(&Config::default());
+            resumed.start_episode(&start());
+            // The plans' history hands a restarted controller the newest plans, released
+            // (consumed already) or not: taking one up again must change nothing.
+            resumed.offer_view(&plan(1, 0, 1, [0.3, 0.0, 0.3]));
+            resumed.offer_grasp(&grasp);
+            resumed.resume(&memory);
+            let expected = c.update(&s);
+            assert_eq!(resumed.update(&s), expected, "step {k}");
+            assert_eq!(resumed.memory(), c.memory(), "step {k}");
+            phases.insert(expected.phase as u32);
+            let (v, w) = (
+                Vector3::from(expected.linear),
+                Vector3::from(expected.angular),
+            );
+            camera = Isometry3::from_parts(
+                Translation3::from(camera.translation.vector + v * dt),
+                UnitQuaternion::from_scaled_axis(w * dt) * camera.rotation,
+            );
+            twist = [v.x, v.y, v.z, w.x, w.y, w.z];
+        }
+        for phase in [
+            ControllerPhase::Explore,
+            ControllerPhase::PreGrasp,
+            ControllerPhase::Approach,
+            ControllerPhase::Close,
+            ControllerPhase::Lift,
+            ControllerPhase::Executed,
+        ] {
+            assert!(
+                phases.contains(&(phase as u32)),
+                "{phase:?} never reached: {phases:?}"
+            );
+        }
     }
 }

@@ -42,6 +42,11 @@ impl<T: Copy> PlanGate<T> {
         self.slots[slot] = Some((seq, plan));
     }
 
+    /// The newest sequence held, if any.
+    pub fn newest_seq(&self) -> Option<u64> {
+        self.slots.iter().flatten().map(|(q, _)| *q).max()
+    }
+
     /// Takes the newest plan with sequence ≤ `allowed` and drops every older one; plans newer
     /// than `allowed` stay.
     pub fn release(&mut self, allowed: u64) -> Option<(u64, T)> {

@@ -11,7 +11,7 @@
 
 use nalgebra::{Isometry3, Translation3, Vector3};
 use pcag_core::hand::{transfer_pose, LIFT_M, PRE_GRASP_M};
-use wire::ControllerPhase;
+use wire::{ControllerMemory, ControllerPhase, Pose};
 
 /// Time given to the fingers to close and settle, s.
 pub const CLOSE_WAIT_S: f64 = 1.0;
@@ -37,6 +37,16 @@ enum Stage {
     Hold,
     Executed,
 }
+
+/// The stages in order (their index + 1 is [`ControllerMemory::execution_stage`]).
+const STAGES: [Stage; 6] = [
+    Stage::PreGrasp,
+    Stage::Approach,
+    Stage::Close,
+    Stage::Lift,
+    Stage::Hold,
+    Stage::Executed,
+];
 
 /// One grasp being executed.
 #[derive(Debug, Clone, PartialEq)]
@@ -81,6 +91,33 @@ impl GraspExecution {
                 Translation3::new(0.0, 0.0, LIFT_M) * self.grasp
             }
         }
+    }
+
+    /// Writes the execution into the controller's memory (bit-exact poses).
+    pub fn remember(&self, m: &mut ControllerMemory) {
+        m.execution_stage = STAGES
+            .iter()
+            .position(|s| *s == self.stage)
+            .map_or(0, |i| i as u32 + 1);
+        m.execution_grasp = Pose::from_isometry(&self.grasp);
+        m.has_stage_start = u32::from(self.stage_start_s.is_some());
+        m.stage_start_s = self.stage_start_s.unwrap_or(0.0);
+        m.has_transfer_start = u32::from(self.transfer_start.is_some());
+        m.transfer_start = self
+            .transfer_start
+            .map_or(Pose::IDENTITY, |p| Pose::from_isometry(&p));
+    }
+
+    /// The execution a memory holds, if any.
+    pub fn recall(m: &ControllerMemory) -> Option<Self> {
+        let stage = *STAGES.get((m.execution_stage as usize).checked_sub(1)?)?;
+        Some(Self {
+            grasp: m.execution_grasp.to_isometry_exact(),
+            stage,
+            stage_start_s: (m.has_stage_start != 0).then_some(m.stage_start_s),
+            transfer_start: (m.has_transfer_start != 0)
+                .then(|| m.transfer_start.to_isometry_exact()),
+        })
     }
 
     fn next(&mut self, stage: Stage) {

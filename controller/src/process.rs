@@ -8,6 +8,12 @@
 //!
 //! At each episode start it opens the gripper fully; a grasp execution's close command goes out
 //! just before the twist of the same step.
+//!
+//! Every command carries the controller's memory of the episode (`wire::ControllerMemory`),
+//! which the sim echoes in the next RobotState. A restarted controller takes up the episode
+//! from the first state it gets: it restores the memory, and in lockstep it answers a state
+//! that releases new plans only once those plans (from their streams' history) are here. So a
+//! killed controller leaves a lockstep episode's result unchanged.
 
 use crate::episode::{Command, Controller};
 use crate::logger::{TickLogger, TickRecord};
@@ -33,23 +39,79 @@ struct Ports {
 
 type BoxError = Box<dyn std::error::Error>;
 
-/// Takes a new episode, if one started, and every plan that arrived.
+/// How a restarted controller takes up the episode its predecessor was in: from the memory
+/// the sim echoes in each RobotState (see `wire::ControllerMemory`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TakeUp {
+    /// Not restarted, or taken up: every state is answered.
+    Done,
+    /// Restarted: the first state of the episode decides (its memory, or none at the start).
+    Pending,
+}
+
+/// Opens the gripper fully for `episode` (each episode starts open).
+fn open_gripper(ports: &Ports, episode: u32, max_opening: f64) -> Result<(), BoxError> {
+    ports.grippers.send_with(|g| {
+        g.header.episode = episode;
+        g.action = GripperAction::Open as u32;
+        g.width = max_opening;
+        g.header.sent_mono_ns = monotonic_ns();
+    })?;
+    Ok(())
+}
+
+/// Whether `state` can be answered now, resuming from its memory first if the controller was
+/// restarted. Lockstep (`wait_for_plans`): a state that releases new plans waits until they
+/// are here, as they were for the predecessor.
+fn take_up(
+    take_up: &mut TakeUp,
+    controller: &mut Controller,
+    state: &RobotState,
+    ports: &Ports,
+    max_opening: f64,
+    wait_for_plans: bool,
+) -> Result<bool, BoxError> {
+    if *take_up == TakeUp::Done {
+        return Ok(true);
+    }
+    if state.header.episode != controller.episode() {
+        // Its episode start has not arrived yet.
+        return Ok(false);
+    }
+    let memory = &state.controller_memory;
+    if memory.valid == 0 {
+        // The episode has just started: nothing to take up, but the gripper opens as usual.
+        open_gripper(ports, controller.episode(), max_opening)?;
+    } else {
+        let releases = state.policy_seq != POLICY_SEQ_ANY && state.policy_seq > memory.released_seq;
+        if wait_for_plans && releases && !controller.holds_plans_of(state.policy_seq) {
+            return Ok(false);
+        }
+        controller.resume(memory);
+    }
+    *take_up = TakeUp::Done;
+    Ok(true)
+}
+
+/// Takes a new episode, if one started, and every plan that arrived. Plans wait in their queues
+/// until an episode is known (a restarted controller can get them before its episode start).
 fn take_inputs(
     ports: &Ports,
     controller: &mut Controller,
     max_opening: f64,
+    take_up: TakeUp,
 ) -> Result<(), BoxError> {
     if let Some(start) = ports.episodes.receive_newest()? {
         if start.header.episode != controller.episode() {
             controller.start_episode(&start);
-            let episode = start.header.episode;
-            ports.grippers.send_with(|g| {
-                g.header.episode = episode;
-                g.action = GripperAction::Open as u32;
-                g.width = max_opening;
-                g.header.sent_mono_ns = monotonic_ns();
-            })?;
+            // A restarted controller opens only if the episode turns out to have just begun.
+            if take_up == TakeUp::Done {
+                open_gripper(ports, start.header.episode, max_opening)?;
+            }
         }
+    }
+    if controller.episode() == 0 {
+        return Ok(());
     }
     while let Some(v) = ports.views.receive()? {
         controller.offer_view(&v);
@@ -90,6 +152,7 @@ fn send_command(
         t.planned_grasp = cmd.planned_grasp;
         t.best_grasp_probability = cmd.best_grasp_probability;
         t.rejections = rejections;
+        t.memory = controller.memory();
         t.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())
@@ -114,6 +177,11 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
     let mut last_reply: Option<((u32, u64), Command)> = None;
+    let mut resume = if ctx.restart > 0 {
+        TakeUp::Pending
+    } else {
+        TakeUp::Done
+    };
     heartbeat.send(&ipc)?;
 
     match cfg.clock.mode {
@@ -131,19 +199,40 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 ports.views.listener(),
                 ports.grasps.listener(),
             ];
+            let mut deferred: Option<RobotState> = None;
             loop {
                 if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
                     break;
                 }
-                take_inputs(&ports, &mut controller, max_opening)?;
-                while let Some(state) = ports.states.receive()? {
+                take_inputs(&ports, &mut controller, max_opening, resume)?;
+                // A state put aside by a restarted controller comes first.
+                let mut queue = deferred.take();
+                loop {
+                    let state = match queue.take() {
+                        Some(s) => s,
+                        None => match ports.states.receive()? {
+                            Some(s) => *s,
+                            None => break,
+                        },
+                    };
                     let start = monotonic_ns();
                     let state_latency_ns = Some(start.saturating_sub(state.header.sent_mono_ns));
                     if state.header.episode > controller.episode() {
-                        take_inputs(&ports, &mut controller, max_opening)?;
+                        take_inputs(&ports, &mut controller, max_opening, resume)?;
                     }
                     // Plans published before this state are in the queues now.
-                    take_inputs(&ports, &mut controller, max_opening)?;
+                    take_inputs(&ports, &mut controller, max_opening, resume)?;
+                    if !take_up(
+                        &mut resume,
+                        &mut controller,
+                        &state,
+                        &ports,
+                        max_opening,
+                        true,
+                    )? {
+                        deferred = Some(state);
+                        break;
+                    }
                     // A state the sim re-sent (our reply was late) gets the same reply again:
                     // updating twice would change the controller's state and counters.
                     let cmd = match last_reply {
@@ -181,14 +270,25 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 let wake_late_ns = Some(woke.saturating_sub(deadline));
                 deadline += period;
                 tick += 1;
-                take_inputs(&ports, &mut controller, max_opening)?;
+                take_inputs(&ports, &mut controller, max_opening, resume)?;
                 let mut state_latency_ns = None;
                 if let Some(s) = ports.states.receive_newest()? {
                     state_latency_ns = Some(monotonic_ns().saturating_sub(s.header.sent_mono_ns));
                     newest = Some(*s);
                     last_state_tick = tick;
                 }
-                if let Some(state) = newest {
+                let ready = match &newest {
+                    Some(state) => take_up(
+                        &mut resume,
+                        &mut controller,
+                        state,
+                        &ports,
+                        max_opening,
+                        false,
+                    )?,
+                    None => false,
+                };
+                if let (Some(state), true) = (newest, ready) {
                     let mut cmd = controller.update(&state);
                     if tick - last_state_tick > STATE_TIMEOUT_PERIODS {
                         cmd.linear = [0.0; 3];

@@ -170,7 +170,9 @@ pub fn run_map_consumer<C: MapConsumer>(
         if let Some(map) = next {
             if map.header.episode > episode {
                 early = Some(map);
-                heartbeat.tick(&ipc)?;
+                if heartbeat.tick(&ipc)? {
+                    plans.refresh();
+                }
                 continue;
             }
             if map.header.episode != episode {
@@ -185,7 +187,11 @@ pub fn run_map_consumer<C: MapConsumer>(
                 latency.record_since(1, start);
             }
         }
-        heartbeat.tick(&ipc)?;
+        if heartbeat.tick(&ipc)? {
+            // Hands the newest plan to a consumer that connected since (a restarted
+            // controller takes up its episode with it).
+            plans.refresh();
+        }
     }
     ctx.write_histograms(&latency);
     Ok(())

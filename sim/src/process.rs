@@ -169,6 +169,8 @@ struct Observed {
     gripper_opening: f64,
     /// A gripper close command not yet applied: its force per finger, N.
     close_request: Option<f64>,
+    /// World time of the state the newest close command answered.
+    closed_at: Option<u64>,
     /// World time and camera path when the controller stopped exploring.
     decision: Option<(u64, f64)>,
     /// Real time: plans are recorded as they arrive (lockstep: once waited for).
@@ -253,7 +255,10 @@ impl Observed {
                 self.sim_rejections.reject(RejectKind::NonFiniteCommand);
             } else if open {
                 self.gripper_opening = g.width.min(pcag_core::hand::MAX_OPENING);
-            } else {
+            } else if self.closed_at != Some(g.header.world_time_ns) {
+                // A close for the state of an earlier close is its copy: a restarted
+                // controller repeating the reply its predecessor began.
+                self.closed_at = Some(g.header.world_time_ns);
                 self.close_request = Some(g.force);
             }
         }
@@ -423,7 +428,10 @@ fn run_episode(
         state_seq += 1;
         let round_trip_start = monotonic_ns();
         let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
-        publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
+        let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
+        publish_state(
+            ports, &world, episode, state_seq, policy_seq, opening, memory,
+        )?;
         let cmd = if lockstep {
             protocol.state_sent(state_seq, round_trip_start);
             let mut got = None;
@@ -439,7 +447,9 @@ fn run_episode(
                     ReplyGate::Wait => {}
                     ReplyGate::Resend => {
                         obs.sim_rejections.timeouts = protocol.stalls();
-                        publish_state(ports, &world, episode, state_seq, policy_seq, opening)?;
+                        publish_state(
+                            ports, &world, episode, state_seq, policy_seq, opening, memory,
+                        )?;
                     }
                     ReplyGate::GiveUp => break None,
                 }
@@ -525,12 +535,13 @@ fn run_episode(
     Ok(EpisodeEnd::Finished)
 }
 
-/// Sends a heartbeat when one is due, and then hands the episode start and the last result to
-/// processes that connected since (restarted ones wait for them, also while the sim waits).
+/// Sends a heartbeat when one is due, and then hands the episode start, the newest state and
+/// the last result to processes that connected since (restarted ones wait for them, also while the sim waits).
 fn beat(heartbeat: &mut Heartbeat, ipc: &Ipc, ports: &Ports) -> Result<(), BoxError> {
     if heartbeat.tick(ipc)? {
         ports.starts.refresh();
         ports.results.refresh();
+        ports.states.refresh();
     }
     Ok(())
 }
@@ -582,6 +593,7 @@ fn publish_state(
     seq: u64,
     policy_seq: u64,
     opening: f64,
+    memory: ControllerMemory,
 ) -> Result<(), BoxError> {
     let arm = &world.arm;
     let (cam, hand) = (
@@ -606,6 +618,7 @@ fn publish_state(
         s.twist = twist;
         s.gripper_opening = opening;
         s.policy_seq = policy_seq;
+        s.controller_memory = memory;
         s.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())

@@ -187,8 +187,8 @@ fn fault_free_result() -> Vec<u8> {
     std::fs::read(run.out.path().join("result.json")).unwrap()
 }
 
-/// In lockstep a killed integrator, planner or grasper comes back to exactly the state it
-/// would have had: the episode's result is byte-identical to the fault-free run.
+/// In lockstep a killed integrator, planner, grasper or controller comes back to exactly the
+/// state it would have had: the episode's result is byte-identical to the fault-free run.
 fn a_killed_stage_leaves_the_result_unchanged(stage: &str) {
     let reference = fault_free_result();
     let killed = kill_stage_mid_episode(stage);
@@ -255,9 +255,8 @@ fn a_killed_grasper_resumes_and_the_result_is_unchanged() {
 }
 
 #[test]
-fn a_killed_controller_is_restarted_and_the_episode_ends() {
-    // The controller's episode state is not restored yet: the episode ends, with any result.
-    kill_stage_mid_episode("controller");
+fn a_killed_controller_resumes_and_the_result_is_unchanged() {
+    a_killed_stage_leaves_the_result_unchanged("controller");
 }
 
 #[test]

@@ -51,6 +51,17 @@ impl Pose {
         )
     }
 
+    /// Converts to nalgebra without renormalising: the exact inverse of
+    /// [`Pose::from_isometry`], for poses a process wrote itself (a restarted process resumes
+    /// bit for bit). Untrusted input goes through [`Pose::to_isometry`].
+    pub fn to_isometry_exact(&self) -> Isometry3<f64> {
+        let [x, y, z, w] = self.orientation_xyzw;
+        Isometry3::from_parts(
+            Translation3::new(self.position[0], self.position[1], self.position[2]),
+            UnitQuaternion::new_unchecked(Quaternion::new(w, x, y, z)),
+        )
+    }
+
     /// The translation as a vector.
     pub fn translation(&self) -> Vector3<f64> {
         Vector3::from(self.position)

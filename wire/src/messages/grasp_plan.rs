@@ -3,7 +3,7 @@ use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
 /// The best grasp found in one map, published by the grasper once per map.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[type_name("pcag.GraspPlan.v1")]
 #[repr(C)]
 pub struct GraspPlan {

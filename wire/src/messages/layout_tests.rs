@@ -125,6 +125,28 @@ fn control_messages_layout() {
         twist: [f64; 6],
         gripper_opening: f64,
         policy_seq: u64,
+        controller_memory: ControllerMemory,
+    });
+    let _ = assert_packed!(ControllerMemory {
+        valid: u32,
+        phase: u32,
+        released_seq: u64,
+        has_view: u32,
+        view_index: u32,
+        view_pose: Pose,
+        view_look_at: [f64; 3],
+        view_radius: f64,
+        view_world_time_ns: u64,
+        best_probability: f64,
+        decision: PlannedGrasp,
+        decision_views: u32,
+        execution_stage: u32,
+        execution_grasp: Pose,
+        has_stage_start: u32,
+        has_transfer_start: u32,
+        stage_start_s: f64,
+        transfer_start: Pose,
+        rejections: Rejections,
     });
     let _ = assert_packed!(TwistCmd {
         header: Header,
@@ -138,6 +160,7 @@ fn control_messages_layout() {
         best_grasp_probability: f64,
         planned_grasp: PlannedGrasp,
         rejections: Rejections,
+        memory: ControllerMemory,
     });
     let _ = assert_packed!(PlannedGrasp {
         decided: u32,

@@ -7,7 +7,7 @@ pub const POLICY_SEQ_ANY: u64 = u64::MAX;
 
 /// The robot's state at one control step, published by the sim (or an arm driver).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.RobotState.v1")]
+#[type_name("pcag.RobotState.v2")]
 #[repr(C)]
 pub struct RobotState {
     /// Episode, state sequence (one per control step), world time.
@@ -23,6 +23,9 @@ pub struct RobotState {
     /// Lockstep: plans computed from frames with sequence ≤ this may be used now.
     /// [`POLICY_SEQ_ANY`] in real-time mode.
     pub policy_seq: u64,
+    /// The controller's memory as of its reply to the previous state (echoed by the sim), from
+    /// which a restarted controller resumes; `valid` 0 before the first reply of the episode.
+    pub controller_memory: ControllerMemory,
 }
 
 // SAFETY: plain numbers.
@@ -82,7 +85,7 @@ pub struct PlannedGrasp {
 
 /// A Cartesian velocity command for the camera, one per control step.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.TwistCmd.v2")]
+#[type_name("pcag.TwistCmd.v3")]
 #[repr(C)]
 pub struct TwistCmd {
     /// Episode, command sequence, world time of the state it answers.
@@ -107,10 +110,59 @@ pub struct TwistCmd {
     pub planned_grasp: PlannedGrasp,
     /// The controller's counters for this episode.
     pub rejections: Rejections,
+    /// Everything the controller remembers of the episode after this command; the sim echoes
+    /// it in the next [`RobotState`].
+    pub memory: ControllerMemory,
 }
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for TwistCmd {}
+
+/// What the controller remembers of an episode between two robot states: with it (and the
+/// plans on their streams) a restarted controller gives the replies its predecessor would have
+/// given. Poses are bit-exact copies (never renormalised).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ControllerMemory {
+    /// 1 when this memory holds a state of the episode.
+    pub valid: u32,
+    /// [`ControllerPhase`] of the last command, as u32.
+    pub phase: u32,
+    /// Plans up to this frame were released to the controller.
+    pub released_seq: u64,
+    /// 1 when a view target is held.
+    pub has_view: u32,
+    /// Its view index.
+    pub view_index: u32,
+    /// Its chosen camera pose.
+    pub view_pose: Pose,
+    /// What it looks at.
+    pub view_look_at: [f64; 3],
+    /// Its view sphere radius, m.
+    pub view_radius: f64,
+    /// World time of its plan's frame, ns.
+    pub view_world_time_ns: u64,
+    /// Best grasp probability seen.
+    pub best_probability: f64,
+    /// The decided grasp (`decided` 0: none).
+    pub decision: PlannedGrasp,
+    /// Views when the grasp was decided.
+    pub decision_views: u32,
+    /// Stage of the grasp execution + 1 (0: no execution).
+    pub execution_stage: u32,
+    /// The executed grasp frame, world.
+    pub execution_grasp: Pose,
+    /// 1 when the current stage's start time is set.
+    pub has_stage_start: u32,
+    /// 1 when the transfer's start pose is set.
+    pub has_transfer_start: u32,
+    /// World time at which the current stage began, s.
+    pub stage_start_s: f64,
+    /// The hand pose the transfer started from.
+    pub transfer_start: Pose,
+    /// The controller's counters for this episode.
+    pub rejections: Rejections,
+}
 
 impl TwistCmd {
     /// True when every velocity component is finite.
