@@ -334,6 +334,8 @@ fn run_with_prefix(
 ) -> Result<i32, String> {
     let run_start = Instant::now();
     let ipc = Ipc::open(prefix, "launcher").map_err(ipc_err)?;
+    runtime::ipc::restrict_to_owner(prefix)
+        .map_err(|e| format!("restricting the run's shared memory to its owner: {e}"))?;
     let ports = Ports::open(&ipc)?;
     let ws = waitset().map_err(ipc_err)?;
     let listeners = [

@@ -509,6 +509,27 @@ fn remove_orphan_files(prefix: &str) -> u64 {
 /// The wait set type of every process.
 pub type WaitSet = iceoryx2::prelude::WaitSet<Svc>;
 
+/// Makes every shared-memory file of `prefix` in `/dev/shm` readable and writable by its owner
+/// only; returns the files that were open to group or others. iceoryx2 creates its ports' memory
+/// that way but the domain's node-counter segment world-writable (so that several users can
+/// share a domain); a run's domain is private to its user, so the launcher closes it right
+/// after creating its own node, before any stage starts.
+pub fn restrict_to_owner(prefix: &str) -> std::io::Result<Vec<std::path::PathBuf>> {
+    use std::os::unix::fs::PermissionsExt;
+    let mut tightened = Vec::new();
+    for path in leftover_files(prefix) {
+        if !path.starts_with("/dev/shm") {
+            continue;
+        }
+        let mode = std::fs::metadata(&path)?.permissions().mode();
+        if mode & 0o077 != 0 {
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700))?;
+            tightened.push(path);
+        }
+    }
+    Ok(tightened)
+}
+
 /// Ends the iceoryx2 domain of `prefix` ([`finish_domain`]) when dropped, also when a test
 /// panics. Declare it before the [`Ipc`] handles of the domain, so that it is dropped after
 /// them.

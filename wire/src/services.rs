@@ -35,8 +35,9 @@ pub struct StreamSpec {
     pub borrowed: usize,
     /// Subscribers the service accepts.
     pub max_subscribers: usize,
-    /// Publishers the service accepts (a restarted publisher needs a slot while the dead one is
-    /// cleaned up).
+    /// Publishers the service accepts: 1 but for the status stream (every stage). A restarted
+    /// publisher gets the slot back, since creating its node removes the dead node's ports; a
+    /// second live publisher is refused (least privilege: one writer per stream).
     pub max_publishers: usize,
     /// Carries messages only when a stage is restarted (a fault-free run sends none).
     pub recovery_only: bool,
@@ -68,7 +69,7 @@ pub const EPISODE_CMD: Stream<crate::EpisodeCmd> = Stream::new(StreamSpec {
     buffer: 4,
     borrowed: 1,
     max_subscribers: 2,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -80,7 +81,7 @@ pub const EPISODE_START: Stream<crate::EpisodeStart> = Stream::new(StreamSpec {
     buffer: 2,
     borrowed: 1,
     max_subscribers: 8,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -93,7 +94,7 @@ pub const DEPTH_FRAME: Stream<crate::DepthFrame> = Stream::new(StreamSpec {
     buffer: 8,
     borrowed: 1,
     max_subscribers: 3,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -108,7 +109,7 @@ pub const MAP_SNAPSHOT: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     buffer: 1,
     borrowed: 1,
     max_subscribers: 4,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -120,7 +121,7 @@ pub const ROBOT_STATE: Stream<crate::RobotState> = Stream::new(StreamSpec {
     buffer: 4,
     borrowed: 1,
     max_subscribers: 3,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -132,7 +133,7 @@ pub const TWIST_CMD: Stream<crate::TwistCmd> = Stream::new(StreamSpec {
     buffer: 8,
     borrowed: 1,
     max_subscribers: 2,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -144,7 +145,7 @@ pub const GRIPPER_CMD: Stream<crate::GripperCmd> = Stream::new(StreamSpec {
     buffer: 8,
     borrowed: 1,
     max_subscribers: 2,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -156,7 +157,7 @@ pub const VIEW_PLAN: Stream<crate::ViewPlan> = Stream::new(StreamSpec {
     buffer: 8,
     borrowed: 1,
     max_subscribers: 4,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -168,7 +169,7 @@ pub const GRASP_PLAN: Stream<crate::GraspPlan> = Stream::new(StreamSpec {
     buffer: 8,
     borrowed: 1,
     max_subscribers: 4,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -180,7 +181,7 @@ pub const EPISODE_RESULT: Stream<crate::EpisodeResult> = Stream::new(StreamSpec 
     buffer: 4,
     borrowed: 1,
     max_subscribers: 2,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: false,
 });
 
@@ -219,7 +220,7 @@ pub const RESUME_REQUEST: Stream<crate::ResumeRequest> = Stream::new(StreamSpec 
     buffer: 4,
     borrowed: 1,
     max_subscribers: 1,
-    max_publishers: 2,
+    max_publishers: 1,
     recovery_only: true,
 });
 
