@@ -159,6 +159,10 @@ pub enum Command {
         #[command(flatten)]
         args: BenchArgs,
     },
+    /// Run episodes under a schedule of faults (SIGKILL / SIGSTOP of chosen stages), sample
+    /// every stage's memory, fds and threads, compare each result with a fault-free run; writes
+    /// soak.json, soak.md, rss.png and exits 1 on a lost episode, a divergence or a leak.
+    Soak(crate::soak::SoakArgs),
     /// Print the default configuration (TOML, every key documented).
     Config,
     /// Remove the shared memory of a run whose processes all died (for example after SIGKILL of
@@ -510,6 +514,7 @@ pub fn run(cli: Cli) -> Result<i32, String> {
         Command::Episodes { seeds, run } => {
             run_episodes(plan_run(run, parse_seeds(&seeds)?, false)?)
         }
+        Command::Soak(a) => crate::soak::run(&a, &parse_seeds(&a.seeds)?),
         Command::Sim(a) => run_stage(Stage::Sim, a),
         Command::Integrator(a) => run_stage(Stage::Integrator, a),
         Command::Planner(a) => run_stage(Stage::Planner, a),

@@ -1,8 +1,8 @@
 //! The pcag command line as a library: argument parsing ([`cli`]), starting and supervising
 //! the stage processes ([`supervisor`]), driving episodes and watching their progress
 //! ([`episodes`], [`progress`]), the run folder's documents ([`report`], [`trace`]), and the
-//! run's report with its plots ([`run_report`], [`plots`], [`stats`]), and the benchmark of
-//! policies over many episodes ([`bench`]).
+//! run's report with its plots ([`run_report`], [`plots`], [`stats`]), the benchmark of
+//! policies over many episodes ([`bench`]), and soak runs under faults ([`soak`]).
 
 pub mod bench;
 pub mod cli;
@@ -13,6 +13,7 @@ pub mod progress;
 pub mod report;
 pub mod restart_budget;
 pub mod run_report;
+pub mod soak;
 pub mod stats;
 pub mod supervisor;
 pub mod trace;

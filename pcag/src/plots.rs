@@ -743,3 +743,70 @@ pub fn distributions(
     }
     root.present().map_err(plot_err)
 }
+
+/// One process's line in [`rss_over_time`].
+#[derive(Debug, Clone)]
+pub struct RssLine {
+    /// Legend entry (stage and pid).
+    pub label: String,
+    /// Colour index (the stage's).
+    pub colour: usize,
+    /// (wall time s, RSS MiB).
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Resident memory of each process of a soak over wall time, one line per process (a
+/// restarted stage starts a new line).
+pub fn rss_over_time(series: &[RssLine], path: &Path) -> Result<(), String> {
+    let root = canvas(path);
+    root.fill(&WHITE).map_err(plot_err)?;
+    let t_max = series
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.0))
+        .fold(1.0f64, f64::max);
+    let mib_max = series
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.1))
+        .fold(1.0f64, f64::max)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Resident memory per process (a restarted stage starts a new line)",
+            (FONT, 20),
+        )
+        .margin(12)
+        .margin_right(30)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t_max, 0.0..mib_max)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("wall time, s")
+        .y_desc("RSS, MiB")
+        .label_style((FONT, 14))
+        .draw()
+        .map_err(plot_err)?;
+    for line in series {
+        let colour = PALETTE[line.colour % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                line.points.iter().copied(),
+                colour.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(line.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(plot_err)?;
+    root.present().map_err(plot_err)
+}

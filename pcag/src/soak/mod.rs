@@ -1,0 +1,406 @@
+//! `pcag soak`: episodes under a schedule of faults, with a verdict.
+//!
+//! It runs `pcag episodes` over the seeds as a child process and, while that runs, every
+//! `--fault-every-s` sends a fault (SIGKILL, or SIGSTOP and SIGCONT after `--stop-s`) to a stage
+//! drawn from `--stages` (the schedule is a function of `--fault-seed`). Every second it samples
+//! each stage process (RSS, open fds, threads). At the end it compares every `result.json` with
+//! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
+//! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
+//! with 1 on a lost episode, a divergence from the reference, or a leak (RSS growing after
+//! warm-up, fds or threads above their settled count, `/dev/shm` entries left, a zombie).
+
+mod probe;
+mod verdict;
+
+use probe::ProcessSample;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of `pcag soak`.
+#[derive(Debug, clap::Args)]
+pub struct SoakArgs {
+    /// Seeds, comma separated or a range (0..10); each is one episode.
+    #[arg(long, default_value = "0..10")]
+    pub seeds: String,
+    /// Setup of the episodes (as `pcag episodes --setup`).
+    #[arg(long, default_value = "clutter")]
+    pub setup: String,
+    /// Configuration file (TOML).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Single setup: a folder of mesh folders (as `pcag episodes --objects`).
+    #[arg(long)]
+    pub objects: Option<PathBuf>,
+    /// Stages that get faults, comma separated.
+    #[arg(long, default_value = "integrator,planner,grasper,controller")]
+    pub stages: String,
+    /// Fault kinds, comma separated: `kill` (SIGKILL), `stop` (SIGSTOP, then SIGCONT).
+    #[arg(long, default_value = "kill,stop")]
+    pub faults: String,
+    /// Wall time between faults, s.
+    #[arg(long, default_value_t = 5.0)]
+    pub fault_every_s: f64,
+    /// How long a stopped stage stays stopped, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub stop_s: f64,
+    /// Seed of the fault schedule.
+    #[arg(long, default_value_t = 1)]
+    pub fault_seed: u64,
+    /// A fault-free `pcag episodes` folder of the same seeds and configuration to compare with
+    /// (default: one is run first into `<out>/reference`).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// A fault sent to a stage.
+#[derive(Debug, Clone)]
+struct Fault {
+    at_s: f64,
+    stage: String,
+    kind: &'static str,
+    pid: u32,
+    /// Wall time until the stage had a new process (kills), s.
+    respawn_s: Option<f64>,
+}
+
+/// Everything sampled of one process.
+#[derive(Debug, Default)]
+struct Track {
+    stage: String,
+    samples: Vec<(f64, ProcessSample)>,
+}
+
+/// Runs a soak; returns the exit code (0: no lost episode, divergence or leak).
+pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let lockstep = match &args.config {
+        Some(p) => config::Config::from_file(p).map_err(|e| e.to_string())?,
+        None => config::Config::default(),
+    }
+    .clock
+    .mode
+        == config::Mode::Lockstep;
+    let reference = match &args.reference {
+        Some(r) => r.clone(),
+        None if lockstep => {
+            let dir = args.out.join("reference");
+            if !seeds
+                .iter()
+                .all(|s| dir.join(format!("result-{s}.json")).exists())
+            {
+                eprintln!(
+                    "pcag soak: the fault-free reference run first ({} episodes)",
+                    seeds.len()
+                );
+                let status = episodes(args, seeds, &dir, Stdio::null())?
+                    .wait()
+                    .map_err(|e| e.to_string())?;
+                if !status.success() {
+                    return Err(format!("the reference run failed ({status})"));
+                }
+            }
+            dir
+        }
+        None => PathBuf::new(),
+    };
+    let shm_before = probe::shm_entries();
+    let soak_dir = args.out.join("soak");
+    let log = std::fs::File::create(args.out.join("soak.log")).map_err(|e| e.to_string())?;
+    let mut child = episodes(args, seeds, &soak_dir, Stdio::from(log))?;
+    let stages: Vec<String> = args.stages.split(',').map(str::to_string).collect();
+    let kinds: Vec<&'static str> = args
+        .faults
+        .split(',')
+        .map(|k| match k {
+            "kill" => Ok("kill"),
+            "stop" => Ok("stop"),
+            other => Err(format!("unknown fault {other:?} (kill, stop)")),
+        })
+        .collect::<Result<_, _>>()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.fault_seed);
+    let start = Instant::now();
+    let mut tracks: BTreeMap<u32, Track> = BTreeMap::new();
+    let mut faults: Vec<Fault> = Vec::new();
+    let mut stopped: Vec<(u32, Instant)> = Vec::new();
+    let mut next_fault = args.fault_every_s;
+    let mut next_progress = 5.0;
+    let launcher = child.id();
+    let status = loop {
+        if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+            break status;
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        let now = start.elapsed().as_secs_f64();
+        for (pid, since) in &stopped {
+            if since.elapsed().as_secs_f64() >= args.stop_s {
+                signal(*pid, libc::SIGCONT);
+            }
+        }
+        stopped.retain(|(_, since)| since.elapsed().as_secs_f64() < args.stop_s);
+        let running = probe::children(launcher);
+        for (pid, name) in &running {
+            let Some(s) = probe::sample(*pid) else {
+                continue;
+            };
+            let track = tracks.entry(*pid).or_default();
+            track.stage.clone_from(name);
+            if track.samples.last().is_none_or(|(t, _)| now - t >= 1.0) {
+                track.samples.push((now, s));
+            }
+        }
+        for f in faults
+            .iter_mut()
+            .filter(|f| f.respawn_s.is_none() && f.kind == "kill")
+        {
+            if running.iter().any(|(p, n)| *n == f.stage && *p != f.pid) {
+                f.respawn_s = Some(now - f.at_s);
+            }
+        }
+        if now >= next_fault && !stages.is_empty() && !kinds.is_empty() {
+            next_fault += args.fault_every_s;
+            let stage = stages[rng.random_range(0..stages.len())].clone();
+            let kind = kinds[rng.random_range(0..kinds.len())];
+            if let Some((pid, _)) = running.iter().find(|(_, n)| *n == stage) {
+                if kind == "kill" {
+                    signal(*pid, libc::SIGKILL);
+                } else {
+                    signal(*pid, libc::SIGSTOP);
+                    stopped.push((*pid, Instant::now()));
+                }
+                faults.push(Fault {
+                    at_s: now,
+                    stage,
+                    kind,
+                    pid: *pid,
+                    respawn_s: None,
+                });
+            }
+        }
+        if now >= next_progress {
+            next_progress += 5.0;
+            let done = seeds
+                .iter()
+                .filter(|s| soak_dir.join(format!("result-{s}.json")).exists())
+                .count();
+            eprintln!(
+                "pcag soak: {now:.0} s, episodes {done}/{}, faults {}, restarts {}",
+                seeds.len(),
+                faults.len(),
+                restarts(&tracks)
+            );
+        }
+    };
+    for (pid, _) in &stopped {
+        signal(*pid, libc::SIGCONT);
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    std::thread::sleep(Duration::from_millis(300));
+    let shm_after = probe::shm_entries();
+    let summary = judge(
+        args,
+        seeds,
+        &soak_dir,
+        lockstep.then_some(reference.as_path()),
+        &tracks,
+        &faults,
+        (shm_before, shm_after),
+    );
+    let report = json!({
+        "seeds": seeds,
+        "wall_s": elapsed,
+        "launcher_exit": crate::supervisor::describe_exit(&status),
+        "faults": faults.iter().map(|f| json!({
+            "at_s": f.at_s, "stage": f.stage, "kind": f.kind, "pid": f.pid, "respawn_s": f.respawn_s,
+        })).collect::<Vec<_>>(),
+        "restarts": restarts(&tracks),
+        "verdict": summary,
+    });
+    write(
+        &args.out.join("soak.json"),
+        &serde_json::to_string_pretty(&report).unwrap_or_default(),
+    )?;
+    write(&args.out.join("soak.md"), &markdown(&report))?;
+    let rss: Vec<crate::plots::RssLine> = tracks
+        .iter()
+        .map(|(pid, t)| crate::plots::RssLine {
+            label: format!("{} {pid}", t.stage),
+            colour: wire::services::Stage::ALL
+                .iter()
+                .position(|s| s.name() == t.stage)
+                .unwrap_or(5),
+            points: t
+                .samples
+                .iter()
+                .map(|(at, s)| (*at, s.rss_kib as f64 / 1024.0))
+                .collect(),
+        })
+        .collect();
+    crate::plots::rss_over_time(&rss, &args.out.join("rss.png"))?;
+    let failed = report["verdict"]["failed"].as_bool().unwrap_or(true) || !status.success();
+    eprintln!(
+        "pcag soak: {} in {elapsed:.0} s; see {}",
+        if failed { "FAILED" } else { "passed" },
+        args.out.join("soak.md").display()
+    );
+    Ok(i32::from(failed))
+}
+
+/// Starts `pcag episodes` over `seeds` into `out`.
+fn episodes(args: &SoakArgs, seeds: &[u64], out: &Path, log: Stdio) -> Result<Child, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
+    let mut cmd = Command::new(exe);
+    cmd.arg("episodes")
+        .arg("--seeds")
+        .arg(list.join(","))
+        .arg("--setup")
+        .arg(&args.setup)
+        .arg("--progress")
+        .arg("plain")
+        .arg("--out")
+        .arg(out);
+    if let Some(c) = &args.config {
+        cmd.arg("--config").arg(c);
+    }
+    if let Some(o) = &args.objects {
+        cmd.arg("--objects").arg(o);
+    }
+    // SAFETY: prctl is async-signal-safe; the launcher (and through it every stage) ends with
+    // the soak.
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        });
+    }
+    cmd.stdin(Stdio::null())
+        .stdout(log)
+        .spawn()
+        .map_err(|e| format!("starting pcag episodes: {e}"))
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: a signal to a stage process of the launcher this soak started.
+    unsafe {
+        libc::kill(pid as libc::pid_t, sig);
+    }
+}
+
+/// Processes beyond the first of each stage.
+fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
+    let mut per_stage: BTreeMap<&str, usize> = BTreeMap::new();
+    for t in tracks.values() {
+        *per_stage.entry(t.stage.as_str()).or_default() += 1;
+    }
+    per_stage.values().map(|n| n.saturating_sub(1)).sum()
+}
+
+/// The verdict: lost episodes, divergences, leaks.
+fn judge(
+    args: &SoakArgs,
+    seeds: &[u64],
+    soak_dir: &Path,
+    reference: Option<&Path>,
+    tracks: &BTreeMap<u32, Track>,
+    faults: &[Fault],
+    shm: (usize, usize),
+) -> Value {
+    let result = |dir: &Path, s: u64| std::fs::read(dir.join(format!("result-{s}.json"))).ok();
+    let lost: Vec<u64> = seeds
+        .iter()
+        .copied()
+        .filter(|s| result(soak_dir, *s).is_none())
+        .collect();
+    let diverged: Vec<u64> = match reference {
+        Some(r) => seeds
+            .iter()
+            .copied()
+            .filter(|s| {
+                let soak = result(soak_dir, *s);
+                soak.is_some() && soak != result(r, *s)
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut leaks = Vec::new();
+    for (pid, t) in tracks {
+        let series = |f: &dyn Fn(&ProcessSample) -> f64| -> Vec<(f64, f64)> {
+            t.samples.iter().map(|(at, s)| (*at, f(s))).collect()
+        };
+        if verdict::rss_leak(&series(&|s| s.rss_kib as f64), 8192.0, 0.1) {
+            leaks.push(format!("{} {pid}: RSS grew after warm-up", t.stage));
+        }
+        if verdict::count_leak(&series(&|s| s.fds as f64)) {
+            leaks.push(format!("{} {pid}: open fds grew", t.stage));
+        }
+        if verdict::count_leak(&series(&|s| s.threads as f64)) {
+            leaks.push(format!("{} {pid}: threads grew", t.stage));
+        }
+        if t.samples.last().is_some_and(|(_, s)| s.zombie) {
+            leaks.push(format!("{} {pid}: a zombie at the end", t.stage));
+        }
+    }
+    if shm.1 > shm.0 {
+        leaks.push(format!(
+            "/dev/shm: {} entries before, {} after",
+            shm.0, shm.1
+        ));
+    }
+    let respawn: Vec<f64> = faults.iter().filter_map(|f| f.respawn_s).collect();
+    let failed = !lost.is_empty() || !diverged.is_empty() || !leaks.is_empty();
+    json!({
+        "failed": failed,
+        "episodes": seeds.len(),
+        "lost": lost,
+        "compared_with_reference": reference.map(|r| r.display().to_string()),
+        "diverged": diverged,
+        "leaks": leaks,
+        "kills": faults.iter().filter(|f| f.kind == "kill").count(),
+        "stops": faults.iter().filter(|f| f.kind == "stop").count(),
+        "stop_s": args.stop_s,
+        "respawn_s_max": respawn.iter().copied().fold(0.0, f64::max),
+        "respawn_s_mean": if respawn.is_empty() { 0.0 } else { respawn.iter().sum::<f64>() / respawn.len() as f64 },
+        "shm_entries_before": shm.0,
+        "shm_entries_after": shm.1,
+    })
+}
+
+fn markdown(report: &Value) -> String {
+    let v = &report["verdict"];
+    format!(
+        "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops; {} restarts.\n\n\
+         | check | result |\n|---|---|\n\
+         | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} |\n\
+         | respawn after a kill, mean / max | {:.2} / {:.2} s |\n| /dev/shm entries before / after | {} / {} |\n\n\
+         ![RSS](rss.png)\n",
+        if v["failed"].as_bool().unwrap_or(true) { "FAILED" } else { "passed" },
+        v["episodes"],
+        report["wall_s"].as_f64().unwrap_or(0.0),
+        v["kills"],
+        v["stops"],
+        report["restarts"],
+        v["lost"],
+        match v["compared_with_reference"].as_str() {
+            Some(_) => v["diverged"].to_string(),
+            None => "not compared (real time)".into(),
+        },
+        v["leaks"],
+        v["respawn_s_mean"].as_f64().unwrap_or(0.0),
+        v["respawn_s_max"].as_f64().unwrap_or(0.0),
+        v["shm_entries_before"],
+        v["shm_entries_after"],
+    )
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
