@@ -751,12 +751,12 @@ pub struct RssLine {
     pub label: String,
     /// Colour index (the stage's).
     pub colour: usize,
-    /// (wall time s, RSS MiB).
+    /// (wall time s, private resident memory MiB).
     pub points: Vec<(f64, f64)>,
 }
 
-/// Resident memory of each process of a soak over wall time, one line per process (a
-/// restarted stage starts a new line).
+/// Private resident memory (RssAnon) of each process of a soak over wall time, one line per
+/// process (a restarted stage starts a new line).
 pub fn rss_over_time(series: &[RssLine], path: &Path) -> Result<(), String> {
     let root = canvas(path);
     root.fill(&WHITE).map_err(plot_err)?;
@@ -771,7 +771,7 @@ pub fn rss_over_time(series: &[RssLine], path: &Path) -> Result<(), String> {
         * 1.1;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Resident memory per process (a restarted stage starts a new line)",
+            "Private resident memory (RssAnon) per process; a restarted stage starts a new line",
             (FONT, 20),
         )
         .margin(12)
@@ -783,7 +783,7 @@ pub fn rss_over_time(series: &[RssLine], path: &Path) -> Result<(), String> {
     chart
         .configure_mesh()
         .x_desc("wall time, s")
-        .y_desc("RSS, MiB")
+        .y_desc("RssAnon, MiB")
         .label_style((FONT, 14))
         .draw()
         .map_err(plot_err)?;

@@ -6,8 +6,9 @@
 //! each stage process (RSS, open fds, threads). At the end it compares every `result.json` with
 //! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
 //! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
-//! with 1 on a lost episode, a divergence from the reference, or a leak (RSS growing after
-//! warm-up, fds or threads above their settled count, `/dev/shm` entries left, a zombie).
+//! with 1 on a lost episode, a divergence from the reference, or a leak (private memory growing
+//! after warm-up, fds or threads above their settled count, `/dev/shm` entries left, a zombie;
+//! a process watched for less than 30 s is not judged for growth).
 
 mod probe;
 mod verdict;
@@ -239,7 +240,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
             points: t
                 .samples
                 .iter()
-                .map(|(at, s)| (*at, s.rss_kib as f64 / 1024.0))
+                .map(|(at, s)| (*at, s.anon_kib as f64 / 1024.0))
                 .collect(),
         })
         .collect();
@@ -332,12 +333,21 @@ fn judge(
         None => Vec::new(),
     };
     let mut leaks = Vec::new();
+    let mut too_short = 0;
     for (pid, t) in tracks {
         let series = |f: &dyn Fn(&ProcessSample) -> f64| -> Vec<(f64, f64)> {
             t.samples.iter().map(|(at, s)| (*at, f(s))).collect()
         };
-        if verdict::rss_leak(&series(&|s| s.rss_kib as f64), 8192.0, 0.1) {
-            leaks.push(format!("{} {pid}: RSS grew after warm-up", t.stage));
+        if t.samples.len() < verdict::MIN_SAMPLES {
+            too_short += 1;
+            continue;
+        }
+        // Private memory: touching more of the shared map pool raises VmRSS, not RssAnon.
+        if verdict::rss_leak(&series(&|s| s.anon_kib as f64), 8192.0, 0.1) {
+            leaks.push(format!(
+                "{} {pid}: private memory grew after warm-up",
+                t.stage
+            ));
         }
         if verdict::count_leak(&series(&|s| s.fds as f64)) {
             leaks.push(format!("{} {pid}: open fds grew", t.stage));
@@ -345,6 +355,8 @@ fn judge(
         if verdict::count_leak(&series(&|s| s.threads as f64)) {
             leaks.push(format!("{} {pid}: threads grew", t.stage));
         }
+    }
+    for (pid, t) in tracks {
         if t.samples.last().is_some_and(|(_, s)| s.zombie) {
             leaks.push(format!("{} {pid}: a zombie at the end", t.stage));
         }
@@ -364,6 +376,8 @@ fn judge(
         "compared_with_reference": reference.map(|r| r.display().to_string()),
         "diverged": diverged,
         "leaks": leaks,
+        "processes_watched": tracks.len(),
+        "processes_too_short_to_judge": too_short,
         "kills": faults.iter().filter(|f| f.kind == "kill").count(),
         "stops": faults.iter().filter(|f| f.kind == "stop").count(),
         "stop_s": args.stop_s,
@@ -379,7 +393,8 @@ fn markdown(report: &Value) -> String {
     format!(
         "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops; {} restarts.\n\n\
          | check | result |\n|---|---|\n\
-         | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} |\n\
+         | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} \
+         ({} processes watched, {} too short to judge: < 30 s) |\n\
          | respawn after a kill, mean / max | {:.2} / {:.2} s |\n| /dev/shm entries before / after | {} / {} |\n\n\
          ![RSS](rss.png)\n",
         if v["failed"].as_bool().unwrap_or(true) { "FAILED" } else { "passed" },
@@ -394,6 +409,8 @@ fn markdown(report: &Value) -> String {
             None => "not compared (real time)".into(),
         },
         v["leaks"],
+        v["processes_watched"],
+        v["processes_too_short_to_judge"],
         v["respawn_s_mean"].as_f64().unwrap_or(0.0),
         v["respawn_s_max"].as_f64().unwrap_or(0.0),
         v["shm_entries_before"],

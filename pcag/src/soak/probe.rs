@@ -5,8 +5,10 @@
 pub struct ProcessSample {
     /// Process id.
     pub pid: u32,
-    /// Resident set size, KiB (`VmRSS`).
+    /// Resident set size, KiB (`VmRSS`): includes the shared-memory pages the process touched.
     pub rss_kib: u64,
+    /// Private resident memory, KiB (`RssAnon`): heap and stacks, what a leak grows.
+    pub anon_kib: u64,
     /// Open file descriptors.
     pub fds: u64,
     /// Threads.
@@ -68,6 +70,7 @@ pub fn sample(pid: u32) -> Option<ProcessSample> {
     Some(ProcessSample {
         pid,
         rss_kib: field("VmRSS:").unwrap_or(0),
+        anon_kib: field("RssAnon:").unwrap_or(0),
         fds,
         threads: field("Threads:").unwrap_or(0),
         zombie,
@@ -93,6 +96,7 @@ mod tests {
     fn this_process_samples_with_memory_fds_and_threads() {
         let s = sample(std::process::id()).expect("this process exists");
         assert!(s.rss_kib > 1000, "{s:?}");
+        assert!(s.anon_kib > 100 && s.anon_kib <= s.rss_kib, "{s:?}");
         assert!(s.fds >= 3, "{s:?}");
         assert!(s.threads >= 1, "{s:?}");
         assert!(!s.zombie);

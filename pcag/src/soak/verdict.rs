@@ -3,11 +3,15 @@
 /// A series of one process's samples over time: (seconds since the soak began, value).
 pub type Series = [(f64, f64)];
 
+/// Samples (seconds) a process must have been watched for before its series is judged: a
+/// shorter one is still warming up (buffers growing to their working size).
+pub const MIN_SAMPLES: usize = 30;
+
 /// The growth of a series after warm-up: the mean of its last quarter minus the mean of its
-/// second quarter (the first quarter is warm-up), `None` for fewer than 8 samples.
+/// second quarter (the first quarter is warm-up), `None` for fewer than [`MIN_SAMPLES`].
 pub fn growth(series: &Series) -> Option<f64> {
     let n = series.len();
-    if n < 8 {
+    if n < MIN_SAMPLES {
         return None;
     }
     let mean = |s: &[(f64, f64)]| s.iter().map(|p| p.1).sum::<f64>() / s.len() as f64;
@@ -30,7 +34,7 @@ pub fn rss_leak(series: &Series, tolerance_kib: f64, tolerance_fraction: f64) ->
 /// quarter: a resource opened per episode and never closed.
 pub fn count_leak(series: &Series) -> bool {
     let n = series.len();
-    if n < 8 {
+    if n < MIN_SAMPLES {
         return false;
     }
     let settled = series[n / 4..n / 2].iter().map(|p| p.1).fold(0.0, f64::max);
@@ -66,7 +70,7 @@ mod tests {
         let s = series(|i| 50_000.0 + 1_000.0 * i as f64);
         assert!(rss_leak(&s, 5_000.0, 0.1));
         // Too few samples to judge.
-        assert!(!rss_leak(&s[..6], 5_000.0, 0.1));
+        assert!(!rss_leak(&s[..MIN_SAMPLES - 1], 5_000.0, 0.1));
     }
 
     #[test]
