@@ -101,7 +101,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
                     "pcag soak: the fault-free reference run first ({} episodes)",
                     seeds.len()
                 );
-                let status = episodes(args, seeds, &dir, Stdio::null())?
+                let status = episodes(args, seeds, &dir, Stdio::null(), Stdio::inherit())?
                     .wait()
                     .map_err(|e| e.to_string())?;
                 if !status.success() {
@@ -115,7 +115,15 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     let shm_before = probe::shm_entries();
     let soak_dir = args.out.join("soak");
     let log = std::fs::File::create(args.out.join("soak.log")).map_err(|e| e.to_string())?;
-    let mut child = episodes(args, seeds, &soak_dir, Stdio::from(log))?;
+    // The launcher's output and its restart messages go to the log; the soak prints progress.
+    let errors = log.try_clone().map_err(|e| e.to_string())?;
+    let mut child = episodes(
+        args,
+        seeds,
+        &soak_dir,
+        Stdio::from(log),
+        Stdio::from(errors),
+    )?;
     let stages: Vec<String> = args.stages.split(',').map(str::to_string).collect();
     let kinds: Vec<&'static str> = args
         .faults
@@ -218,6 +226,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         "seeds": seeds,
         "wall_s": elapsed,
         "launcher_exit": crate::supervisor::describe_exit(&status),
+        "launcher_error": last_error(&args.out.join("soak.log")),
         "faults": faults.iter().map(|f| json!({
             "at_s": f.at_s, "stage": f.stage, "kind": f.kind, "pid": f.pid, "respawn_s": f.respawn_s,
         })).collect::<Vec<_>>(),
@@ -255,7 +264,13 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
 }
 
 /// Starts `pcag episodes` over `seeds` into `out`.
-fn episodes(args: &SoakArgs, seeds: &[u64], out: &Path, log: Stdio) -> Result<Child, String> {
+fn episodes(
+    args: &SoakArgs,
+    seeds: &[u64],
+    out: &Path,
+    log: Stdio,
+    errors: Stdio,
+) -> Result<Child, String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let list: Vec<String> = seeds.iter().map(u64::to_string).collect();
     let mut cmd = Command::new(exe);
@@ -285,6 +300,7 @@ fn episodes(args: &SoakArgs, seeds: &[u64], out: &Path, log: Stdio) -> Result<Ch
     }
     cmd.stdin(Stdio::null())
         .stdout(log)
+        .stderr(errors)
         .spawn()
         .map_err(|e| format!("starting pcag episodes: {e}"))
 }
@@ -391,7 +407,8 @@ fn judge(
 fn markdown(report: &Value) -> String {
     let v = &report["verdict"];
     format!(
-        "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops; {} restarts.\n\n\
+        "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops; {} restarts; \
+         launcher: {}{}.\n\n\
          | check | result |\n|---|---|\n\
          | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} \
          ({} processes watched, {} too short to judge: < 30 s) |\n\
@@ -403,6 +420,11 @@ fn markdown(report: &Value) -> String {
         v["kills"],
         v["stops"],
         report["restarts"],
+        report["launcher_exit"].as_str().unwrap_or("?"),
+        report["launcher_error"]
+            .as_str()
+            .map(|e| format!(" ({e})"))
+            .unwrap_or_default(),
         v["lost"],
         match v["compared_with_reference"].as_str() {
             Some(_) => v["diverged"].to_string(),
@@ -416,6 +438,15 @@ fn markdown(report: &Value) -> String {
         v["shm_entries_before"],
         v["shm_entries_after"],
     )
+}
+
+/// The launcher's last message naming why it gave up, if it did.
+fn last_error(log: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(log).ok()?;
+    text.lines()
+        .rev()
+        .find(|l| l.contains("giving up") || l.starts_with("error") || l.contains("failed"))
+        .map(str::to_string)
 }
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
