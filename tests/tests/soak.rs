@@ -53,6 +53,9 @@ fn a_soak_under_kills_and_stops_passes_with_every_result_unchanged() {
     assert_eq!(v["diverged"].as_array().unwrap().len(), 0);
     let faults = v["kills"].as_u64().unwrap() + v["stops"].as_u64().unwrap();
     assert!(faults >= 5, "too few faults to prove anything: {report}");
+    // The soak watched the stages' outputs flow again after the faults.
+    assert!(!v["recovery_s"].as_array().unwrap().is_empty(), "{report}");
+    assert_eq!(v["shm_files_left"].as_array().unwrap().len(), 0);
     // Each sampled process has a line in the plot.
     let png = std::fs::read(out.join("rss.png")).unwrap();
     assert!(png.len() > 10_000 && png.starts_with(b"\x89PNG"));

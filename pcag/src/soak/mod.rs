@@ -7,11 +7,12 @@
 //! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
 //! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
 //! with 1 on a lost episode, a divergence from the reference, or a leak (private memory growing
-//! after warm-up, fds or threads above their settled count, `/dev/shm` entries left, a zombie;
+//! after warm-up, fds or threads above their settled count, shared memory of the run left, a zombie;
 //! a process watched for less than 30 s is not judged for growth).
 
 mod probe;
 mod verdict;
+mod watch;
 
 use probe::ProcessSample;
 use rand::{Rng, SeedableRng};
@@ -68,8 +69,13 @@ struct Fault {
     stage: String,
     kind: &'static str,
     pid: u32,
+    /// When it was sent, monotonic ns.
+    at_mono_ns: u64,
     /// Wall time until the stage had a new process (kills), s.
     respawn_s: Option<f64>,
+    /// Wall time until the stage's output stream carried a message sent after the fault (its
+    /// plans, map or commands flowing again), s.
+    recovery_s: Option<f64>,
 }
 
 /// Everything sampled of one process.
@@ -101,7 +107,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
                     "pcag soak: the fault-free reference run first ({} episodes)",
                     seeds.len()
                 );
-                let status = episodes(args, seeds, &dir, Stdio::null(), Stdio::inherit())?
+                let status = episodes(args, seeds, &dir, None, Stdio::null(), Stdio::inherit())?
                     .wait()
                     .map_err(|e| e.to_string())?;
                 if !status.success() {
@@ -112,18 +118,20 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         }
         None => PathBuf::new(),
     };
-    let shm_before = probe::shm_entries();
     let soak_dir = args.out.join("soak");
     let log = std::fs::File::create(args.out.join("soak.log")).map_err(|e| e.to_string())?;
     // The launcher's output and its restart messages go to the log; the soak prints progress.
     let errors = log.try_clone().map_err(|e| e.to_string())?;
+    let prefix = format!("pcagsoak{}_", std::process::id());
     let mut child = episodes(
         args,
         seeds,
         &soak_dir,
+        Some(&prefix),
         Stdio::from(log),
         Stdio::from(errors),
     )?;
+    let mut watch: Option<watch::Watch> = None;
     let stages: Vec<String> = args.stages.split(',').map(str::to_string).collect();
     let kinds: Vec<&'static str> = args
         .faults
@@ -154,6 +162,22 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
             }
         }
         stopped.retain(|(_, since)| since.elapsed().as_secs_f64() < args.stop_s);
+        // The launcher creates the run's domain; subscribe once it is there.
+        if watch.is_none() && now > 1.0 {
+            watch = watch::Watch::open(&prefix).ok();
+        }
+        if let Some(w) = &watch {
+            for (stage, sent) in w.drain().map_err(|e| e.to_string())? {
+                for f in faults
+                    .iter_mut()
+                    .filter(|f| f.recovery_s.is_none() && f.stage == stage)
+                {
+                    if sent > f.at_mono_ns {
+                        f.recovery_s = Some((sent - f.at_mono_ns) as f64 * 1e-9);
+                    }
+                }
+            }
+        }
         let running = probe::children(launcher);
         for (pid, name) in &running {
             let Some(s) = probe::sample(*pid) else {
@@ -189,7 +213,9 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
                     stage,
                     kind,
                     pid: *pid,
+                    at_mono_ns: runtime::clock::monotonic_ns(),
                     respawn_s: None,
+                    recovery_s: None,
                 });
             }
         }
@@ -210,9 +236,15 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     for (pid, _) in &stopped {
         signal(*pid, libc::SIGCONT);
     }
+    // The launcher has ended; the soak's own node was the last of the domain.
+    drop(watch);
+    let _ = runtime::ipc::finish_domain(&prefix);
     let elapsed = start.elapsed().as_secs_f64();
     std::thread::sleep(Duration::from_millis(300));
-    let shm_after = probe::shm_entries();
+    let left: Vec<String> = runtime::ipc::leftover_files(&prefix)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
     let summary = judge(
         args,
         seeds,
@@ -220,7 +252,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         lockstep.then_some(reference.as_path()),
         &tracks,
         &faults,
-        (shm_before, shm_after),
+        &left,
     );
     let report = json!({
         "seeds": seeds,
@@ -229,6 +261,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         "launcher_error": last_error(&args.out.join("soak.log")),
         "faults": faults.iter().map(|f| json!({
             "at_s": f.at_s, "stage": f.stage, "kind": f.kind, "pid": f.pid, "respawn_s": f.respawn_s,
+            "recovery_s": f.recovery_s,
         })).collect::<Vec<_>>(),
         "restarts": restarts(&tracks),
         "verdict": summary,
@@ -268,6 +301,7 @@ fn episodes(
     args: &SoakArgs,
     seeds: &[u64],
     out: &Path,
+    prefix: Option<&str>,
     log: Stdio,
     errors: Stdio,
 ) -> Result<Child, String> {
@@ -288,6 +322,9 @@ fn episodes(
     }
     if let Some(o) = &args.objects {
         cmd.arg("--objects").arg(o);
+    }
+    if let Some(p) = prefix {
+        cmd.arg("--ipc-prefix").arg(p);
     }
     // SAFETY: prctl is async-signal-safe; the launcher (and through it every stage) ends with
     // the soak.
@@ -329,7 +366,7 @@ fn judge(
     reference: Option<&Path>,
     tracks: &BTreeMap<u32, Track>,
     faults: &[Fault],
-    shm: (usize, usize),
+    left: &[String],
 ) -> Value {
     let result = |dir: &Path, s: u64| std::fs::read(dir.join(format!("result-{s}.json"))).ok();
     let lost: Vec<u64> = seeds
@@ -377,13 +414,20 @@ fn judge(
             leaks.push(format!("{} {pid}: a zombie at the end", t.stage));
         }
     }
-    if shm.1 > shm.0 {
+    if !left.is_empty() {
         leaks.push(format!(
-            "/dev/shm: {} entries before, {} after",
-            shm.0, shm.1
+            "{} shared-memory files of the run left",
+            left.len()
         ));
     }
     let respawn: Vec<f64> = faults.iter().filter_map(|f| f.respawn_s).collect();
+    let mut recovery: Vec<f64> = faults.iter().filter_map(|f| f.recovery_s).collect();
+    recovery.sort_by(f64::total_cmp);
+    let quantile = |q: f64| {
+        recovery
+            .get(((recovery.len() as f64 * q).ceil() as usize).saturating_sub(1))
+            .copied()
+    };
     let failed = !lost.is_empty() || !diverged.is_empty() || !leaks.is_empty();
     json!({
         "failed": failed,
@@ -399,8 +443,12 @@ fn judge(
         "stop_s": args.stop_s,
         "respawn_s_max": respawn.iter().copied().fold(0.0, f64::max),
         "respawn_s_mean": if respawn.is_empty() { 0.0 } else { respawn.iter().sum::<f64>() / respawn.len() as f64 },
-        "shm_entries_before": shm.0,
-        "shm_entries_after": shm.1,
+        "recovery_s": recovery,
+        "recovery_s_p50": quantile(0.5),
+        "recovery_s_p90": quantile(0.9),
+        "recovery_s_max": recovery.last(),
+        "faults_without_recovery": faults.len() - recovery.len(),
+        "shm_files_left": left,
     })
 }
 
@@ -412,7 +460,9 @@ fn markdown(report: &Value) -> String {
          | check | result |\n|---|---|\n\
          | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} \
          ({} processes watched, {} too short to judge: < 30 s) |\n\
-         | respawn after a kill, mean / max | {:.2} / {:.2} s |\n| /dev/shm entries before / after | {} / {} |\n\n\
+         | respawn after a kill, mean / max | {:.2} / {:.2} s |\n\
+         | recovery (fault → the stage's output flows again), p50 / p90 / max | {} / {} / {} s ({} faults without) |\n\
+         | shared-memory files of the run left | {} |\n\n\
          ![RSS](rss.png)\n",
         if v["failed"].as_bool().unwrap_or(true) { "FAILED" } else { "passed" },
         v["episodes"],
@@ -435,9 +485,16 @@ fn markdown(report: &Value) -> String {
         v["processes_too_short_to_judge"],
         v["respawn_s_mean"].as_f64().unwrap_or(0.0),
         v["respawn_s_max"].as_f64().unwrap_or(0.0),
-        v["shm_entries_before"],
-        v["shm_entries_after"],
+        seconds(&v["recovery_s_p50"]),
+        seconds(&v["recovery_s_p90"]),
+        seconds(&v["recovery_s_max"]),
+        v["faults_without_recovery"],
+        v["shm_files_left"].as_array().map_or(0, Vec::len),
     )
+}
+
+fn seconds(v: &Value) -> String {
+    v.as_f64().map_or("–".into(), |s| format!("{s:.2}"))
 }
 
 /// The launcher's last message naming why it gave up, if it did.

@@ -77,11 +77,6 @@ pub fn sample(pid: u32) -> Option<ProcessSample> {
     })
 }
 
-/// Entries in `/dev/shm`.
-pub fn shm_entries() -> usize {
-    std::fs::read_dir("/dev/shm").map_or(0, |d| d.count())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
