@@ -87,6 +87,25 @@ struct Track {
 
 /// Runs a soak; returns the exit code (0: no lost episode, divergence or leak).
 pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
+    let stages: Vec<String> = args.stages.split(',').map(str::to_string).collect();
+    if let Some(bad) = stages.iter().find(|s| {
+        !wire::services::Stage::ALL
+            .iter()
+            .any(|t| t.name() == s.as_str())
+    }) {
+        return Err(format!(
+            "unknown stage {bad:?} in --stages (sim, integrator, planner, grasper, controller)"
+        ));
+    }
+    let kinds: Vec<&'static str> = args
+        .faults
+        .split(',')
+        .map(|k| match k {
+            "kill" => Ok("kill"),
+            "stop" => Ok("stop"),
+            other => Err(format!("unknown fault {other:?} (kill, stop)")),
+        })
+        .collect::<Result<_, _>>()?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let lockstep = match &args.config {
         Some(p) => config::Config::from_file(p).map_err(|e| e.to_string())?,
@@ -132,16 +151,6 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         Stdio::from(errors),
     )?;
     let mut watch: Option<watch::Watch> = None;
-    let stages: Vec<String> = args.stages.split(',').map(str::to_string).collect();
-    let kinds: Vec<&'static str> = args
-        .faults
-        .split(',')
-        .map(|k| match k {
-            "kill" => Ok("kill"),
-            "stop" => Ok("stop"),
-            other => Err(format!("unknown fault {other:?} (kill, stop)")),
-        })
-        .collect::<Result<_, _>>()?;
     let mut rng = ChaCha8Rng::seed_from_u64(args.fault_seed);
     let start = Instant::now();
     let mut tracks: BTreeMap<u32, Track> = BTreeMap::new();
