@@ -35,7 +35,7 @@ fn a_soak_under_kills_and_stops_passes_with_every_result_unchanged() {
     let status = run(&[
         "soak",
         "--seeds",
-        "3..7",
+        "3..9",
         "--config",
         config.to_str().unwrap(),
         "--fault-every-s",
