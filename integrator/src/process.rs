@@ -29,57 +29,82 @@ const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
 
-/// Publishes the map as of world time `t` (the newest frame's), copying only the blocks the
-/// reused sample lacks (see [`crate::publish`]).
-fn publish(
-    maps: &runtime::ipc::Outbox<MapSnapshot>,
-    writer: &mut MapWriter,
-    volume: &TsdfVolume,
-    check: &FrameCheck,
-    progress: &mut EpisodeProgress,
-    t: u64,
-    policy_period_ns: u64,
-) -> Result<(), Box<dyn std::error::Error>> {
-    progress.published += 1;
-    let header = MapHeader {
-        episode: check.episode(),
-        seq: progress.published,
-        world_time_ns: t,
-        frame_seq: progress.last_frame_seq,
-        frames_integrated: progress.frames_integrated,
-        // Views are policy periods of world time, so a restarted integrator keeps the count
-        // without remembering anything.
-        update_index: policy_period_index(t, policy_period_ns) as u32 + 1,
-        camera_pose: progress.camera_pose,
-        rejections: check.rejections,
-    };
-    // SAFETY: the samples come from this process's one publisher of the map, which `writer`
-    // serves alone; `write` writes every byte a sample lacks.
-    unsafe { maps.send_with_raw(|m| writer.write(m, &header, volume)) }?;
-    Ok(())
+/// The integrator's whole state: the map, the frame admission, the policy clock and the
+/// episode's bookkeeping (all of it is in a published MapSnapshot, see [`State::restore`]).
+struct State {
+    volume: TsdfVolume,
+    check: FrameCheck,
+    clock: PolicyClock,
+    progress: EpisodeProgress,
 }
 
-/// Takes up the state of a published map: its voxels, counters and camera pose.
-fn restore(
-    map: &MapSnapshot,
-    volume: &mut TsdfVolume,
-    check: &mut FrameCheck,
-    clock: &mut PolicyClock,
-    progress: &mut EpisodeProgress,
-) -> Result<(), Box<dyn std::error::Error>> {
-    volume.load(&map.geometry, &map.blocks)?;
-    let t = map.header.world_time_ns;
-    check.resume(map.header.episode, map.frame_seq, t, map.rejections);
-    clock.reset();
-    clock.is_policy_frame(t);
-    *progress = EpisodeProgress {
-        frames_integrated: map.frames_integrated,
-        published: map.header.seq,
-        last_frame_seq: map.frame_seq,
-        last_time_ns: t,
-        camera_pose: map.camera_pose,
-    };
-    Ok(())
+impl State {
+    /// Starts the episode of the newest EpisodeStart, if it is a new one.
+    fn take_episode(
+        &mut self,
+        episodes: &runtime::ipc::Inbox<EpisodeStart>,
+        config: &config::IntegratorConfig,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        if let Some(start) = episodes.receive_newest()? {
+            if start.header.episode != self.check.episode() {
+                self.volume
+                    .reset(config, start.target_min, start.target_max);
+                self.check.start_episode(start.header.episode);
+                self.clock.reset();
+                self.progress = EpisodeProgress::new();
+                self.progress.camera_pose = start.camera_pose;
+            }
+        }
+        Ok(())
+    }
+
+    /// Takes up the state of a published map: its voxels, counters and camera pose.
+    fn restore(&mut self, map: &MapSnapshot) -> Result<(), Box<dyn std::error::Error>> {
+        self.volume.load(&map.geometry, &map.blocks)?;
+        let t = map.header.world_time_ns;
+        self.check
+            .resume(map.header.episode, map.frame_seq, t, map.rejections);
+        self.clock.reset();
+        self.clock.is_policy_frame(t);
+        self.progress = EpisodeProgress {
+            frames_integrated: map.frames_integrated,
+            published: map.header.seq,
+            last_frame_seq: map.frame_seq,
+            last_time_ns: t,
+            camera_pose: map.camera_pose,
+        };
+        Ok(())
+    }
+
+    /// Publishes the map as of world time `t` (the newest frame's), copying only the blocks
+    /// the reused sample lacks (see [`crate::publish`]).
+    fn publish(
+        &mut self,
+        maps: &runtime::ipc::Outbox<MapSnapshot>,
+        writer: &mut MapWriter,
+        t: u64,
+        policy_period_ns: u64,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let progress = &mut self.progress;
+        progress.published += 1;
+        let header = MapHeader {
+            episode: self.check.episode(),
+            seq: progress.published,
+            world_time_ns: t,
+            frame_seq: progress.last_frame_seq,
+            frames_integrated: progress.frames_integrated,
+            // Views are policy periods of world time, so a restarted integrator keeps the
+            // count without remembering anything.
+            update_index: policy_period_index(t, policy_period_ns) as u32 + 1,
+            camera_pose: progress.camera_pose,
+            rejections: self.check.rejections,
+        };
+        let volume = &self.volume;
+        // SAFETY: the samples come from this process's one publisher of the map, which
+        // `writer` serves alone; `write` writes every byte a sample lacks.
+        unsafe { maps.send_with_raw(|m| writer.write(m, &header, volume)) }?;
+        Ok(())
+    }
 }
 
 /// Per-episode bookkeeping of the integrator.
@@ -118,10 +143,12 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let _restore_guard = ws.attach_notification(restores.listener())?;
     let resume_requests = ipc.outbox::<ResumeRequest>(&RESUME_REQUEST)?;
 
-    let mut volume = TsdfVolume::new(&cfg.integrator, [0.0; 3], [0.0; 3]);
-    let mut check = FrameCheck::new(cfg.camera.width, cfg.camera.height);
-    let mut clock = PolicyClock::new(cfg.policy_period_ns());
-    let mut progress = EpisodeProgress::new();
+    let mut state = State {
+        volume: TsdfVolume::new(&cfg.integrator, [0.0; 3], [0.0; 3]),
+        check: FrameCheck::new(cfg.camera.width, cfg.camera.height),
+        clock: PolicyClock::new(cfg.policy_period_ns()),
+        progress: EpisodeProgress::new(),
+    };
     let mut writer = MapWriter::new();
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
@@ -145,78 +172,41 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         ask(0)?;
     }
 
-    let take_episode = |episodes: &runtime::ipc::Inbox<EpisodeStart>,
-                        volume: &mut TsdfVolume,
-                        check: &mut FrameCheck,
-                        clock: &mut PolicyClock,
-                        progress: &mut EpisodeProgress|
-     -> Result<(), Box<dyn std::error::Error>> {
-        if let Some(start) = episodes.receive_newest()? {
-            if start.header.episode != check.episode() {
-                volume.reset(&cfg.integrator, start.target_min, start.target_max);
-                check.start_episode(start.header.episode);
-                clock.reset();
-                *progress = EpisodeProgress::new();
-                progress.camera_pose = start.camera_pose;
-            }
-        }
-        Ok(())
-    };
-
     let listeners = [episodes.listener(), frames.listener(), restores.listener()];
     loop {
         if wait_any(&ws, &listeners, MAX_WAIT) == Wake::Terminate {
             break;
         }
-        take_episode(
-            &episodes,
-            &mut volume,
-            &mut check,
-            &mut clock,
-            &mut progress,
-        )?;
+        state.take_episode(&episodes, &cfg.integrator)?;
         if let Some(map) = restores.receive_newest()? {
-            if map.header.episode > check.episode() {
-                take_episode(
-                    &episodes,
-                    &mut volume,
-                    &mut check,
-                    &mut clock,
-                    &mut progress,
-                )?;
+            if map.header.episode > state.check.episode() {
+                state.take_episode(&episodes, &cfg.integrator)?;
             }
             match resume.on_restore(
                 map.header.episode,
                 map.frame_seq,
                 map.header.sent_mono_ns,
-                check.episode(),
+                state.check.episode(),
             ) {
-                RestoreAction::Load if map.frame_seq > 0 => {
-                    restore(&map, &mut volume, &mut check, &mut clock, &mut progress)?;
-                }
+                RestoreAction::Load if map.frame_seq > 0 => state.restore(&map)?,
                 RestoreAction::Load | RestoreAction::Ignore => {}
-                RestoreAction::AskAgain => ask(check.episode())?,
+                RestoreAction::AskAgain => ask(state.check.episode())?,
             }
         }
         while let Some(frame) = frames.receive()? {
             latency.record_since(FRAME_LATENCY, frame.header.sent_mono_ns);
-            if frame.header.episode > check.episode() {
+            if frame.header.episode > state.check.episode() {
                 // The EpisodeStart was sent before this frame; take it first.
-                take_episode(
-                    &episodes,
-                    &mut volume,
-                    &mut check,
-                    &mut clock,
-                    &mut progress,
-                )?;
+                state.take_episode(&episodes, &cfg.integrator)?;
             }
             if resume.on_frame(frame.header.seq, frame.header.sent_mono_ns) == FrameAction::Drop {
                 continue;
             }
             let start = monotonic_ns();
-            match volume.ingest(&mut check, &frame, &sigma) {
+            match state.volume.ingest(&mut state.check, &frame, &sigma) {
                 Ok(_) => {
                     latency.record_since(INTEGRATE, start);
+                    let progress = &mut state.progress;
                     progress.frames_integrated += 1;
                     progress.camera_pose = frame.camera_pose;
                     progress.last_time_ns = frame.header.world_time_ns;
@@ -224,19 +214,12 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 Err(RejectKind::StaleSequence | RejectKind::WrongEpisode) => continue,
                 Err(_) => {}
             }
-            progress.last_frame_seq = frame.header.seq;
-            if clock.is_policy_frame(frame.header.world_time_ns) {
+            state.progress.last_frame_seq = frame.header.seq;
+            let t = frame.header.world_time_ns;
+            if state.clock.is_policy_frame(t) {
                 let start = monotonic_ns();
-                progress.last_time_ns = progress.last_time_ns.max(frame.header.world_time_ns);
-                publish(
-                    &maps,
-                    &mut writer,
-                    &volume,
-                    &check,
-                    &mut progress,
-                    frame.header.world_time_ns,
-                    cfg.policy_period_ns(),
-                )?;
+                state.progress.last_time_ns = state.progress.last_time_ns.max(t);
+                state.publish(&maps, &mut writer, t, cfg.policy_period_ns())?;
                 latency.record_since(PUBLISH, start);
             }
         }
@@ -244,7 +227,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             // Hands the newest map to a consumer that connected since (a restarted one).
             maps.refresh();
             if resume == Resume::AwaitingMap {
-                ask(check.episode())?;
+                ask(state.check.episode())?;
             }
         }
     }

@@ -170,12 +170,7 @@ pub fn run_map_consumer<C: MapConsumer>(
         if let Some(map) = next {
             if map.header.episode > episode {
                 early = Some(map);
-                if heartbeat.tick(&ipc)? {
-                    plans.refresh();
-                }
-                continue;
-            }
-            if map.header.episode != episode {
+            } else if map.header.episode != episode {
                 rejections.reject(RejectKind::WrongEpisode);
             } else if map.geometry.layout().is_none() {
                 rejections.reject(RejectKind::BadCount);

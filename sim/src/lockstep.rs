@@ -327,11 +327,6 @@ impl FrameLog {
         self.frames.iter().filter(move |f| f.seq() > seq)
     }
 
-    /// Number of frames logged.
-    pub fn len(&self) -> usize {
-        self.frames.len()
-    }
-
     /// True if nothing is logged.
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()

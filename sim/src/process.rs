@@ -314,19 +314,20 @@ fn run_episode(
     let mut policy_seq = if lockstep { 0 } else { POLICY_SEQ_ANY };
     let mut next_wall = monotonic_ns();
 
-    let end = loop {
+    // What the lockstep plan wait blocks on (and drains): the plans, and a restarted
+    // integrator's requests.
+    let mut plan_listeners = vec![ports.views.listener(), ports.grasps.listener()];
+    if let Some(r) = &ports.resume {
+        plan_listeners.push(r.requests.listener());
+    }
+    let end = 'episode: loop {
         if signals::termination_requested() {
             return Ok(EpisodeEnd::Terminate);
         }
         if let Some(c) = ports.commands.receive_newest()? {
             let c = *c.payload();
             if c.action == EpisodeAction::Stop as u32 || c.action == EpisodeAction::Reset as u32 {
-                let end = (
-                    Outcome::Aborted,
-                    OutcomeReason::Stopped,
-                    world.time_ns,
-                    world.distance,
-                );
+                let end = aborted(&world, OutcomeReason::Stopped);
                 publish_result(ports, &world, &obs, end, frame_seq, step)?;
                 return Ok(if c.action == EpisodeAction::Reset as u32 {
                     EpisodeEnd::Reset(c)
@@ -396,18 +397,10 @@ fn run_episode(
                         );
                     }
                     Gate::GiveUp { .. } => {
-                        let end = (
-                            Outcome::Aborted,
-                            OutcomeReason::StageTimeout,
-                            world.time_ns,
-                            world.distance,
-                        );
-                        publish_result(ports, &world, &obs, end, frame_seq, step)?;
-                        return Ok(EpisodeEnd::Finished);
+                        break 'episode aborted(&world, OutcomeReason::StageTimeout);
                     }
                 }
-                let listeners = [ports.views.listener(), ports.grasps.listener()];
-                if wait_any(ws, &listeners, MAX_WAIT) == Wake::Terminate {
+                if wait_any(ws, &plan_listeners, MAX_WAIT) == Wake::Terminate {
                     return Ok(EpisodeEnd::Terminate);
                 }
                 beat(heartbeat, ipc, ports)?;
@@ -475,13 +468,7 @@ fn run_episode(
         };
         latency.record_since(ROUND_TRIP, round_trip_start);
         let Some(cmd) = cmd else {
-            let end = (
-                Outcome::Aborted,
-                OutcomeReason::StageTimeout,
-                world.time_ns,
-                world.distance,
-            );
-            break end;
+            break aborted(&world, OutcomeReason::StageTimeout);
         };
         let step_start = monotonic_ns();
         let (linear, angular) = if cmd.is_finite() {
@@ -497,12 +484,7 @@ fn run_episode(
 
         let phase = ControllerPhase::from_u32(cmd.phase);
         if phase == Some(ControllerPhase::Aborted) {
-            break (
-                Outcome::Aborted,
-                OutcomeReason::MaxViews,
-                world.time_ns,
-                world.distance,
-            );
+            break aborted(&world, OutcomeReason::MaxViews);
         }
         if let Some(phase) = phase {
             if phase.is_execution() && obs.decision.is_none() {
@@ -518,12 +500,7 @@ fn run_episode(
             }
         }
         if world.time_ns >= max_time_ns {
-            break (
-                Outcome::Aborted,
-                OutcomeReason::TimeLimit,
-                world.time_ns,
-                world.distance,
-            );
+            break aborted(&world, OutcomeReason::TimeLimit);
         }
         beat(heartbeat, ipc, ports)?;
         if !lockstep {
@@ -535,8 +512,18 @@ fn run_episode(
     Ok(EpisodeEnd::Finished)
 }
 
+/// How an episode ends: outcome, reason, and the world time and camera path at its end (or at
+/// the grasp decision).
+type End = (Outcome, OutcomeReason, u64, f64);
+
+/// The end of an episode aborted now for `reason`.
+fn aborted(world: &World, reason: OutcomeReason) -> End {
+    (Outcome::Aborted, reason, world.time_ns, world.distance)
+}
+
 /// Sends a heartbeat when one is due, and then hands the episode start, the newest state and
-/// the last result to processes that connected since (restarted ones wait for them, also while the sim waits).
+/// the last result to processes that connected since (restarted ones wait for them, also while
+/// the sim waits).
 fn beat(heartbeat: &mut Heartbeat, ipc: &Ipc, ports: &Ports) -> Result<(), BoxError> {
     if heartbeat.tick(ipc)? {
         ports.starts.refresh();
@@ -557,17 +544,12 @@ fn serve_restore(
     let Some(r) = &ports.resume else {
         return Ok(());
     };
-    r.requests.drain_events();
+    // Its wake-ups are drained by the plan wait (every step reads the queue, no syscall).
     while let Some(request) = r.requests.receive()? {
-        if restore.answered(request.nonce) {
-            continue;
+        let from = restore.held_frame();
+        if restore.answer(request.nonce, &r.restores, &ports.frames, episode, camera)? {
+            eprintln!("sim: a restarted integrator resumes from frame {from} of episode {episode}");
         }
-        eprintln!(
-            "sim: a restarted integrator resumes from frame {} of episode {episode}",
-            restore.held_frame()
-        );
-        restore.serve(&r.restores, &ports.frames, episode, camera)?;
-        restore.mark_answered(request.nonce);
     }
     Ok(())
 }
@@ -628,7 +610,7 @@ fn publish_result(
     ports: &Ports,
     world: &World,
     obs: &Observed,
-    end: (Outcome, OutcomeReason, u64, f64),
+    end: End,
     frames: u64,
     steps: u64,
 ) -> Result<(), BoxError> {

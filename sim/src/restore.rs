@@ -54,15 +54,20 @@ impl RestoreSource {
         Ok(())
     }
 
-    /// Sends a restarted integrator the held map (or "from the reset" if none is held) and
-    /// every logged frame after it.
-    pub fn serve(
+    /// Answers the request `nonce` of a restarted integrator, once per episode: sends the held
+    /// map (or "from the reset" if none is held) and every logged frame after it. Returns
+    /// false for a request answered before (an integrator repeats its request until answered).
+    pub fn answer(
         &mut self,
+        nonce: u64,
         restores: &Outbox<MapSnapshot>,
         frames: &Outbox<DepthFrame>,
         episode: u32,
         camera: &Camera,
-    ) -> Result<(), Box<dyn std::error::Error>> {
+    ) -> Result<bool, Box<dyn std::error::Error>> {
+        if self.answered.contains(&nonce) {
+            return Ok(false);
+        }
         match self.held.as_deref() {
             // SAFETY: copying the whole held map writes every byte of the sample.
             Some(map) => unsafe {
@@ -99,17 +104,8 @@ impl RestoreSource {
                 )?,
             }
         }
-        Ok(())
-    }
-
-    /// True if the request `nonce` was answered in this episode.
-    pub fn answered(&self, nonce: u64) -> bool {
-        self.answered.contains(&nonce)
-    }
-
-    /// Records that the request `nonce` was answered.
-    pub fn mark_answered(&mut self, nonce: u64) {
         self.answered.push(nonce);
+        Ok(true)
     }
 }
 

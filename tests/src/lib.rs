@@ -163,10 +163,7 @@ impl Launch {
 
     /// Reads a JSON file of the run folder.
     pub fn json(&self, name: &str) -> Value {
-        let path = self.out.path().join(name);
-        let text =
-            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        read_json(&self.out.path().join(name))
     }
 
     /// The process id of a stage, from the run folder's processes.json.
@@ -187,6 +184,12 @@ impl Drop for Launch {
         }
         let _ = runtime::ipc::finish_domain(&self.prefix);
     }
+}
+
+/// A JSON file, parsed; panics with the path when it cannot be read or parsed.
+pub fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// A small configuration for fast episodes: few views, no grasping.

@@ -1,7 +1,7 @@
 //! `pcag bench`: a sharded bench merged gives the same Table II as the bench run in one go,
 //! and an interrupted or extended bench runs only the episodes it lacks.
 
-use pcag_tests::{pcag_binary, small_config};
+use pcag_tests::{pcag_binary, read_json, small_config};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
@@ -18,12 +18,7 @@ fn bench(args: &[&str], out: &Path, config: &Path) -> Value {
         .status()
         .expect("running pcag bench");
     assert!(status.success(), "pcag bench {args:?}: {status}");
-    read(&out.join("bench-run.json"))
-}
-
-fn read(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
+    read_json(&out.join("bench-run.json"))
 }
 
 #[test]
@@ -67,8 +62,8 @@ fn a_sharded_bench_merged_gives_the_tables_of_one_run() {
         .unwrap();
     assert!(status.success());
     let (a, b) = (
-        read(&whole.join("bench.json")),
-        read(&merged.join("bench.json")),
+        read_json(&whole.join("bench.json")),
+        read_json(&merged.join("bench.json")),
     );
     let table = &a["table2"][0];
     assert_eq!(table["rows"].as_array().unwrap().len(), 2, "{table}");
@@ -130,7 +125,7 @@ fn a_bench_run_again_runs_only_the_episodes_it_lacks() {
         before,
         "a finished episode is not run again"
     );
-    let tables = read(&out.join("bench.json"));
+    let tables = read_json(&out.join("bench.json"));
     assert_eq!(tables["table2"][0]["rows"][0]["n"], 3);
     // The matrix of a folder cannot change under it.
     let status = Command::new(pcag_binary())

@@ -1,7 +1,6 @@
 //! `pcag soak`: faults on a schedule, results compared with a fault-free run, leaks checked.
 
-use pcag_tests::{pcag_binary, small_config};
-use std::path::Path;
+use pcag_tests::{pcag_binary, read_json, small_config};
 use std::process::{Command, ExitStatus};
 use std::time::{Duration, Instant};
 
@@ -19,10 +18,6 @@ fn run(args: &[&str]) -> ExitStatus {
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -45,7 +40,7 @@ fn a_soak_under_kills_and_stops_passes_with_every_result_unchanged() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let report = json(&out.join("soak.json"));
+    let report = read_json(&out.join("soak.json"));
     assert!(status.success(), "{status}: {report}");
     let v = &report["verdict"];
     assert_eq!(v["failed"], false, "{report}");
@@ -98,7 +93,7 @@ fn a_soak_reports_a_result_that_differs_from_its_reference_and_fails() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(status.code(), Some(1));
-    let report = json(&out.join("soak.json"));
+    let report = read_json(&out.join("soak.json"));
     assert_eq!(
         report["verdict"]["diverged"],
         serde_json::json!([3]),

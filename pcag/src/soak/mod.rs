@@ -14,6 +14,8 @@ mod probe;
 mod verdict;
 mod watch;
 
+use crate::cli::SetupArg;
+use clap::ValueEnum;
 use probe::ProcessSample;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -30,8 +32,8 @@ pub struct SoakArgs {
     #[arg(long, default_value = "0..10")]
     pub seeds: String,
     /// Setup of the episodes (as `pcag episodes --setup`).
-    #[arg(long, default_value = "clutter")]
-    pub setup: String,
+    #[arg(long, value_enum, default_value_t = SetupArg::Clutter)]
+    pub setup: SetupArg,
     /// Configuration file (TOML).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -321,7 +323,12 @@ fn episodes(
         .arg("--seeds")
         .arg(list.join(","))
         .arg("--setup")
-        .arg(&args.setup)
+        .arg(
+            args.setup
+                .to_possible_value()
+                .expect("every setup has a name")
+                .get_name(),
+        )
         .arg("--progress")
         .arg("plain")
         .arg("--out")
