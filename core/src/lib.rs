@@ -11,6 +11,7 @@
 //!
 //! (The crate is `pcag-core` because `core` is Rust's own.)
 
+pub mod arm;
 pub mod geometry;
 pub mod hand;
 pub mod map_view;
