@@ -264,6 +264,42 @@ config_section! {
     }
 }
 
+/// What sits between the controller and the world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotModel {
+    /// A free-flying camera that follows Cartesian twists within `[sim]`'s arm limits.
+    FreeFlying,
+    /// A 7-DoF Franka Panda under joint-velocity control: the controller's twist goes through
+    /// differential IK, the robot side enforces the joint limits and the cycle contract.
+    Panda,
+}
+
+config_section! {
+    /// `[robot]`: the arm between the controller and the world, and the robot side's cycle
+    /// contract (see the README's "Robot contract").
+    RobotConfig "robot" (r) {
+        /// "free_flying" (a camera following twists) or "panda" (a 7-DoF arm, joint velocities)
+        model: RobotModel = RobotModel::FreeFlying;
+        /// the arm's base in the world [m]
+        base_position_m: [f64; 3] = [0.0, -0.6, 0.0];
+        /// the base's rotation about the world z; 90 faces the arm towards +y [deg]
+        base_yaw_deg: f64 = 90.0, [-180.0, 180.0];
+        /// consecutive cycles without a usable command (late, missing or rejected) that cause a
+        /// protective stop (libfranka's communication constraint: 20)
+        miss_limit: u32 = 20, [1.0, 10_000.0];
+        /// fraction of each joint's acceleration limit with which the robot brakes a missed
+        /// cycle's repeated command and a protective stop
+        brake_accel_fraction: f64 = 0.5, [0.05, 1.0];
+        /// differential IK: damping at zero manipulability
+        ik_damping_max: f64 = 0.05, [0.0, 1.0];
+        /// differential IK: manipulability below which the damping grows
+        ik_manipulability_threshold: f64 = 0.02, [1e-6, 1.0];
+        /// differential IK: pull of every joint towards mid-range in the null space [1/s]
+        ik_null_gain_per_s: f64 = 0.5, [0.0, 10.0];
+    }
+}
+
 config_section! {
     /// `[supervisor]`: how the launcher restarts stage processes that die.
     SupervisorConfig "supervisor" (v) {
@@ -296,6 +332,8 @@ pub struct Config {
     pub grasper: GrasperConfig,
     /// Velocity control.
     pub controller: ControllerConfig,
+    /// The arm and its cycle contract.
+    pub robot: RobotConfig,
     /// Grasp physics of the simulator.
     pub physics: PhysicsConfig,
     /// Restarts of the stage processes.
@@ -392,6 +430,7 @@ impl Config {
         self.planner.check_ranges()?;
         self.grasper.check_ranges()?;
         self.controller.check_ranges()?;
+        self.robot.check_ranges()?;
         self.physics.check_ranges()?;
         self.supervisor.check_ranges()?;
         let c = &self.clock;
@@ -489,7 +528,7 @@ impl Config {
 
     /// Every declared `section.key` with its documentation.
     pub fn key_docs() -> Vec<(String, String)> {
-        let sections: [(&str, &[(&str, &str)]); 9] = [
+        let sections: [(&str, &[(&str, &str)]); 10] = [
             (ClockConfig::SECTION, ClockConfig::KEYS),
             (CameraConfig::SECTION, CameraConfig::KEYS),
             (SimConfig::SECTION, SimConfig::KEYS),
@@ -498,6 +537,7 @@ impl Config {
             (GrasperConfig::SECTION, GrasperConfig::KEYS),
             (ControllerConfig::SECTION, ControllerConfig::KEYS),
             (PhysicsConfig::SECTION, PhysicsConfig::KEYS),
+            (RobotConfig::SECTION, RobotConfig::KEYS),
             (SupervisorConfig::SECTION, SupervisorConfig::KEYS),
         ];
         sections

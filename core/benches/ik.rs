@@ -9,7 +9,7 @@ use std::time::Instant;
 use criterion::Criterion;
 use hdrhistogram::Histogram;
 use nalgebra::{Isometry3, Vector6};
-use pcag_core::arm::ik::{Backend, DifferentialIk, IkConfig};
+use pcag_core::arm::ik::{Backend, DifferentialIk, IkConfig, JointMotion};
 use pcag_core::arm::panda::{camera_in_flange, DOF, PANDA_LIMITS};
 use pcag_core::arm::{Joints, Kinematics};
 
@@ -52,7 +52,7 @@ fn criterion_benches(c: &mut Criterion) {
             b.iter(|| {
                 let (q, t) = &cases[k % cases.len()];
                 k += 1;
-                black_box(ik.step(q, &[0.0; DOF], t, 0.001))
+                black_box(ik.step(q, &JointMotion::REST, t, 0.001))
             })
         });
     }
@@ -65,7 +65,7 @@ fn percentiles() {
         let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000, 3).expect("bounds");
         for (q, t) in &cases {
             let start = Instant::now();
-            black_box(ik.step(black_box(q), &[0.0; DOF], black_box(t), 0.001));
+            black_box(ik.step(black_box(q), &JointMotion::REST, black_box(t), 0.001));
             h.record(start.elapsed().as_nanos().max(1) as u64)
                 .expect("in range");
         }

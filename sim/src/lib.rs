@@ -14,6 +14,8 @@
 //! - [`world`]: one episode's world: scene, arm, camera, and the result record.
 //! - [`lockstep`]: the lockstep protocol as a state machine (policy frames, replies, stalls).
 //! - [`restore`]: what the sim keeps for a restarted integrator (lockstep).
+//! - [`robot`]: the robot side of the cycle contract for the Panda (misses, refusals, the
+//!   protective stop, joint integration within the limits).
 //! - [`process`]: the sim process (lockstep and real-time loops).
 
 pub mod arm;
@@ -28,5 +30,6 @@ pub mod procedural;
 pub mod process;
 pub mod render;
 pub mod restore;
+pub mod robot;
 pub mod scene;
 pub mod world;

@@ -67,12 +67,42 @@ pub struct IkStep {
     /// Fraction of the null-space motion kept.
     pub null_scale: f64,
     /// Fraction of the way from the previous command to the scaled one (below 1 when the
-    /// acceleration limits bind).
+    /// acceleration or jerk limits bind).
     pub accel_blend: f64,
+    /// No single blend met the acceleration and jerk limits (the previous acceleration cannot
+    /// change fast enough), so each joint's change was rate-limited on its own: the twist's
+    /// direction is then kept only approximately, for a cycle or a few.
+    pub rate_limited: bool,
     /// Manipulability √det(J Jᵀ) at this configuration.
     pub manipulability: f64,
     /// Damping used.
     pub damping: f64,
+}
+
+/// The previous command as the robot applied it: speeds and the acceleration that reached them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointMotion {
+    /// Joint speeds, rad/s.
+    pub dq: Joints,
+    /// Joint accelerations, rad/s².
+    pub ddq: Joints,
+}
+
+impl JointMotion {
+    /// At rest.
+    pub const REST: JointMotion = JointMotion {
+        dq: [0.0; DOF],
+        ddq: [0.0; DOF],
+    };
+
+    /// The motion after commanding `dq` for `dt` seconds from this one.
+    pub fn then(&self, dq: Joints, dt: f64) -> JointMotion {
+        let mut ddq = [0.0; DOF];
+        for i in 0..DOF {
+            ddq[i] = (dq[i] - self.dq[i]) / dt;
+        }
+        JointMotion { dq, ddq }
+    }
 }
 
 /// Differential IK for one arm; holds its buffers, so a step allocates nothing.
@@ -121,8 +151,14 @@ impl DifferentialIk {
     }
 
     /// Joint speeds for the tool twist `twist` (linear then angular, world) at `q`, given the
-    /// previous command `dq_prev` and the control period `dt` (s).
-    pub fn step(&mut self, q: &Joints, dq_prev: &Joints, twist: &Vector6<f64>, dt: f64) -> IkStep {
+    /// previous command `prev` and the control period `dt` (s).
+    pub fn step(
+        &mut self,
+        q: &Joints,
+        prev: &JointMotion,
+        twist: &Vector6<f64>,
+        dt: f64,
+    ) -> IkStep {
         let (_, j) = self.kinematics.tool_pose_and_jacobian(q);
         let null_pull = self.null_pull(q);
         let w = self.manipulability(&j);
@@ -154,12 +190,13 @@ impl DifferentialIk {
         for i in 0..DOF {
             dq[i] = base[i] + task_scale * task[i];
         }
-        let accel_blend = self.blend_within_accel(dq_prev, &mut dq, dt);
+        let (accel_blend, rate_limited) = self.blend_within_accel(prev, &mut dq, dt);
         IkStep {
             dq,
             task_scale,
             null_scale,
             accel_blend,
+            rate_limited,
             manipulability: w,
             damping,
         }
@@ -251,23 +288,44 @@ impl DifferentialIk {
         (lo, hi)
     }
 
-    /// Moves `dq` back toward `dq_prev` by the one factor that keeps every joint's change within
-    /// its acceleration limit over `dt`; returns the fraction of the change kept.
-    fn blend_within_accel(&self, dq_prev: &Joints, dq: &mut Joints, dt: f64) -> f64 {
-        let mut beta: f64 = 1.0;
-        for (i, (prev, next)) in dq_prev.iter().zip(dq.iter()).enumerate() {
-            let change = (next - prev).abs();
-            let allowed = self.config.accel_margin * self.limits.ddq_max[i] * dt;
-            if change > allowed {
-                beta = beta.min(allowed / change);
+    /// Moves `dq` back toward `prev.dq` by the one factor β that keeps every joint's
+    /// acceleration within its limit and its change from `prev.ddq` within the jerk limit over
+    /// `dt`; returns β and whether no single β could, so that each joint was rate-limited alone.
+    fn blend_within_accel(&self, prev: &JointMotion, dq: &mut Joints, dt: f64) -> (f64, bool) {
+        let (l, c) = (&self.limits, &self.config);
+        let (mut lo_beta, mut hi_beta) = (0.0f64, 1.0f64);
+        let mut windows = [(0.0, 0.0); DOF];
+        for i in 0..DOF {
+            let a = c.accel_margin * l.ddq_max[i];
+            let jerk_step = c.accel_margin * l.dddq_max[i] * dt;
+            let lo = (-a).max(prev.ddq[i] - jerk_step);
+            let hi = a.min(prev.ddq[i] + jerk_step);
+            windows[i] = (lo, hi);
+            let rate = (dq[i] - prev.dq[i]) / dt;
+            if rate > 0.0 {
+                lo_beta = lo_beta.max(lo / rate);
+                hi_beta = hi_beta.min(hi / rate);
+            } else if rate < 0.0 {
+                lo_beta = lo_beta.max(hi / rate);
+                hi_beta = hi_beta.min(lo / rate);
+            } else if lo > 0.0 || hi < 0.0 {
+                hi_beta = -1.0;
             }
         }
-        if beta < 1.0 {
-            for (prev, next) in dq_prev.iter().zip(dq.iter_mut()) {
-                *next = prev + beta * (*next - prev);
+        if lo_beta <= hi_beta {
+            let beta = hi_beta;
+            if beta < 1.0 {
+                for (p, next) in prev.dq.iter().zip(dq.iter_mut()) {
+                    *next = p + beta * (*next - p);
+                }
             }
+            return (beta, false);
         }
-        beta
+        for i in 0..DOF {
+            let rate = ((dq[i] - prev.dq[i]) / dt).clamp(windows[i].0, windows[i].1);
+            dq[i] = prev.dq[i] + rate * dt;
+        }
+        (0.0, true)
     }
 }
 
@@ -289,6 +347,7 @@ fn largest_scale(base: &Joints, dir: &Joints, lo: &Joints, hi: &Joints) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::arm::ik::JointMotion;
     use crate::arm::panda::{camera_in_flange, PANDA_LIMITS, PANDA_READY};
     use nalgebra::Isometry3;
 
@@ -328,13 +387,18 @@ mod tests {
         )
     }
 
-    fn assert_within_limits(q: &Joints, prev: &Joints, dq: &Joints, dt: f64) {
+    fn assert_within_limits(q: &Joints, prev: &JointMotion, dq: &Joints, dt: f64) {
         let l = PANDA_LIMITS;
         for i in 0..DOF {
             assert!(dq[i].is_finite(), "joint {i}: {dq:?}");
             assert!(dq[i].abs() <= l.dq_max[i] + 1e-12, "speed {i}: {dq:?}");
-            let accel = (dq[i] - prev[i]).abs() / dt;
-            assert!(accel <= l.ddq_max[i] * (1.0 + 1e-9), "accel {i}: {accel}");
+            let accel = (dq[i] - prev.dq[i]) / dt;
+            assert!(
+                accel.abs() <= l.ddq_max[i] * (1.0 + 1e-9),
+                "accel {i}: {accel}"
+            );
+            let jerk = (accel - prev.ddq[i]).abs() / dt;
+            assert!(jerk <= l.dddq_max[i] * (1.0 + 1e-9), "jerk {i}: {jerk}");
             let next = q[i] + dq[i] * dt;
             assert!(
                 next <= l.q_max[i] && next >= l.q_min[i],
@@ -357,11 +421,11 @@ mod tests {
             let (linear, angular) = (rng.within(0.0, 0.6), rng.within(0.0, 2.0));
             let twist = rng.twist(linear, angular);
             // A previous command in the same direction, so that acceleration does not bind.
-            let mut prev = [0.0; DOF];
+            let mut prev = JointMotion::REST;
             for _ in 0..400 {
                 let step = ik.step(&q, &prev, &twist, dt);
                 assert_within_limits(&q, &prev, &step.dq, dt);
-                prev = step.dq;
+                prev = prev.then(step.dq, dt);
             }
             let step = ik.step(&q, &prev, &twist, dt);
             assert_within_limits(&q, &prev, &step.dq, dt);
@@ -369,6 +433,7 @@ mod tests {
             let achieved = j * SVector::<f64, DOF>::from(step.dq);
             if step.manipulability > 2.0 * IkConfig::default().manipulability_threshold
                 && step.accel_blend == 1.0
+                && !step.rate_limited
                 && twist.norm() > 1e-3
             {
                 let wanted = twist * step.task_scale;
@@ -402,9 +467,9 @@ mod tests {
                     *qi = (*qi + jitter).clamp(PANDA_LIMITS.q_min[i], PANDA_LIMITS.q_max[i]);
                 }
                 let twist = rng.twist(1.0, 2.5);
-                let step = ik.step(&q, &[0.0; DOF], &twist, dt);
+                let step = ik.step(&q, &JointMotion::REST, &twist, dt);
                 assert!(step.dq.iter().all(|v| v.is_finite()), "{q:?}");
-                assert_within_limits(&q, &[0.0; DOF], &step.dq, dt);
+                assert_within_limits(&q, &JointMotion::REST, &step.dq, dt);
                 if step.damping > 0.0 {
                     damped += 1;
                 }
@@ -419,7 +484,7 @@ mod tests {
         let mut ik = ik();
         let mut q = PANDA_READY;
         let dt = 0.001;
-        let mut prev = [0.0; DOF];
+        let mut prev = JointMotion::REST;
         // Straight down and far: the elbow (joint 4) runs into its upper limit.
         let twist = Vector6::new(0.0, 0.0, -0.3, 0.0, 0.0, 0.0);
         for _ in 0..5000 {
@@ -428,7 +493,7 @@ mod tests {
             for (qi, dqi) in q.iter_mut().zip(step.dq) {
                 *qi += dqi * dt;
             }
-            prev = step.dq;
+            prev = prev.then(step.dq, dt);
         }
     }
 
@@ -441,8 +506,8 @@ mod tests {
             let q = rng.joints();
             let twist = rng.twist(0.3, 1.0);
             let (x, y) = (
-                a.step(&q, &[0.0; DOF], &twist, 0.002),
-                b.step(&q, &[0.0; DOF], &twist, 0.002),
+                a.step(&q, &JointMotion::REST, &twist, 0.002),
+                b.step(&q, &JointMotion::REST, &twist, 0.002),
             );
             for i in 0..DOF {
                 assert!((x.dq[i] - y.dq[i]).abs() < 1e-9, "{:?} {:?}", x.dq, y.dq);
