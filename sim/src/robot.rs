@@ -206,9 +206,9 @@ impl JointRobot {
     }
 
     fn apply(&mut self, cmd: &Joints, dt: f64) {
-        for i in 0..DOF {
-            self.ddq[i] = (cmd[i] - self.dq[i]) / dt;
-            self.dq[i] = cmd[i];
+        for ((ddq, dq), c) in self.ddq.iter_mut().zip(self.dq.iter_mut()).zip(cmd) {
+            *ddq = (c - *dq) / dt;
+            *dq = *c;
         }
     }
 
@@ -296,8 +296,8 @@ mod tests {
         let mut cycles = 0;
         while !r.at_rest() {
             assert_eq!(r.cycle(Some(&cmd), DT), CycleOutcome::Stopped);
-            for i in 0..DOF {
-                assert!((r.dq()[i] - prev[i]).abs() / DT <= PANDA_LIMITS.ddq_max[i] + 1e-9);
+            for (i, (now, before)) in r.dq().iter().zip(prev).enumerate() {
+                assert!((now - before).abs() / DT <= PANDA_LIMITS.ddq_max[i] + 1e-9);
             }
             prev = *r.dq();
             cycles += 1;
