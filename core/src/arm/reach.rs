@@ -128,8 +128,8 @@ mod tests {
         let reached = kin.tool_pose(&q);
         assert!((reached.translation.vector - target.translation.vector).norm() < 1e-4);
         assert!(reached.rotation.angle_to(&target.rotation) < 1e-3);
-        for i in 0..DOF {
-            assert!(q[i] >= PANDA_LIMITS.q_min[i] && q[i] <= PANDA_LIMITS.q_max[i]);
+        for (i, qi) in q.iter().enumerate() {
+            assert!(*qi >= PANDA_LIMITS.q_min[i] && *qi <= PANDA_LIMITS.q_max[i]);
         }
     }
 
