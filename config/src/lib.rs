@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 #[macro_use]
 mod section;
 mod physics;
+mod robot;
 pub use physics::{FrictionCombine, PhysicsConfig, PhysicsPreset};
 
 /// How time advances.

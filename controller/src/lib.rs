@@ -4,6 +4,8 @@
 //! - [`motion`]: the exploration velocity law and the velocity/acceleration/workspace limits.
 //! - [`episode`]: the per-episode state machine (explore, stop on stale plans, abort after the
 //!   maximum number of views) producing one command per control step.
+//! - [`joint_drive`]: for an arm, the twist as joint speeds (differential IK on the state's
+//!   joints).
 //! - [`process`]: the thin shell (lockstep: one reply per RobotState; real time: own timer).
 //!
 //! - [`logger`]: the loop's records go over a bounded channel to a histogram thread.
@@ -15,6 +17,7 @@
 pub mod episode;
 pub mod gate;
 pub mod grasping;
+pub mod joint_drive;
 pub mod logger;
 pub mod motion;
 pub mod process;

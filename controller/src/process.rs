@@ -16,6 +16,7 @@
 //! killed controller leaves a lockstep episode's result unchanged.
 
 use crate::episode::{Command, Controller};
+use crate::joint_drive::JointDrive;
 use crate::logger::{TickLogger, TickRecord};
 use config::Mode;
 use runtime::clock::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
@@ -125,11 +126,16 @@ fn take_inputs(
 fn send_command(
     ports: &Ports,
     controller: &Controller,
+    drive: &mut Option<JointDrive>,
     state: &RobotState,
     cmd: &Command,
     seq: u64,
 ) -> Result<(), BoxError> {
     let rejections = controller.rejections;
+    let joints = drive
+        .as_mut()
+        .map(|d| d.command(state, cmd.linear, cmd.angular))
+        .unwrap_or_default();
     if let Some(force) = cmd.close_force {
         ports.grippers.send_with(|g| {
             g.header.episode = state.header.episode;
@@ -153,6 +159,7 @@ fn send_command(
         t.best_grasp_probability = cmd.best_grasp_probability;
         t.rejections = rejections;
         t.memory = controller.memory();
+        t.joints = joints;
         t.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())
@@ -173,6 +180,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?;
     let mut log = TickLogger::start()?;
     let mut controller = Controller::new(cfg);
+    let mut drive = JointDrive::from_config(cfg);
     crate::realtime::apply(&cfg.controller);
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
@@ -245,7 +253,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     };
                     last_reply = Some(((state.header.episode, state.header.seq), cmd));
                     seq += 1;
-                    send_command(&ports, &controller, &state, &cmd, seq)?;
+                    send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
                     log.log(TickRecord {
                         wake_late_ns: None,
                         tick_ns: monotonic_ns().saturating_sub(start),
@@ -295,7 +303,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         cmd.angular = [0.0; 3];
                     }
                     seq += 1;
-                    send_command(&ports, &controller, &state, &cmd, seq)?;
+                    send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
                 }
                 log.log(TickRecord {
                     wake_late_ns,

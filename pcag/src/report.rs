@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use wire::{
     read_fixed_str, ControllerPhase, EpisodeResult, HandPart, ObjectRecord, Outcome, OutcomeReason,
-    Pose, RejectKind, Rejections, Setup, ShapeKind,
+    Pose, RejectKind, Rejections, RobotCounters, Setup, ShapeKind,
 };
 
 fn pose_json(p: &Pose) -> Value {
@@ -113,6 +113,24 @@ fn object_json(o: &ObjectRecord) -> Value {
     })
 }
 
+/// The robot side's cycle contract in one episode (see the README's "Robot contract").
+fn robot_json(c: &RobotCounters) -> Value {
+    if c.arm == 0 {
+        return json!({ "model": "free_flying" });
+    }
+    json!({
+        "model": "panda",
+        "cycles": c.cycles,
+        "missed_cycles": c.missed,
+        "longest_miss_run": c.longest_miss_run,
+        "refused_non_finite": c.refused_non_finite,
+        "refused_limits": c.refused_limits,
+        "position_limit_holds": c.position_limit_holds,
+        "ik_rate_limited": c.rate_limited,
+        "protective_stops": c.protective_stops,
+    })
+}
+
 /// The `result.json` document of one episode.
 pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
     let n = (r.object_count as usize).min(r.objects.len());
@@ -162,6 +180,7 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
             "grasper": rejections_json(&r.grasper_rejections),
             "controller": rejections_json(&r.controller_rejections),
         },
+        "robot": robot_json(&r.robot),
         "physics": config.physics.summary(),
         "settings": serde_json::to_value(config).expect("the configuration serialises"),
     })

@@ -188,6 +188,10 @@ struct Observed {
     grasper_rejections: Rejections,
     exploration: Exploration,
     newest_recorded_plan: Option<u64>,
+    /// An arm's first usable command was applied (its motion, and the miss count, started).
+    robot_started: bool,
+    /// Commands of the controller's IK that were rate-limited joint by joint.
+    rate_limited: u64,
 }
 
 impl Observed {
@@ -471,16 +475,27 @@ fn run_episode(
             break aborted(&world, OutcomeReason::StageTimeout);
         };
         let step_start = monotonic_ns();
-        let (linear, angular) = if cmd.is_finite() {
-            (Vector3::from(cmd.linear), Vector3::from(cmd.angular))
+        if world.robot.is_some() {
+            drive_robot(&mut world, &mut obs, &cmd, lockstep, dt);
         } else {
-            obs.sim_rejections.reject(RejectKind::NonFiniteCommand);
-            (Vector3::zeros(), Vector3::zeros())
-        };
+            let (linear, angular) = if cmd.is_finite() {
+                (Vector3::from(cmd.linear), Vector3::from(cmd.angular))
+            } else {
+                obs.sim_rejections.reject(RejectKind::NonFiniteCommand);
+                (Vector3::zeros(), Vector3::zeros())
+            };
+            world.step(linear, angular, dt);
+        }
         obs.last_cmd = Some(cmd);
-        world.step(linear, angular, dt);
         step += 1;
         latency.record_since(STEP, step_start);
+        if world
+            .robot
+            .as_ref()
+            .is_some_and(|r| r.protective_stop() && r.at_rest())
+        {
+            break aborted(&world, OutcomeReason::ProtectiveStop);
+        }
 
         let phase = ControllerPhase::from_u32(cmd.phase);
         if phase == Some(ControllerPhase::Aborted) {
@@ -510,6 +525,29 @@ fn run_episode(
     };
     publish_result(ports, &world, &obs, end, frame_seq, step)?;
     Ok(EpisodeEnd::Finished)
+}
+
+/// One robot cycle of the arm with the command, if it is this cycle's: in lockstep the reply
+/// to this state; in real time the newest command, which must answer the state of this cycle
+/// or the one before (the deadline is one cycle). Until the first usable command of the
+/// episode the arm holds still and nothing is counted (the motion has not started).
+fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, lockstep: bool, dt: u64) {
+    let Some(robot) = world.robot.as_ref() else {
+        return;
+    };
+    let cycle = robot.counters().cycles;
+    let j = &cmd.joints;
+    let answers = j.cycle == cycle || (!lockstep && j.cycle + 1 == cycle);
+    let usable = j.valid == 1 && cmd.header.episode == world.episode && answers;
+    if !obs.robot_started && !usable {
+        world.hold(dt);
+        return;
+    }
+    obs.robot_started = true;
+    if usable && j.rate_limited != 0 {
+        obs.rate_limited += 1;
+    }
+    world.step_robot(usable.then_some(&j.dq), dt);
 }
 
 /// How an episode ends: outcome, reason, and the world time and camera path at its end (or at
@@ -591,9 +629,21 @@ fn publish_state(
         arm.angular.z,
     ];
     let t = world.time_ns;
+    let joints = world
+        .robot
+        .as_ref()
+        .map_or_else(JointState::default, |r| JointState {
+            valid: 1,
+            protective_stop: r.protective_stop() as u32,
+            cycle: r.counters().cycles,
+            q: *r.q(),
+            dq: *r.dq(),
+            ddq: *r.ddq(),
+        });
     ports.states.send_with(|s| {
         s.header.episode = episode;
         s.header.seq = seq;
+        s.joints = joints;
         s.header.world_time_ns = t;
         s.camera_pose = cam;
         s.hand_pose = hand;
@@ -639,9 +689,29 @@ fn publish_result(
         r.planned_grasp = last.planned_grasp;
         r.approach_contact = world.execution.contact;
         r.execution_views = last.execution_views;
+        r.robot = robot_counters(world, obs);
         r.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())
+}
+
+/// The robot side's counters of the episode (zero for the free-flying camera).
+fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
+    let Some(robot) = &world.robot else {
+        return RobotCounters::default();
+    };
+    let c = robot.counters();
+    RobotCounters {
+        arm: 1,
+        protective_stops: c.protective_stops,
+        cycles: c.cycles,
+        missed: c.missed,
+        longest_miss_run: c.longest_miss_run as u64,
+        refused_non_finite: c.refused_non_finite,
+        refused_limits: c.refused_limits,
+        position_limit_holds: c.position_limit_holds,
+        rate_limited: obs.rate_limited,
+    }
 }
 
 /// Writes a frame's header, size, intrinsics and pose (everything but the depth).

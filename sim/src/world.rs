@@ -6,9 +6,12 @@ use crate::execution::{Execution, GripperInput};
 use crate::noise;
 use crate::physics::Verdict;
 use crate::render::{render, visible_pixels, Camera, Hit};
+use crate::robot::{CycleOutcome, JointRobot};
 use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
-use config::{Config, NoiseModel};
+use config::{Config, NoiseModel, RobotModel};
 use nalgebra::{Isometry3, Vector3};
+use pcag_core::arm::reach::{solve_pose, ReachConfig};
+use pcag_core::arm::{Joints, PANDA_LIMITS, PANDA_READY};
 use pcag_core::geometry::look_at;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -40,8 +43,10 @@ pub struct World {
     pub camera: Camera,
     /// The scene.
     pub scene: Scene,
-    /// The arm.
+    /// The camera's carrier: its pose and measured twist (for an arm, set from its joints).
     pub arm: Arm,
+    /// The 7-DoF arm under joint-velocity control (`None`: the camera flies freely).
+    pub robot: Option<JointRobot>,
     /// World time, ns.
     pub time_ns: u64,
     /// Camera path length so far, m.
@@ -52,6 +57,32 @@ pub struct World {
     grazing_dropout: f64,
     noise_rng: ChaCha8Rng,
     hits: Vec<Option<Hit>>,
+}
+
+/// The arm in the configuration that puts the camera at `camera_pose`, found from Franka's
+/// ready pose.
+fn start_robot(config: &Config, camera_pose: &Isometry3<f64>) -> Result<JointRobot, String> {
+    let kin = config.robot.camera_kinematics();
+    let q = solve_pose(
+        &kin,
+        &PANDA_LIMITS,
+        &PANDA_READY,
+        camera_pose,
+        &ReachConfig::default(),
+    )
+    .map_err(|e| {
+        format!(
+            "the arm cannot reach the start view ({:.3} m and {:.3} rad from it)",
+            e.position_error, e.angle_error
+        )
+    })?;
+    Ok(JointRobot::new(
+        kin,
+        PANDA_LIMITS,
+        q,
+        config.robot.miss_limit,
+        config.robot.brake_accel_fraction,
+    ))
 }
 
 /// The start pose: outside the view sphere, looking at the workspace, perturbed by the seed.
@@ -99,7 +130,16 @@ impl World {
         };
         let mut objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
         crate::physics::settle(&mut objects, &config.physics);
-        let camera_pose = start_pose(&mut rng, config.sim.start_perturbation_m);
+        let mut camera_pose = start_pose(&mut rng, config.sim.start_perturbation_m);
+        let robot = match config.robot.model {
+            RobotModel::FreeFlying => None,
+            RobotModel::Panda => {
+                let robot = start_robot(config, &camera_pose)
+                    .map_err(|e| WorldError(format!("seed {seed}: {e}")))?;
+                camera_pose = robot.camera_pose();
+                Some(robot)
+            }
+        };
         let pixels = visible_pixels(&camera, &objects, &camera_pose);
         let scene = if setup == Setup::Occluded {
             // The short object in the middle, whether or not the start view sees it.
@@ -118,6 +158,7 @@ impl World {
             camera,
             scene,
             arm: Arm::new(camera_pose, ArmLimits::from_config(&config.sim)),
+            robot,
             time_ns: 0,
             distance: 0.0,
             execution: Execution::new(&config.physics),
@@ -180,6 +221,28 @@ impl World {
     /// Advances the arm by one control period with the commanded twist.
     pub fn step(&mut self, linear: Vector3<f64>, angular: Vector3<f64>, dt_ns: u64) {
         self.distance += self.arm.step(linear, angular, dt_ns as f64 * 1e-9);
+        self.time_ns += dt_ns;
+    }
+
+    /// Advances an arm by one robot cycle with this cycle's joint command (`None`: none came
+    /// in time); the camera follows its forward kinematics. `None` for the free-flying camera.
+    pub fn step_robot(&mut self, cmd: Option<&Joints>, dt_ns: u64) -> Option<CycleOutcome> {
+        let robot = self.robot.as_mut()?;
+        let dt = dt_ns as f64 * 1e-9;
+        let outcome = robot.cycle(cmd, dt);
+        let before = self.arm.camera_pose;
+        let after = robot.camera_pose();
+        let shift = after.translation.vector - before.translation.vector;
+        self.arm.linear = shift / dt;
+        self.arm.angular = (after.rotation * before.rotation.inverse()).scaled_axis() / dt;
+        self.arm.camera_pose = after;
+        self.distance += shift.norm();
+        self.time_ns += dt_ns;
+        Some(outcome)
+    }
+
+    /// Lets one control period pass with the arm holding still (before its motion starts).
+    pub fn hold(&mut self, dt_ns: u64) {
         self.time_ns += dt_ns;
     }
 

@@ -101,6 +101,8 @@ wire_enum! {
         CollisionOnApproach = 7 => "collision_on_approach",
         /// Another object than the target was lifted.
         WrongObject = 8 => "wrong_object",
+        /// The robot made a protective stop: too many cycles without a usable command.
+        ProtectiveStop = 9 => "protective_stop",
     }
 }
 
@@ -260,7 +262,7 @@ impl Exploration {
 
 /// The end of an episode, published by the sim.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.EpisodeResult.v4")]
+#[type_name("pcag.EpisodeResult.v5")]
 #[repr(C)]
 pub struct EpisodeResult {
     /// `episode` = the finished episode; world time at the end.
@@ -313,7 +315,36 @@ pub struct EpisodeResult {
     pub planner_rejections: Rejections,
     /// The grasper's counters, as of the last policy update the sim waited for.
     pub grasper_rejections: Rejections,
+    /// The robot side's cycle contract (zero for the free-flying camera).
+    pub robot: RobotCounters,
 }
+
+/// The robot side's counters of one episode (see the README's "Robot contract").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+pub struct RobotCounters {
+    /// 1 for an arm, 0 for the free-flying camera.
+    pub arm: u32,
+    /// Protective stops (at most one: it ends the episode).
+    pub protective_stops: u32,
+    /// Robot cycles run.
+    pub cycles: u64,
+    /// Cycles whose command did not arrive before the deadline (real time; lockstep waits).
+    pub missed: u64,
+    /// Longest run of consecutive cycles without a usable command.
+    pub longest_miss_run: u64,
+    /// Commands refused as not finite.
+    pub refused_non_finite: u64,
+    /// Commands refused for a speed, acceleration or jerk jump past the limits.
+    pub refused_limits: u64,
+    /// Cycles at which a joint met its position limit and was held there.
+    pub position_limit_holds: u64,
+    /// Commands the controller's IK rate-limited joint by joint.
+    pub rate_limited: u64,
+}
+
+// SAFETY: plain integers.
+unsafe impl ZeroValid for RobotCounters {}
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for EpisodeResult {}

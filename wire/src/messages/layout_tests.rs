@@ -126,6 +126,22 @@ fn control_messages_layout() {
         gripper_opening: f64,
         policy_seq: u64,
         controller_memory: ControllerMemory,
+        joints: JointState,
+    });
+    let _ = assert_packed!(JointState {
+        valid: u32,
+        protective_stop: u32,
+        cycle: u64,
+        q: [f64; ARM_JOINTS],
+        dq: [f64; ARM_JOINTS],
+        ddq: [f64; ARM_JOINTS],
+    });
+    let _ = assert_packed!(JointCommand {
+        valid: u32,
+        rate_limited: u32,
+        cycle: u64,
+        dq: [f64; ARM_JOINTS],
+        task_scale: f64,
     });
     let _ = assert_packed!(ControllerMemory {
         valid: u32,
@@ -161,6 +177,7 @@ fn control_messages_layout() {
         planned_grasp: PlannedGrasp,
         rejections: Rejections,
         memory: ControllerMemory,
+        joints: JointCommand,
     });
     let _ = assert_packed!(PlannedGrasp {
         decided: u32,
@@ -286,6 +303,18 @@ fn episode_messages_layout() {
         integrator_rejections: Rejections,
         planner_rejections: Rejections,
         grasper_rejections: Rejections,
+        robot: RobotCounters,
+    });
+    let _ = assert_packed!(RobotCounters {
+        arm: u32,
+        protective_stops: u32,
+        cycles: u64,
+        missed: u64,
+        longest_miss_run: u64,
+        refused_non_finite: u64,
+        refused_limits: u64,
+        position_limit_holds: u64,
+        rate_limited: u64,
     });
     let _ = assert_packed!(ApproachContact {
         touched: u32,

@@ -7,7 +7,7 @@ pub const POLICY_SEQ_ANY: u64 = u64::MAX;
 
 /// The robot's state at one control step, published by the sim (or an arm driver).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.RobotState.v2")]
+#[type_name("pcag.RobotState.v3")]
 #[repr(C)]
 pub struct RobotState {
     /// Episode, state sequence (one per control step), world time.
@@ -26,10 +26,51 @@ pub struct RobotState {
     /// The controller's memory as of its reply to the previous state (echoed by the sim), from
     /// which a restarted controller resumes; `valid` 0 before the first reply of the episode.
     pub controller_memory: ControllerMemory,
+    /// The arm's joints (`valid` 0 for the free-flying camera).
+    pub joints: JointState,
 }
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for RobotState {}
+
+/// Number of arm joints a message carries.
+pub const ARM_JOINTS: usize = 7;
+
+/// The arm's joint state at the start of one robot cycle (libfranka's `q`, `dq_d`, `ddq_d`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct JointState {
+    /// 1 when the robot is an arm and the fields below hold.
+    pub valid: u32,
+    /// 1 once the robot is in a protective stop (it ignores commands and brakes to rest).
+    pub protective_stop: u32,
+    /// The robot cycle this state starts; the command for it must arrive before the cycle's
+    /// deadline.
+    pub cycle: u64,
+    /// Joint positions, rad.
+    pub q: [f64; ARM_JOINTS],
+    /// The joint speeds applied in the last cycle, rad/s.
+    pub dq: [f64; ARM_JOINTS],
+    /// The joint accelerations of the last cycle, rad/s².
+    pub ddq: [f64; ARM_JOINTS],
+}
+
+/// A joint-velocity command for one robot cycle, carried in [`TwistCmd`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct JointCommand {
+    /// 1 when the command holds joint speeds (the robot is an arm).
+    pub valid: u32,
+    /// 1 when no single blend of the IK met the acceleration and jerk limits this cycle, so
+    /// each joint was rate-limited alone.
+    pub rate_limited: u32,
+    /// The robot cycle it is for (the answered state's `joints.cycle`).
+    pub cycle: u64,
+    /// Joint speeds, rad/s.
+    pub dq: [f64; ARM_JOINTS],
+    /// Fraction of the Cartesian twist the IK achieved within the limits.
+    pub task_scale: f64,
+}
 
 wire_enum! {
     /// What the controller is doing; carried in every [`TwistCmd`].
@@ -85,7 +126,7 @@ pub struct PlannedGrasp {
 
 /// A Cartesian velocity command for the camera, one per control step.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.TwistCmd.v3")]
+#[type_name("pcag.TwistCmd.v4")]
 #[repr(C)]
 pub struct TwistCmd {
     /// Episode, command sequence, world time of the state it answers.
@@ -113,6 +154,8 @@ pub struct TwistCmd {
     /// Everything the controller remembers of the episode after this command; the sim echoes
     /// it in the next [`RobotState`].
     pub memory: ControllerMemory,
+    /// The twist turned into joint speeds by the IK, for an arm.
+    pub joints: JointCommand,
 }
 
 // SAFETY: plain numbers.
