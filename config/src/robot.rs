@@ -3,9 +3,10 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use pcag_core::arm::ik::IkConfig;
 use pcag_core::arm::panda::camera_in_flange;
-use pcag_core::arm::Kinematics;
+use pcag_core::arm::reach::ArmReach;
+use pcag_core::arm::{Kinematics, PANDA_LIMITS};
 
-use crate::RobotConfig;
+use crate::{RobotConfig, RobotModel};
 
 impl RobotConfig {
     /// The arm's base in the world.
@@ -20,6 +21,11 @@ impl RobotConfig {
     /// The Panda at its base, with the camera as its tool.
     pub fn camera_kinematics(&self) -> Kinematics {
         Kinematics::new(self.base(), camera_in_flange())
+    }
+
+    /// What the planner and the grasper ask of the arm; `None` for the free-flying camera.
+    pub fn reach(&self) -> Option<ArmReach> {
+        (self.model == RobotModel::Panda).then(|| ArmReach::new(self.base(), PANDA_LIMITS))
     }
 
     /// The differential IK's tuning.

@@ -437,6 +437,8 @@ mod tests {
             box_entropy: 0.0,
             rays: 0,
             voxels: 0,
+            unreachable: 0,
+            reserved: 0,
             rejections: Rejections::default(),
             map_rejections: Rejections::default(),
             candidates,

@@ -46,6 +46,8 @@ fn plan(seq: u64, t: u64, target: Vector3<f64>) -> ViewPlan {
         box_entropy: 0.0,
         rays: 0,
         voxels: 0,
+        unreachable: 0,
+        reserved: 0,
         rejections: Rejections::default(),
         map_rejections: Rejections::default(),
         candidates,

@@ -23,7 +23,7 @@ fn bench(c: &mut Criterion) {
         let hand = pcag_core::hand::hand_of_camera(&camera);
         let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
         let mut evaluator = GraspEvaluator::new(&config.grasper);
-        let step = evaluator.evaluate_from(&map, Some(&hand));
+        let step = evaluator.evaluate_from(&map, Some(&hand), None);
         eprintln!(
         "seed {seed}, {} views: {} surface points, {} pairs, {} passing, {} poses rejected at the finger contacts, {} at the transfer, {} collision-free, best P {:.3}, highest P {:.3}",
         views + 1,
@@ -45,7 +45,7 @@ fn bench(c: &mut Criterion) {
             )
         };
         c.bench_function(&name, |b| {
-            b.iter(|| evaluator.evaluate_from(&map, Some(&hand)))
+            b.iter(|| evaluator.evaluate_from(&map, Some(&hand), None))
         });
         if views == 12 && check_approach {
             c.bench_function(

@@ -11,6 +11,8 @@ use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::{extract_surface, SurfacePoint};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
+use pcag_core::arm::reach::ArmReach;
+use pcag_core::arm::Joints;
 use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
 
@@ -51,6 +53,8 @@ pub struct GraspStep {
     /// Collision-free poses whose transfer from the hand's pose into the pre-grasp pose would
     /// collide or cross unknown space.
     pub transfer_rejected: u32,
+    /// Collision-free poses the arm cannot take the hand through (pre-grasp, grasp, lift).
+    pub unreachable: u32,
     /// Highest P of any pair (collision not checked; a pair ruled out by a bound reports it).
     pub highest_probability: f64,
 }
@@ -79,6 +83,7 @@ pub struct GraspEvaluator {
     starts: Vec<usize>,
     index: PointIndex,
     scored: Vec<(Pair, f64)>,
+    reach: Option<ArmReach>,
 }
 
 impl GraspEvaluator {
@@ -95,7 +100,14 @@ impl GraspEvaluator {
             starts: Vec::new(),
             index: PointIndex::default(),
             scored: Vec::new(),
+            reach: None,
         }
+    }
+
+    /// The same evaluator that also skips grasps the arm cannot reach.
+    pub fn with_reach(mut self, reach: Option<ArmReach>) -> Self {
+        self.reach = reach;
+        self
     }
 
     /// P₁·P₂ of a pair, or 0 as soon as a factor rules it out.
@@ -246,15 +258,17 @@ impl GraspEvaluator {
 
     /// One step on `map`, without checking the transfer into the pre-grasp pose.
     pub fn evaluate(&mut self, map: &MapView) -> GraspStep {
-        self.evaluate_from(map, None)
+        self.evaluate_from(map, None, None)
     }
 
     /// One step on `map`; with `hand_start` (the hand's pose when the map's last frame was
-    /// taken), the chosen grasp's transfer from there is checked too.
+    /// taken), the chosen grasp's transfer from there is checked too, and with `arm` (the
+    /// arm's joints then) a grasp the arm cannot reach is skipped.
     pub fn evaluate_from(
         &mut self,
         map: &MapView,
         hand_start: Option<&Isometry3<f64>>,
+        arm: Option<&Joints>,
     ) -> GraspStep {
         let mut step = GraspStep::default();
         let size = map.geometry().voxel_size;
@@ -345,20 +359,36 @@ impl GraspEvaluator {
                 }
             }
             free.sort_by(|a, b| b.1.total_cmp(&a.1));
-            let chosen = free.iter().find(|(pose, _, _)| {
-                let Some(start) = hand_start else {
-                    return true;
+            // With an arm, a pose as the arm takes it best (or not at all), checked lazily.
+            let reach = self.reach.as_ref().zip(arm);
+            let mut chosen = None;
+            for &(pose, _, probability) in &free {
+                let pose = match reach {
+                    Some((reach, q)) => match reach.best_grasp(q, &pose) {
+                        Some(best) => best,
+                        None => {
+                            step.unreachable += 1;
+                            continue;
+                        }
+                    },
+                    None => pose,
                 };
-                if transfer_checks >= self.config.max_transfer_checks {
-                    return false;
+                if let Some(start) = hand_start {
+                    if transfer_checks >= self.config.max_transfer_checks {
+                        break;
+                    }
+                    transfer_checks += 1;
+                    let space = space.get_or_insert_with(|| FreeSpace::of(map));
+                    let clear = self.transfer_clear(map, start, &pose, &clearance, space);
+                    step.transfer_rejected += u32::from(!clear);
+                    if !clear {
+                        continue;
+                    }
                 }
-                transfer_checks += 1;
-                let space = space.get_or_insert_with(|| FreeSpace::of(map));
-                let clear = self.transfer_clear(map, start, pose, &clearance, space);
-                step.transfer_rejected += u32::from(!clear);
-                clear
-            });
-            if let Some(&(pose, _, probability)) = chosen {
+                chosen = Some((pose, probability));
+                break;
+            }
+            if let Some((pose, probability)) = chosen {
                 step.collision_free += 1;
                 step.best = Some(Grasp {
                     pose,
@@ -586,7 +616,7 @@ mod tests {
             transfer_enters(&start, &b.pose, block_c, block_h),
             "without the transfer check the chosen grasp's transfer crosses the block: {b:?}"
         );
-        let checked = evaluator.evaluate_from(&map, Some(&start));
+        let checked = evaluator.evaluate_from(&map, Some(&start), None);
         assert!(checked.transfer_rejected > 0, "{checked:?}");
         if let Some(b) = checked.best {
             assert!(!transfer_enters(&start, &b.pose, block_c, block_h), "{b:?}");

@@ -31,8 +31,12 @@ impl MapConsumer for Grasper {
             .camera_pose
             .is_rigid()
             .then(|| pcag_core::hand::hand_of_camera(&map.camera_pose.to_isometry()));
+        let arm = map.camera_joints.get();
         let step = MapView::of_snapshot(map)
-            .map(|view| self.evaluator.evaluate_from(&view, hand.as_ref()))
+            .map(|view| {
+                self.evaluator
+                    .evaluate_from(&view, hand.as_ref(), arm.as_ref())
+            })
             .unwrap_or_default();
         out.send_with(|p| {
             p.header.episode = map.header.episode;
@@ -57,6 +61,7 @@ impl MapConsumer for Grasper {
             p.pairs = step.pairs;
             p.passing = step.passing;
             p.collision_free = step.collision_free;
+            p.unreachable = step.unreachable;
             p.rejections = *rejections;
             p.header.sent_mono_ns = monotonic_ns();
         })
@@ -66,7 +71,7 @@ impl MapConsumer for Grasper {
 /// Runs the grasper until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut grasper = Grasper {
-        evaluator: GraspEvaluator::new(&ctx.config.grasper),
+        evaluator: GraspEvaluator::new(&ctx.config.grasper).with_reach(ctx.config.robot.reach()),
     };
     run_map_consumer(ctx, Stage::Grasper, &GRASP_PLAN, "evaluate", &mut grasper)
 }

@@ -72,6 +72,7 @@ impl State {
             last_frame_seq: map.frame_seq,
             last_time_ns: t,
             camera_pose: map.camera_pose,
+            camera_joints: map.camera_joints,
         };
         Ok(())
     }
@@ -97,6 +98,7 @@ impl State {
             // count without remembering anything.
             update_index: policy_period_index(t, policy_period_ns) as u32 + 1,
             camera_pose: progress.camera_pose,
+            camera_joints: progress.camera_joints,
             rejections: self.check.rejections,
         };
         let volume = &self.volume;
@@ -114,6 +116,7 @@ struct EpisodeProgress {
     last_frame_seq: u64,
     last_time_ns: u64,
     camera_pose: Pose,
+    camera_joints: wire::ArmJoints,
 }
 
 impl EpisodeProgress {
@@ -124,6 +127,7 @@ impl EpisodeProgress {
             last_frame_seq: 0,
             last_time_ns: 0,
             camera_pose: Pose::IDENTITY,
+            camera_joints: wire::ArmJoints::default(),
         }
     }
 }
@@ -209,6 +213,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                     let progress = &mut state.progress;
                     progress.frames_integrated += 1;
                     progress.camera_pose = frame.camera_pose;
+                    progress.camera_joints = frame.camera_joints;
                     progress.last_time_ns = frame.header.world_time_ns;
                 }
                 Err(RejectKind::StaleSequence | RejectKind::WrongEpisode) => continue,

@@ -33,6 +33,8 @@ pub struct MapHeader {
     pub update_index: u32,
     /// Camera pose of the newest frame included.
     pub camera_pose: Pose,
+    /// On an arm, its joints at that frame.
+    pub camera_joints: wire::ArmJoints,
     /// The integrator's rejection counters.
     pub rejections: wire::Rejections,
 }
@@ -175,6 +177,7 @@ unsafe fn write_fields(m: *mut MapSnapshot, h: &MapHeader, volume: &TsdfVolume) 
         addr_of_mut!((*m).update_index).write(h.update_index);
         addr_of_mut!((*m).reserved).write(0);
         addr_of_mut!((*m).camera_pose).write(h.camera_pose);
+        addr_of_mut!((*m).camera_joints).write(h.camera_joints);
         addr_of_mut!((*m).geometry).write(*volume.geometry());
         addr_of_mut!((*m).rejections).write(h.rejections);
     }

@@ -53,6 +53,7 @@ fn check(sample: &MapSnapshot, published: &Published, volume: &TsdfVolume) -> u6
         "map {seq} differs from the full map"
     );
     assert_eq!(sample.geometry, *volume.geometry());
+    assert_eq!(sample.camera_joints, header(seq).camera_joints);
     let used = volume.blocks().len();
     let tail = blocks_as_voxels(&sample.blocks[used..MAX_BLOCKS]);
     assert!(tail.iter().all(|v| bits_of(&[*v]).iter().all(|&b| b == 0)));
@@ -86,6 +87,12 @@ fn header(seq: u64) -> MapHeader {
         frames_integrated: seq,
         update_index: seq as u32,
         camera_pose: Pose::IDENTITY,
+        // Different in every publication, so a reused sample shows whether it was rewritten.
+        camera_joints: wire::ArmJoints {
+            valid: 1,
+            reserved: 0,
+            q: [seq as f64; wire::ARM_JOINTS],
+        },
         rejections: wire::Rejections::default(),
     }
 }

@@ -127,6 +127,8 @@ fn robot_json(c: &RobotCounters) -> Value {
         "refused_limits": c.refused_limits,
         "position_limit_holds": c.position_limit_holds,
         "ik_rate_limited": c.rate_limited,
+        "unreachable_views": c.unreachable_views,
+        "unreachable_grasps": c.unreachable_grasps,
         "protective_stops": c.protective_stops,
     })
 }

@@ -20,13 +20,13 @@ fn bench(c: &mut Criterion) {
     ] {
         config.planner.policy = policy;
         let mut nbv = NextBestView::new(&config);
-        let plan = nbv.plan(&map, &camera);
+        let plan = nbv.plan(&map, &camera, None);
         eprintln!(
             "{policy:?}: chosen {}, {} rays, {} voxels, {} steps",
             plan.chosen, plan.totals.rays, plan.totals.voxels, plan.totals.steps
         );
         c.bench_function(&format!("plan 16 views, {policy:?}"), |b| {
-            b.iter(|| nbv.plan(&map, &camera).chosen)
+            b.iter(|| nbv.plan(&map, &camera, None).chosen)
         });
     }
 }

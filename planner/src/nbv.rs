@@ -9,9 +9,11 @@
 use crate::candidates::ViewSphere;
 use crate::circular::Circular;
 use crate::gain::{GainEvaluator, GainKind, GainParams, ViewGain};
-use crate::utility::{argmax, utilities};
+use crate::utility::{argmax, argmax_where, utilities};
 use config::{Config, PlannerConfig, PlannerPolicy};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use pcag_core::arm::reach::ArmReach;
+use pcag_core::arm::Joints;
 use pcag_core::map_view::MapView;
 
 /// One scored candidate.
@@ -25,6 +27,8 @@ pub struct ScoredView {
     pub cost: f64,
     /// Utility (eq. 8; 0 for the baselines).
     pub utility: f64,
+    /// The arm can take the camera there from where it is (always true without an arm).
+    pub reachable: bool,
 }
 
 /// A plan: the scored candidates and the chosen one.
@@ -40,6 +44,8 @@ pub struct Plan<'a> {
     pub totals: ViewGain,
     /// Mean entropy of the target box's non-free voxels: how uncertain the box still is.
     pub box_entropy: f64,
+    /// Candidates the arm cannot reach from its configuration at the map's newest frame.
+    pub unreachable: usize,
 }
 
 /// Which views a policy works with in one episode.
@@ -61,6 +67,9 @@ pub struct NextBestView {
     gains: Vec<f64>,
     costs: Vec<f64>,
     utilities: Vec<f64>,
+    reach: Option<ArmReach>,
+    reachable: Vec<bool>,
+    poses: Vec<Isometry3<f64>>,
 }
 
 impl NextBestView {
@@ -84,6 +93,9 @@ impl NextBestView {
             gains: Vec::new(),
             costs: Vec::new(),
             utilities: Vec::new(),
+            reach: config.robot.reach(),
+            reachable: Vec::new(),
+            poses: Vec::new(),
         }
     }
 
@@ -109,9 +121,15 @@ impl NextBestView {
         self.episode = Some(EpisodeViews { sphere, poses });
     }
 
-    /// The plan for a map seen from `camera`. An episode that was not started takes its target
-    /// box from the map.
-    pub fn plan(&mut self, map: &MapView, camera: &Isometry3<f64>) -> Plan<'_> {
+    /// The plan for a map seen from `camera`, with the arm (if there is one) at `joints`. The
+    /// gain policies choose among the candidates the arm can reach. An episode that was not
+    /// started takes its target box from the map.
+    pub fn plan(
+        &mut self,
+        map: &MapView,
+        camera: &Isometry3<f64>,
+        joints: Option<&Joints>,
+    ) -> Plan<'_> {
         let g = map.geometry();
         if self.episode.is_none() {
             self.start_episode(g.target_min, g.target_max);
@@ -131,10 +149,22 @@ impl NextBestView {
             PlannerPolicy::RearSide => Some(GainKind::RearSide),
             _ => None,
         };
+        // With an arm, each candidate as the arm can take it: as planned, or turned about its
+        // optical axis (the roll changes little of what the view sees, much of the wrist).
+        self.reachable.clear();
+        self.poses.clear();
+        for pose in &episode.poses {
+            let reached = match (&self.reach, joints) {
+                (Some(reach), Some(q)) => reachable_roll(reach, q, pose),
+                _ => Some(*pose),
+            };
+            self.reachable.push(reached.is_some());
+            self.poses.push(reached.unwrap_or(*pose));
+        }
         let mut totals = ViewGain::default();
         self.gains.clear();
         self.costs.clear();
-        for pose in &episode.poses {
+        for pose in &self.poses {
             let gain = match kind {
                 Some(kind) => {
                     let g = self.evaluator.evaluate(map, pose, kind, &self.params);
@@ -149,6 +179,7 @@ impl NextBestView {
             self.costs
                 .push(sphere.central_angle(&position, &pose.translation.vector));
         }
+        let unreachable = self.reachable.iter().filter(|r| !**r).count();
         let chosen = match self.config.policy {
             PlannerPolicy::Circular => self.circular.choose(
                 &sphere,
@@ -163,7 +194,9 @@ impl NextBestView {
                     self.config.gamma,
                     &mut self.utilities,
                 );
-                argmax(&self.utilities).unwrap_or(0)
+                argmax_where(&self.utilities, |i| self.reachable[i])
+                    .or_else(|| argmax(&self.utilities))
+                    .unwrap_or(0)
             }
             _ => 0,
         };
@@ -172,12 +205,13 @@ impl NextBestView {
             self.utilities.resize(episode.poses.len(), 0.0);
         }
         self.scored.clear();
-        for (i, pose) in episode.poses.iter().enumerate() {
+        for (i, pose) in self.poses.iter().enumerate() {
             self.scored.push(ScoredView {
                 pose: *pose,
                 gain: self.gains[i],
                 cost: self.costs[i],
                 utility: self.utilities[i],
+                reachable: self.reachable[i],
             });
         }
         Plan {
@@ -186,8 +220,21 @@ impl NextBestView {
             chosen,
             totals,
             box_entropy: box_entropy(map, &self.params),
+            unreachable,
         }
     }
+}
+
+/// The candidate `pose` as the arm can take it from `q`: as it is, or turned about its optical
+/// axis by π, π/2 or −π/2 (in that order); `None` when no turn is reachable.
+fn reachable_roll(reach: &ArmReach, q: &Joints, pose: &Isometry3<f64>) -> Option<Isometry3<f64>> {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    [0.0, PI, FRAC_PI_2, -FRAC_PI_2]
+        .into_iter()
+        .find_map(|roll| {
+            let turned = pose * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll);
+            reach.camera_at(q, &turned).map(|_| turned)
+        })
 }
 
 /// Mean entropy over the target box's voxels that are not free space (the visible-set rule of

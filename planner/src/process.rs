@@ -35,7 +35,10 @@ impl MapConsumer for Planner {
             // snapshot always holds the voxels of a valid one.
             return Ok(());
         };
-        let plan = self.nbv.plan(&view, &map.camera_pose.to_isometry());
+        let joints = map.camera_joints.get();
+        let plan = self
+            .nbv
+            .plan(&view, &map.camera_pose.to_isometry(), joints.as_ref());
         let policy = self.policy;
         out.send_with(|p| {
             p.header.episode = map.header.episode;
@@ -52,6 +55,7 @@ impl MapConsumer for Planner {
             p.box_entropy = plan.box_entropy;
             p.rays = plan.totals.rays;
             p.voxels = plan.totals.voxels;
+            p.unreachable = plan.unreachable as u32;
             p.rejections = *rejections;
             p.map_rejections = map.rejections;
             for (slot, v) in p.candidates.iter_mut().zip(plan.views) {

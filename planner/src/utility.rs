@@ -16,9 +16,15 @@ pub fn utilities(gains: &[f64], costs: &[f64], gamma: f64, out: &mut Vec<f64>) {
 /// The index of the largest utility (eq. 10); ties go to the lowest index, so the choice is
 /// deterministic. `None` for an empty slice.
 pub fn argmax(values: &[f64]) -> Option<usize> {
+    argmax_where(values, |_| true)
+}
+
+/// The index of the largest utility among those `allowed` (ties to the lowest index); `None`
+/// when none is allowed.
+pub fn argmax_where(values: &[f64], allowed: impl Fn(usize) -> bool) -> Option<usize> {
     let mut best: Option<usize> = None;
     for (i, v) in values.iter().enumerate() {
-        if best.is_none_or(|b| v.total_cmp(&values[b]).is_gt()) {
+        if allowed(i) && best.is_none_or(|b| v.total_cmp(&values[b]).is_gt()) {
             best = Some(i);
         }
     }

@@ -184,3 +184,40 @@ fn a_candidate_looking_away_from_the_box_sees_nothing() {
     let out = GainEvaluator::default().evaluate(&view, &away, GainKind::AverageEntropy, &params());
     assert_eq!((out.rays, out.voxels, out.gain), (0, 0, 0.0));
 }
+
+#[test]
+fn a_best_candidate_the_arm_cannot_reach_is_never_chosen() {
+    use config::{Config, RobotModel};
+    use pcag_core::arm::PANDA_READY;
+    use planner::nbv::NextBestView;
+
+    let half = map(|p| (p[0] <= 0.0).then_some(CLEAN));
+    let g = geometry();
+    let view = MapView::new(&g, &half).unwrap();
+    let camera = candidates()[MINUS_X[0]];
+    // Without an arm the unobserved +x side wins, although the camera is on the −x side.
+    let mut free = NextBestView::new(&Config::default());
+    let plan = free.plan(&view, &camera, None);
+    assert!(PLUS_X.contains(&plan.chosen), "chose {}", plan.chosen);
+    assert_eq!(plan.unreachable, 0);
+    let best = plan.chosen;
+
+    // The arm's base 0.75 m out on the −x side: the +x side is beyond its reach.
+    let mut config = Config::default();
+    config.robot.model = RobotModel::Panda;
+    config.robot.base_position_m = [-0.75, 0.0, 0.0];
+    config.robot.base_yaw_deg = 0.0;
+    let reach = config.robot.reach().unwrap();
+    let q = reach
+        .camera_at(&PANDA_READY, &camera)
+        .expect("the camera's own view is reachable");
+    assert!(reach.camera_at(&q, &candidates()[best]).is_none());
+    let mut arm = NextBestView::new(&config);
+    let plan = arm.plan(&view, &camera, Some(&q));
+    assert!(plan.unreachable > 0);
+    assert!(plan.views[plan.chosen].reachable, "chose {}", plan.chosen);
+    assert_ne!(plan.chosen, best);
+    for (i, v) in plan.views.iter().enumerate() {
+        assert_eq!(v.reachable, reach.camera_at(&q, &v.pose).is_some(), "{i}");
+    }
+}

@@ -239,8 +239,8 @@ pub enum LoggedFrame {
         seq: u64,
         /// World time, ns.
         t_ns: u64,
-        /// Camera pose.
-        pose: wire::Pose,
+        /// Where the camera was.
+        at: Capture,
         /// Depth, row-major, metres.
         depth: Vec<f32>,
     },
@@ -250,8 +250,8 @@ pub enum LoggedFrame {
         seq: u64,
         /// World time, ns.
         t_ns: u64,
-        /// Camera pose.
-        pose: wire::Pose,
+        /// Where the camera was.
+        at: Capture,
         /// Which fault.
         index: u64,
     },
@@ -264,6 +264,15 @@ impl LoggedFrame {
             Self::Rendered { seq, .. } | Self::Malformed { seq, .. } => *seq,
         }
     }
+}
+
+/// Where the camera was when a frame was taken: its pose and, on an arm, the joints.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Capture {
+    /// Camera-to-world pose.
+    pub pose: wire::Pose,
+    /// The arm's joints (`valid` 0 for the free-flying camera).
+    pub joints: wire::ArmJoints,
 }
 
 /// The frames sent after the newest released policy frame (all of the episode before the
@@ -286,24 +295,24 @@ impl FrameLog {
     }
 
     /// Logs a rendered frame.
-    pub fn rendered(&mut self, seq: u64, t_ns: u64, pose: wire::Pose, depth: &[f32]) {
+    pub fn rendered(&mut self, seq: u64, t_ns: u64, at: Capture, depth: &[f32]) {
         let mut buf = self.spare.pop().unwrap_or_default();
         buf.clear();
         buf.extend_from_slice(depth);
         self.frames.push(LoggedFrame::Rendered {
             seq,
             t_ns,
-            pose,
+            at,
             depth: buf,
         });
     }
 
     /// Logs an injected malformed frame.
-    pub fn malformed(&mut self, seq: u64, t_ns: u64, pose: wire::Pose, index: u64) {
+    pub fn malformed(&mut self, seq: u64, t_ns: u64, at: Capture, index: u64) {
         self.frames.push(LoggedFrame::Malformed {
             seq,
             t_ns,
-            pose,
+            at,
             index,
         });
     }
@@ -494,7 +503,7 @@ mod tests {
     #[test]
     fn the_frame_log_keeps_what_follows_the_released_frame() {
         let mut log = FrameLog::new();
-        let pose = wire::Pose::IDENTITY;
+        let pose = Capture::default();
         log.rendered(1, 0, pose, &[1.0, 2.0]);
         log.rendered(2, 33, pose, &[3.0, 4.0]);
         log.malformed(3, 33, pose, 1);

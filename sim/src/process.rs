@@ -13,7 +13,7 @@
 //! sleeps, waits for nobody, and uses the newest command.
 
 use crate::execution::GripperInput;
-use crate::lockstep::{Gate, Lockstep, PlansSeen, ReplyGate, Timing};
+use crate::lockstep::{Capture, Gate, Lockstep, PlansSeen, ReplyGate, Timing};
 use crate::restore::RestoreSource;
 use crate::world::World;
 use config::{Config, Mode};
@@ -159,6 +159,17 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     Ok(())
 }
 
+/// What the sim records of a view plan.
+#[derive(Debug, Clone, Copy)]
+struct ViewRecord {
+    frame: u64,
+    box_entropy: f64,
+    chosen: u32,
+    unreachable: u32,
+    planner: Rejections,
+    integrator: Rejections,
+}
+
 /// What the sim tracks of the other stages during an episode.
 #[derive(Default)]
 struct Observed {
@@ -178,16 +189,19 @@ struct Observed {
     /// Lockstep: the policy frames sent in this episode; only their plans are recorded (a map
     /// published on a restarted consumer's request can hold any frame).
     policy_frames: Vec<u64>,
-    /// View plans received but not yet released: (frame, box entropy, chosen, planner's and
-    /// integrator's counters).
-    unreleased_views: Vec<(u64, f64, u32, Rejections, Rejections)>,
-    /// Grasp plans received but not yet released: (frame, grasper's counters).
-    unreleased_grasps: Vec<(u64, Rejections)>,
+    /// View plans received but not yet released.
+    unreleased_views: Vec<ViewRecord>,
+    /// Grasp plans received but not yet released: (frame, grasper's counters, unreachable
+    /// grasps).
+    unreleased_grasps: Vec<(u64, Rejections, u32)>,
+    /// Unreachable view candidates and grasps in the released plans.
+    unreachable: (u64, u64),
     integrator_rejections: Rejections,
     planner_rejections: Rejections,
     grasper_rejections: Rejections,
     exploration: Exploration,
     newest_recorded_plan: Option<u64>,
+    newest_recorded_grasp: Option<u64>,
     /// An arm's first usable command was applied (its motion, and the miss count, started).
     robot_started: bool,
     /// Commands of the controller's IK that were rate-limited joint by joint.
@@ -200,25 +214,25 @@ impl Observed {
     /// happened to arrive before the episode ended.
     fn release(&mut self, seq: u64) {
         let recorded = |s: u64| self.release_on_arrival || self.policy_frames.contains(&s);
-        for &(s, entropy, chosen, planner, integrator) in &self.unreleased_views {
-            if s > seq || !recorded(s) {
+        for v in &self.unreleased_views {
+            if v.frame > seq || !recorded(v.frame) {
                 continue;
             }
-            if self.newest_recorded_plan.is_none_or(|r| s > r) {
-                self.newest_recorded_plan = Some(s);
-                self.exploration.record(entropy, chosen);
-                self.planner_rejections = planner;
-                self.integrator_rejections = integrator;
+            if self.newest_recorded_plan.is_none_or(|r| v.frame > r) {
+                self.newest_recorded_plan = Some(v.frame);
+                self.exploration.record(v.box_entropy, v.chosen);
+                self.planner_rejections = v.planner;
+                self.integrator_rejections = v.integrator;
+                self.unreachable.0 += v.unreachable as u64;
             }
         }
-        self.unreleased_views.retain(|v| v.0 > seq);
-        if let Some(g) = self
-            .unreleased_grasps
-            .iter()
-            .filter(|g| g.0 <= seq && recorded(g.0))
-            .max_by_key(|g| g.0)
-        {
-            self.grasper_rejections = g.1;
+        self.unreleased_views.retain(|v| v.frame > seq);
+        for g in &self.unreleased_grasps {
+            if g.0 <= seq && recorded(g.0) && self.newest_recorded_grasp.is_none_or(|r| g.0 > r) {
+                self.newest_recorded_grasp = Some(g.0);
+                self.grasper_rejections = g.1;
+                self.unreachable.1 += g.2 as u64;
+            }
         }
         self.unreleased_grasps.retain(|g| g.0 > seq);
     }
@@ -227,20 +241,21 @@ impl Observed {
         while let Some(v) = ports.views.receive()? {
             if v.header.episode == episode {
                 self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
-                let record = (
-                    v.map_frame_seq,
-                    v.box_entropy,
-                    v.chosen,
-                    v.rejections,
-                    v.map_rejections,
-                );
-                self.unreleased_views.push(record);
+                self.unreleased_views.push(ViewRecord {
+                    frame: v.map_frame_seq,
+                    box_entropy: v.box_entropy,
+                    chosen: v.chosen,
+                    unreachable: v.unreachable,
+                    planner: v.rejections,
+                    integrator: v.map_rejections,
+                });
             }
         }
         while let Some(g) = ports.grasps.receive()? {
             if g.header.episode == episode {
                 self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
-                self.unreleased_grasps.push((g.map_frame_seq, g.rejections));
+                self.unreleased_grasps
+                    .push((g.map_frame_seq, g.rejections, g.unreachable));
             }
         }
         if self.release_on_arrival {
@@ -349,14 +364,14 @@ fn run_episode(
             frame_seq += 1;
             good_frames += 1;
             let t = world.time_ns;
-            let (cam, pose) = (world.camera, Pose::from_isometry(&world.arm.camera_pose));
+            let (cam, at) = (world.camera, capture(&world));
             let log = lockstep.then(|| restore.log());
             ports.frames.send_with(|f| {
-                describe_frame(f, episode, frame_seq, t, &cam, pose);
+                describe_frame(f, episode, frame_seq, t, &cam, &at);
                 let depth = &mut f.depth[..cam.width * cam.height];
                 world.render_depth(depth);
                 if let Some(log) = log {
-                    log.rendered(frame_seq, t, pose, depth);
+                    log.rendered(frame_seq, t, at, depth);
                 }
                 f.header.sent_mono_ns = monotonic_ns();
             })?;
@@ -371,9 +386,9 @@ fn run_episode(
             if every > 0 && good_frames.is_multiple_of(every) {
                 frame_seq += 1;
                 let index = good_frames / every;
-                send_bad_frame(&ports.frames, episode, frame_seq, t, &cam, pose, index)?;
+                send_bad_frame(&ports.frames, episode, frame_seq, t, &cam, &at, index)?;
                 if lockstep {
-                    restore.log().malformed(frame_seq, t, pose, index);
+                    restore.log().malformed(frame_seq, t, at, index);
                 }
             }
         }
@@ -711,6 +726,23 @@ fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
         refused_limits: c.refused_limits,
         position_limit_holds: c.position_limit_holds,
         rate_limited: obs.rate_limited,
+        unreachable_views: obs.unreachable.0,
+        unreachable_grasps: obs.unreachable.1,
+    }
+}
+
+/// Where the camera is now: its pose and, on an arm, the joints.
+fn capture(world: &World) -> Capture {
+    Capture {
+        pose: Pose::from_isometry(&world.arm.camera_pose),
+        joints: world
+            .robot
+            .as_ref()
+            .map_or_else(ArmJoints::default, |r| ArmJoints {
+                valid: 1,
+                reserved: 0,
+                q: *r.q(),
+            }),
     }
 }
 
@@ -721,7 +753,7 @@ pub(crate) fn describe_frame(
     seq: u64,
     t: u64,
     cam: &crate::render::Camera,
-    pose: Pose,
+    at: &Capture,
 ) {
     f.header.episode = episode;
     f.header.seq = seq;
@@ -729,7 +761,8 @@ pub(crate) fn describe_frame(
     f.width = cam.width as u32;
     f.height = cam.height as u32;
     f.intrinsics = cam.intrinsics;
-    f.camera_pose = pose;
+    f.camera_pose = at.pose;
+    f.camera_joints = at.joints;
 }
 
 /// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
@@ -740,11 +773,11 @@ pub(crate) fn send_bad_frame(
     seq: u64,
     t: u64,
     cam: &crate::render::Camera,
-    pose: Pose,
+    at: &Capture,
     index: u64,
 ) -> Result<(), BoxError> {
     frames.send_with(|f| {
-        describe_frame(f, episode, seq, t, cam, pose);
+        describe_frame(f, episode, seq, t, cam, at);
         match index % 3 {
             1 => f.depth[..cam.width * cam.height].fill(f32::NAN),
             2 => f.width = cam.width as u32 / 2,

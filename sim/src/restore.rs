@@ -87,20 +87,20 @@ impl RestoreSource {
                 LoggedFrame::Rendered {
                     seq,
                     t_ns,
-                    pose,
+                    at,
                     depth,
                 } => frames.send_with(|f| {
-                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera, *pose);
+                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera, at);
                     f.depth[..depth.len()].copy_from_slice(depth);
                     f.header.sent_mono_ns = monotonic_ns();
                 })?,
                 LoggedFrame::Malformed {
                     seq,
                     t_ns,
-                    pose,
+                    at,
                     index,
                 } => crate::process::send_bad_frame(
-                    frames, episode, *seq, *t_ns, camera, *pose, *index,
+                    frames, episode, *seq, *t_ns, camera, at, *index,
                 )?,
             }
         }

@@ -52,7 +52,7 @@ impl Intrinsics {
 /// Depth is in metres along the optical axis, row-major, `width × height` of the capacity used;
 /// NaN, ±inf, zero and negative values mean "no measurement".
 #[derive(Debug, ZeroCopySend)]
-#[type_name("pcag.DepthFrame.v1")]
+#[type_name("pcag.DepthFrame.v2")]
 #[repr(C)]
 pub struct DepthFrame {
     /// Episode, frame sequence, capture time.
@@ -65,6 +65,8 @@ pub struct DepthFrame {
     pub intrinsics: Intrinsics,
     /// Camera-to-world transform at capture (optical frame).
     pub camera_pose: Pose,
+    /// On an arm, its joints at capture (`valid` 0 for the free-flying camera).
+    pub camera_joints: crate::ArmJoints,
     /// Depth in metres, row-major; only the first `width × height` entries are used.
     pub depth: [f32; DEPTH_MAX_PIXELS],
 }

@@ -341,6 +341,10 @@ pub struct RobotCounters {
     pub position_limit_holds: u64,
     /// Commands the controller's IK rate-limited joint by joint.
     pub rate_limited: u64,
+    /// View candidates the arm could not reach, summed over the released view plans.
+    pub unreachable_views: u64,
+    /// Collision-free grasps skipped as unreachable, summed over the released grasp plans.
+    pub unreachable_grasps: u64,
 }
 
 // SAFETY: plain integers.

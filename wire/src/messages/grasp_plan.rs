@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// The best grasp found in one map, published by the grasper once per map.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.GraspPlan.v1")]
+#[type_name("pcag.GraspPlan.v2")]
 #[repr(C)]
 pub struct GraspPlan {
     /// Episode; `seq` = the map's frame sequence; world time of that frame.
@@ -13,8 +13,9 @@ pub struct GraspPlan {
     pub map_frame_seq: u64,
     /// 1 when `pose` holds a collision-free grasp, else 0.
     pub found: u32,
-    /// Explicit padding; 0.
-    pub reserved: u32,
+    /// Collision-free grasps skipped because the arm cannot take the hand through their
+    /// pre-grasp, grasp and lift poses from its joints at the map's newest frame.
+    pub unreachable: u32,
     /// Hand pose (grasp frame: z approach, y closing, origin between the pads) in the world.
     pub pose: Pose,
     /// Distance between the two contacts, metres.

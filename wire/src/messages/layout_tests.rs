@@ -83,9 +83,15 @@ fn depth_frame_layout() {
         height: u32,
         intrinsics: Intrinsics,
         camera_pose: Pose,
+        camera_joints: ArmJoints,
         depth: [f32; DEPTH_MAX_PIXELS],
     });
-    assert_eq!(size, 32 + 8 + 32 + 56 + 640 * 480 * 4);
+    let _ = assert_packed!(ArmJoints {
+        valid: u32,
+        reserved: u32,
+        q: [f64; ARM_JOINTS],
+    });
+    assert_eq!(size, 32 + 8 + 32 + 56 + 64 + 640 * 480 * 4);
     assert_eq!(align_of::<DepthFrame>(), 8);
 }
 
@@ -107,6 +113,7 @@ fn map_snapshot_layout_holds_80_cubed_voxels_in_blocks() {
         update_index: u32,
         reserved: u32,
         camera_pose: Pose,
+        camera_joints: ArmJoints,
         geometry: MapGeometry,
         rejections: Rejections,
         blocks: [VoxelBlock; MAX_BLOCKS],
@@ -221,6 +228,8 @@ fn plan_messages_layout() {
         box_entropy: f64,
         rays: u32,
         voxels: u32,
+        unreachable: u32,
+        reserved: u32,
         rejections: Rejections,
         map_rejections: Rejections,
         candidates: [ViewCandidate; MAX_VIEW_CANDIDATES],
@@ -229,7 +238,7 @@ fn plan_messages_layout() {
         header: Header,
         map_frame_seq: u64,
         found: u32,
-        reserved: u32,
+        unreachable: u32,
         pose: Pose,
         width: f64,
         probability: f64,
@@ -315,6 +324,8 @@ fn episode_messages_layout() {
         refused_limits: u64,
         position_limit_holds: u64,
         rate_limited: u64,
+        unreachable_views: u64,
+        unreachable_grasps: u64,
     });
     let _ = assert_packed!(ApproachContact {
         touched: u32,

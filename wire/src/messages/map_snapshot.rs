@@ -47,7 +47,7 @@ impl MapGeometry {
 
 /// The fused map, published by the integrator at the policy rate and read in place.
 #[derive(Debug, ZeroCopySend)]
-#[type_name("pcag.MapSnapshot.v1")]
+#[type_name("pcag.MapSnapshot.v2")]
 #[repr(C)]
 pub struct MapSnapshot {
     /// Episode; `seq` = publication count; world time of the newest frame included.
@@ -63,6 +63,8 @@ pub struct MapSnapshot {
     pub reserved: u32,
     /// Camera pose of the newest frame included.
     pub camera_pose: Pose,
+    /// On an arm, its joints at that frame (`valid` 0 for the free-flying camera).
+    pub camera_joints: crate::ArmJoints,
     /// Where the grid sits.
     pub geometry: MapGeometry,
     /// The integrator's rejection counters for this episode.

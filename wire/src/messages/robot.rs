@@ -55,6 +55,25 @@ pub struct JointState {
     pub ddq: [f64; ARM_JOINTS],
 }
 
+/// The arm's joint positions at one moment (a frame's capture, a map's newest frame).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct ArmJoints {
+    /// 1 when `q` holds (the robot is an arm).
+    pub valid: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
+    /// Joint positions, rad.
+    pub q: [f64; ARM_JOINTS],
+}
+
+impl ArmJoints {
+    /// The joints, when they are valid and finite.
+    pub fn get(&self) -> Option<[f64; ARM_JOINTS]> {
+        (self.valid == 1 && self.q.iter().all(|v| v.is_finite())).then_some(self.q)
+    }
+}
+
 /// A joint-velocity command for one robot cycle, carried in [`TwistCmd`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]

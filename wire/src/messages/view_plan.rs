@@ -21,7 +21,7 @@ pub struct ViewCandidate {
 
 /// The next-best view and the score of every candidate, published by the planner once per map.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.ViewPlan.v3")]
+#[type_name("pcag.ViewPlan.v4")]
 #[repr(C)]
 pub struct ViewPlan {
     /// Episode; `seq` = the map's frame sequence; world time of that frame.
@@ -50,6 +50,11 @@ pub struct ViewPlan {
     pub rays: u32,
     /// Voxels counted by the gains, over all candidates.
     pub voxels: u32,
+    /// Candidates the arm cannot reach from its joints at the map's newest frame (never
+    /// chosen by the gain policies while another is reachable).
+    pub unreachable: u32,
+    /// Explicit padding; 0.
+    pub reserved: u32,
     /// The planner's counters for this episode.
     pub rejections: Rejections,
     /// The integrator's counters, as carried by the map this plan was computed from.
