@@ -129,6 +129,7 @@ fn robot_json(c: &RobotCounters) -> Value {
         "ik_rate_limited": c.rate_limited,
         "unreachable_views": c.unreachable_views,
         "unreachable_grasps": c.unreachable_grasps,
+        "sim_overruns": c.sim_overruns,
         "protective_stops": c.protective_stops,
     })
 }

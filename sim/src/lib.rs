@@ -7,7 +7,10 @@
 //! - [`procedural`]: the built-in household objects (bottle, can, mug, bowl, banana).
 //! - [`mesh`]: OBJ mesh folders (one convex hull per part) with their URDF values.
 //! - [`render`]: a pinhole depth camera rendered by raycasting the scene.
+//! - [`render_thread`]: real time renders on a thread of its own, off the robot loop.
 //! - [`noise`]: the sensor noise applied to rendered depth.
+//! - [`depth_renderer`]: an episode's depth frames (camera, noise stream), apart from the world
+//!   so that real time renders on its own thread.
 //! - [`arm`]: the free-flying eye-in-hand camera that follows velocity commands within limits.
 //! - [`physics`]: grasp physics (rapier3d) and the outcome rules.
 //! - [`execution`]: the physics following the controller through a grasp in an episode.
@@ -20,6 +23,7 @@
 
 pub mod arm;
 pub mod convex;
+pub mod depth_renderer;
 pub mod execution;
 pub mod lockstep;
 pub mod mesh;
@@ -29,6 +33,7 @@ pub mod physics;
 pub mod procedural;
 pub mod process;
 pub mod render;
+pub mod render_thread;
 pub mod restore;
 pub mod robot;
 pub mod scene;

@@ -14,6 +14,7 @@
 
 use crate::execution::GripperInput;
 use crate::lockstep::{Capture, Gate, Lockstep, PlansSeen, ReplyGate, Timing};
+use crate::render_thread::{FrameRequest, RenderThread};
 use crate::restore::RestoreSource;
 use crate::world::World;
 use config::{Config, Mode};
@@ -34,8 +35,80 @@ const STEP: usize = 3;
 /// Wall time from sending a policy frame until both plans computed from a map holding it have
 /// arrived: integration, then planning and grasp evaluation side by side, and the transport.
 const POLICY_UPDATE: usize = 4;
+/// Real time: how late each cycle began after its deadline.
+const CYCLE_LATE: usize = 5;
 
 type BoxError = Box<dyn std::error::Error>;
+
+/// An episode's frames as the sim sends them: sequence numbers, which are policy frames, the
+/// injected malformed ones.
+struct Frames {
+    episode: u32,
+    /// Sequence of the newest frame sent.
+    next_seq: u64,
+    /// Good frames sent.
+    good: u64,
+    /// Real time: frames not asked for because the previous one was still rendering.
+    skipped: u64,
+    policy_clock: PolicyClock,
+    /// Frames sent since the loop last looked: (sequence, world time), policy frames apart.
+    new_policy_frames: Vec<(u64, u64)>,
+    new_other_frames: Vec<(u64, u64)>,
+}
+
+impl Frames {
+    fn new(episode: u32, policy_clock: PolicyClock) -> Self {
+        Self {
+            episode,
+            next_seq: 0,
+            good: 0,
+            skipped: 0,
+            policy_clock,
+            new_policy_frames: Vec::new(),
+            new_other_frames: Vec::new(),
+        }
+    }
+
+    /// Records the good frame `next_seq` taken at `t`, and sends a malformed one after it when
+    /// the fault injection asks for one.
+    #[allow(clippy::too_many_arguments)]
+    fn sent(
+        &mut self,
+        cfg: &Config,
+        ports: &Ports,
+        cam: &crate::render::Camera,
+        t: u64,
+        at: &Capture,
+        lockstep: bool,
+        restore: &mut RestoreSource,
+    ) -> Result<(), BoxError> {
+        self.good += 1;
+        let seq = self.next_seq;
+        if self.policy_clock.is_policy_frame(t) {
+            self.new_policy_frames.push((seq, t));
+        } else {
+            self.new_other_frames.push((seq, t));
+        }
+        let every = cfg.sim.inject_bad_frame_every as u64;
+        if every > 0 && self.good.is_multiple_of(every) {
+            self.next_seq += 1;
+            let index = self.good / every;
+            send_bad_frame(
+                &ports.frames,
+                self.episode,
+                self.next_seq,
+                t,
+                cam,
+                at,
+                index,
+            )?;
+            if lockstep {
+                restore.log().malformed(self.next_seq, t, *at, index);
+            }
+        }
+        Ok(())
+    }
+}
 
 /// How an episode loop ended.
 enum EpisodeEnd {
@@ -109,11 +182,17 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             "policy_wait",
             "step",
             "policy_update",
+            "cycle_late",
         ],
     );
-    if cfg.clock.mode == Mode::Realtime {
-        set_minimal_timer_slack();
-    }
+    // Real time renders on a thread of its own, off the robot loop.
+    let mut render_thread = match cfg.clock.mode {
+        Mode::Realtime => {
+            set_minimal_timer_slack();
+            Some(RenderThread::spawn()?)
+        }
+        Mode::Lockstep => None,
+    };
     heartbeat.send(&ipc)?;
 
     let mut next: Option<EpisodeCmd> = None;
@@ -149,7 +228,16 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 continue;
             }
         };
-        match run_episode(cfg, world, &ipc, &ports, &ws, &mut heartbeat, &mut latency)? {
+        match run_episode(
+            cfg,
+            world,
+            &ipc,
+            &ports,
+            &ws,
+            &mut heartbeat,
+            &mut latency,
+            &mut render_thread,
+        )? {
             EpisodeEnd::Finished => {}
             EpisodeEnd::Reset(c) => next = Some(c),
             EpisodeEnd::Terminate => break 'idle,
@@ -206,6 +294,8 @@ struct Observed {
     robot_started: bool,
     /// Commands of the controller's IK that were rate-limited joint by joint.
     rate_limited: u64,
+    /// Real time: cycles the sim itself began late by more than a period.
+    overruns: u64,
 }
 
 impl Observed {
@@ -227,13 +317,24 @@ impl Observed {
             }
         }
         self.unreleased_views.retain(|v| v.frame > seq);
-        for g in &self.unreleased_grasps {
-            if g.0 <= seq && recorded(g.0) && self.newest_recorded_grasp.is_none_or(|r| g.0 > r) {
-                self.newest_recorded_grasp = Some(g.0);
-                self.grasper_rejections = g.1;
+        let released = || {
+            self.unreleased_grasps
+                .iter()
+                .filter(|g| g.0 <= seq && recorded(g.0))
+        };
+        // A restarted grasper may send a frame's plan again; the counters are the last copy's,
+        // as they were before arms were counted.
+        if let Some(g) = released().max_by_key(|g| g.0) {
+            self.grasper_rejections = g.1;
+        }
+        let mut newest = self.newest_recorded_grasp;
+        for g in released() {
+            if newest.is_none_or(|r| g.0 > r) {
+                newest = Some(g.0);
                 self.unreachable.1 += g.2 as u64;
             }
         }
+        self.newest_recorded_grasp = newest;
         self.unreleased_grasps.retain(|g| g.0 > seq);
     }
 
@@ -285,6 +386,7 @@ impl Observed {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_episode(
     cfg: &Config,
     mut world: World,
@@ -293,9 +395,14 @@ fn run_episode(
     ws: &runtime::ipc::WaitSet,
     heartbeat: &mut Heartbeat,
     latency: &mut LatencyRecorder,
+    render_thread: &mut Option<RenderThread>,
 ) -> Result<EpisodeEnd, BoxError> {
     let lockstep = cfg.clock.mode == Mode::Lockstep;
     let episode = world.episode;
+    if let Some(r) = render_thread.as_mut() {
+        let renderer = world.take_renderer().expect("a new world has its renderer");
+        r.start_episode(renderer, world.scene.objects.clone());
+    }
     let dt = cfg.control_period_ns();
     let steps_per_frame = cfg.control_steps_per_frame();
     let mut protocol = Lockstep::new(Timing {
@@ -305,7 +412,6 @@ fn run_episode(
     });
     let mut restore = RestoreSource::new();
     let max_time_ns = (cfg.clock.max_episode_time_s * 1e9) as u64;
-    let mut policy_clock = PolicyClock::new(period_ns(cfg.clock.policy_rate_hz));
 
     let (tmin, tmax) = world.scene.target_box();
     let start_pose = Pose::from_isometry(&world.arm.camera_pose);
@@ -324,14 +430,30 @@ fn run_episode(
         gripper_opening: pcag_core::hand::MAX_OPENING,
         ..Observed::default()
     };
-    let mut frame_seq = 0u64;
-    let mut good_frames = 0u64;
+    let mut frames = Frames::new(
+        episode,
+        PolicyClock::new(period_ns(cfg.clock.policy_rate_hz)),
+    );
     let mut state_seq = 0u64;
     let mut step = 0u64;
     // The policy frame whose update time is being measured, and when it was sent (mono, ns).
     let mut timing_policy: Option<(u64, u64)> = None;
     let mut policy_seq = if lockstep { 0 } else { POLICY_SEQ_ANY };
     let mut next_wall = monotonic_ns();
+    if !lockstep {
+        // Real time: the first state, which the first command answers.
+        state_seq += 1;
+        let opening = obs.gripper_opening;
+        publish_state(
+            ports,
+            &world,
+            episode,
+            state_seq,
+            policy_seq,
+            opening,
+            ControllerMemory::default(),
+        )?;
+    }
 
     // What the lockstep plan wait blocks on (and drains): the plans, and a restarted
     // integrator's requests.
@@ -347,7 +469,7 @@ fn run_episode(
             let c = *c.payload();
             if c.action == EpisodeAction::Stop as u32 || c.action == EpisodeAction::Reset as u32 {
                 let end = aborted(&world, OutcomeReason::Stopped);
-                publish_result(ports, &world, &obs, end, frame_seq, step)?;
+                publish_result(ports, &world, &obs, end, frames.next_seq, step)?;
                 return Ok(if c.action == EpisodeAction::Reset as u32 {
                     EpisodeEnd::Reset(c)
                 } else {
@@ -358,39 +480,67 @@ fn run_episode(
         obs.drain_plans(ports, episode)?;
         record_policy_update(&obs, &mut timing_policy, latency);
 
-        // Camera.
+        // Camera: in lockstep rendered here; in real time on the render thread, and published
+        // when done, stamped with its capture time.
         if step.is_multiple_of(steps_per_frame) {
-            let start = monotonic_ns();
-            frame_seq += 1;
-            good_frames += 1;
             let t = world.time_ns;
-            let (cam, at) = (world.camera, capture(&world));
-            let log = lockstep.then(|| restore.log());
-            ports.frames.send_with(|f| {
-                describe_frame(f, episode, frame_seq, t, &cam, &at);
-                let depth = &mut f.depth[..cam.width * cam.height];
-                world.render_depth(depth);
-                if let Some(log) = log {
-                    log.rendered(frame_seq, t, at, depth);
+            let at = capture(&world);
+            match render_thread.as_mut() {
+                None => {
+                    let start = monotonic_ns();
+                    frames.next_seq += 1;
+                    let (seq, cam) = (frames.next_seq, world.camera);
+                    let log = lockstep.then(|| restore.log());
+                    ports.frames.send_with(|f| {
+                        describe_frame(f, episode, seq, t, &cam, &at);
+                        let depth = &mut f.depth[..cam.width * cam.height];
+                        world.render_depth(depth);
+                        if let Some(log) = log {
+                            log.rendered(seq, t, at, depth);
+                        }
+                        f.header.sent_mono_ns = monotonic_ns();
+                    })?;
+                    latency.record_since(RENDER, start);
+                    frames.sent(cfg, ports, &world.camera, t, &at, lockstep, &mut restore)?;
                 }
-                f.header.sent_mono_ns = monotonic_ns();
-            })?;
-            latency.record_since(RENDER, start);
-            let policy = policy_clock.is_policy_frame(t);
-            protocol.frame_sent(frame_seq, t, policy && lockstep);
-            if policy {
-                timing_policy = Some((frame_seq, monotonic_ns()));
-                obs.policy_frames.push(frame_seq);
-            }
-            let every = cfg.sim.inject_bad_frame_every as u64;
-            if every > 0 && good_frames.is_multiple_of(every) {
-                frame_seq += 1;
-                let index = good_frames / every;
-                send_bad_frame(&ports.frames, episode, frame_seq, t, &cam, &at, index)?;
-                if lockstep {
-                    restore.log().malformed(frame_seq, t, at, index);
+                Some(r) => {
+                    let moved = world.execution.object_poses();
+                    if !r.request(FrameRequest {
+                        episode,
+                        t_ns: t,
+                        at,
+                        moved,
+                    }) {
+                        frames.skipped += 1;
+                    }
                 }
             }
+        }
+        if let Some(r) = render_thread.as_mut() {
+            if let Some(done) = r.try_finished() {
+                let q = &done.request;
+                if q.episode == episode {
+                    frames.next_seq += 1;
+                    let (seq, cam) = (frames.next_seq, world.camera);
+                    ports.frames.send_with(|f| {
+                        describe_frame(f, episode, seq, q.t_ns, &cam, &q.at);
+                        f.depth[..done.depth.len()].copy_from_slice(&done.depth);
+                        f.header.sent_mono_ns = monotonic_ns();
+                    })?;
+                    latency.record_us(RENDER, done.render_ns / 1000);
+                    let (t, at) = (q.t_ns, q.at);
+                    frames.sent(cfg, ports, &world.camera, t, &at, lockstep, &mut restore)?;
+                }
+                r.recycle(done.depth);
+            }
+        }
+        for (seq, t) in frames.new_policy_frames.drain(..) {
+            protocol.frame_sent(seq, t, lockstep);
+            timing_policy = Some((seq, monotonic_ns()));
+            obs.policy_frames.push(seq);
+        }
+        for (seq, t) in frames.new_other_frames.drain(..) {
+            protocol.frame_sent(seq, t, false);
         }
 
         // Lockstep: wait for the plans of the pending policy frame once its budget is spent;
@@ -436,15 +586,17 @@ fn run_episode(
             }
         }
 
-        // Robot state and the controller's command.
-        state_seq += 1;
+        // Robot state and the controller's command: in lockstep the state now and its reply;
+        // in real time the newest command, which answers the state published after the
+        // previous cycle (so it is computed from the speeds it follows).
         let round_trip_start = monotonic_ns();
         let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
         let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
-        publish_state(
-            ports, &world, episode, state_seq, policy_seq, opening, memory,
-        )?;
         let cmd = if lockstep {
+            state_seq += 1;
+            publish_state(
+                ports, &world, episode, state_seq, policy_seq, opening, memory,
+            )?;
             protocol.state_sent(state_seq, round_trip_start);
             let mut got = None;
             loop {
@@ -491,7 +643,7 @@ fn run_episode(
         };
         let step_start = monotonic_ns();
         if world.robot.is_some() {
-            drive_robot(&mut world, &mut obs, &cmd, lockstep, dt);
+            drive_robot(&mut world, &mut obs, &cmd, dt);
         } else {
             let (linear, angular) = if cmd.is_finite() {
                 (Vector3::from(cmd.linear), Vector3::from(cmd.angular))
@@ -534,25 +686,40 @@ fn run_episode(
         }
         beat(heartbeat, ipc, ports)?;
         if !lockstep {
+            state_seq += 1;
+            let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
+            let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
+            publish_state(
+                ports, &world, episode, state_seq, policy_seq, opening, memory,
+            )?;
             next_wall += dt;
+            let now = monotonic_ns();
+            if now > next_wall {
+                // The sim itself is late (the robot's side would not be): it does not catch up
+                // with cycles back to back, which would leave the controller no time to answer
+                // and count the sim's lateness as the controller's misses.
+                obs.overruns += 1;
+                next_wall = now;
+            }
             sleep_until_mono_ns(next_wall);
+            latency.record_since(CYCLE_LATE, next_wall);
         }
     };
-    publish_result(ports, &world, &obs, end, frame_seq, step)?;
+    publish_result(ports, &world, &obs, end, frames.next_seq, step)?;
     Ok(EpisodeEnd::Finished)
 }
 
-/// One robot cycle of the arm with the command, if it is this cycle's: in lockstep the reply
-/// to this state; in real time the newest command, which must answer the state of this cycle
-/// or the one before (the deadline is one cycle). Until the first usable command of the
+/// One robot cycle of the arm with the command, if it is this cycle's: it answers the state
+/// published for this cycle (in lockstep the reply; in real time the newest command, which had
+/// one cycle to arrive). Until the first usable command of the
 /// episode the arm holds still and nothing is counted (the motion has not started).
-fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, lockstep: bool, dt: u64) {
+fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, dt: u64) {
     let Some(robot) = world.robot.as_ref() else {
         return;
     };
     let cycle = robot.counters().cycles;
     let j = &cmd.joints;
-    let answers = j.cycle == cycle || (!lockstep && j.cycle + 1 == cycle);
+    let answers = j.cycle == cycle;
     let usable = j.valid == 1 && cmd.header.episode == world.episode && answers;
     if !obs.robot_started && !usable {
         world.hold(dt);
@@ -728,6 +895,7 @@ fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
         rate_limited: obs.rate_limited,
         unreachable_views: obs.unreachable.0,
         unreachable_grasps: obs.unreachable.1,
+        sim_overruns: obs.overruns,
     }
 }
 

@@ -2,13 +2,13 @@
 //! what happened (path length, decision time) that becomes the EpisodeResult.
 
 use crate::arm::{Arm, ArmLimits};
+use crate::depth_renderer::DepthRenderer;
 use crate::execution::{Execution, GripperInput};
-use crate::noise;
 use crate::physics::Verdict;
-use crate::render::{render, visible_pixels, Camera, Hit};
+use crate::render::{visible_pixels, Camera};
 use crate::robot::{CycleOutcome, JointRobot};
 use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
-use config::{Config, NoiseModel, RobotModel};
+use config::{Config, RobotModel};
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::arm::reach::{solve_pose, ReachConfig};
 use pcag_core::arm::{Joints, PANDA_LIMITS, PANDA_READY};
@@ -53,10 +53,7 @@ pub struct World {
     pub distance: f64,
     /// The grasp execution (physics once the controller leaves exploration).
     pub execution: Execution,
-    noise: NoiseModel,
-    grazing_dropout: f64,
-    noise_rng: ChaCha8Rng,
-    hits: Vec<Option<Hit>>,
+    renderer: Option<DepthRenderer>,
 }
 
 /// The arm in the configuration that puts the camera at `camera_pose`, found from Franka's
@@ -162,48 +159,35 @@ impl World {
             time_ns: 0,
             distance: 0.0,
             execution: Execution::new(&config.physics),
-            noise: config.camera.noise,
-            grazing_dropout: config.camera.grazing_dropout,
-            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
-            hits: vec![None; camera.width * camera.height],
+            renderer: Some(DepthRenderer::new(
+                camera,
+                config.camera.noise,
+                config.camera.grazing_dropout,
+                seed,
+            )),
         })
     }
 
     /// Renders the current view with noise into `depth` (`width × height` entries); once the
     /// grasp physics runs, with the objects where it has moved them.
+    ///
+    /// # Panics
+    /// If the renderer was taken ([`World::take_renderer`]).
     pub fn render_depth(&mut self, depth: &mut [f32]) {
-        let pose = self.arm.camera_pose;
-        let moved: Option<Vec<SceneObject>> = self.execution.object_poses().map(|poses| {
-            let mut objects = self.scene.objects.clone();
-            for (o, p) in objects.iter_mut().zip(poses) {
-                o.pose = p;
-            }
-            objects
-        });
-        render(
-            &self.camera,
-            moved.as_deref().unwrap_or(&self.scene.objects),
-            &pose,
+        let moved = self.execution.object_poses();
+        let renderer = self.renderer.as_mut().expect("the renderer was taken");
+        renderer.render(
+            &self.scene.objects,
+            moved.as_deref(),
+            &self.arm.camera_pose,
             depth,
-            Some(&mut self.hits),
         );
-        if self.noise != NoiseModel::None {
-            let objects = &self.scene.objects;
-            let sigma_m = |i: usize| objects[i].surface_noise;
-            let settings = noise::NoiseSettings {
-                sensor: self.noise.sensor(),
-                grazing_dropout: self.grazing_dropout,
-            };
-            noise::apply(
-                &self.camera,
-                &pose,
-                &self.hits,
-                &sigma_m,
-                &settings,
-                &mut self.noise_rng,
-                depth,
-            );
-        }
+    }
+
+    /// The renderer, for a thread of its own (real time); [`World::render_depth`] cannot be
+    /// used after.
+    pub fn take_renderer(&mut self) -> Option<DepthRenderer> {
+        self.renderer.take()
     }
 
     /// Applies the controller's phase and gripper commands to the grasp physics after a step;
@@ -285,6 +269,7 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::render;
 
     #[test]
     fn the_start_pose_is_outside_every_possible_view_sphere() {

@@ -345,6 +345,9 @@ pub struct RobotCounters {
     pub unreachable_views: u64,
     /// Collision-free grasps skipped as unreachable, summed over the released grasp plans.
     pub unreachable_grasps: u64,
+    /// Real time: cycles the sim began more than a period late (its own lateness, not counted
+    /// as misses).
+    pub sim_overruns: u64,
 }
 
 // SAFETY: plain integers.

@@ -326,6 +326,7 @@ fn episode_messages_layout() {
         rate_limited: u64,
         unreachable_views: u64,
         unreachable_grasps: u64,
+        sim_overruns: u64,
     });
     let _ = assert_packed!(ApproachContact {
         touched: u32,
