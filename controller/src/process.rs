@@ -23,6 +23,7 @@ use runtime::clock::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns}
 use runtime::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
 use runtime::signals;
 use runtime::stage::{Heartbeat, StageContext};
+use std::time::Duration;
 use wire::services::*;
 use wire::*;
 
@@ -272,11 +273,28 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             let mut newest: Option<RobotState> = None;
             let mut last_state_tick = 0u64;
             let mut tick = 0u64;
+            // An arm's robot side expects the answer to each state within its cycle, as
+            // libfranka's: the controller wakes on the state; the period is only the timeout
+            // after which it runs anyway (the deadman). The free-flying camera follows the timer.
+            let state_driven = drive.is_some();
+            let mut answered: Option<(u32, u64)> = None;
             while !signals::termination_requested() {
-                sleep_until_mono_ns(deadline);
+                let wake_late_ns = if state_driven {
+                    let now = monotonic_ns();
+                    ports
+                        .states
+                        .wait(Duration::from_nanos(deadline.saturating_sub(now)));
+                    None
+                } else {
+                    sleep_until_mono_ns(deadline);
+                    Some(monotonic_ns().saturating_sub(deadline))
+                };
                 let woke = monotonic_ns();
-                let wake_late_ns = Some(woke.saturating_sub(deadline));
-                deadline += period;
+                if state_driven {
+                    deadline = woke + period;
+                } else {
+                    deadline += period;
+                }
                 tick += 1;
                 take_inputs(&ports, &mut controller, max_opening, resume)?;
                 let mut state_latency_ns = None;
@@ -285,8 +303,16 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     newest = Some(*s);
                     last_state_tick = tick;
                 }
-                let ready = match &newest {
-                    Some(state) => take_up(
+                let fresh = newest.is_some_and(|s| {
+                    answered != Some((s.header.episode, s.header.seq))
+                        || tick - last_state_tick > STATE_TIMEOUT_PERIODS
+                });
+                let answer = !state_driven || fresh;
+                if let (Some(s), true) = (&newest, answer) {
+                    answered = Some((s.header.episode, s.header.seq));
+                }
+                let ready = match (&newest, answer) {
+                    (Some(state), true) => take_up(
                         &mut resume,
                         &mut controller,
                         state,
@@ -294,7 +320,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         max_opening,
                         false,
                     )?,
-                    None => false,
+                    _ => false,
                 };
                 if let (Some(state), true) = (newest, ready) {
                     let mut cmd = controller.update(&state);
