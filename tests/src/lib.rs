@@ -192,6 +192,9 @@ pub fn read_json(path: &Path) -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// The configuration that puts the Panda between the controller and the world.
+pub const ARM: &str = "[robot]\nmodel = \"panda\"\n";
+
 /// A small configuration for fast episodes: few views, no grasping.
 ///
 /// Exploration only: a 1 cm opening leaves the grasper no pair, so these episodes end at
