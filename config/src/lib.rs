@@ -292,6 +292,11 @@ config_section! {
         /// fraction of each joint's acceleration limit with which the robot brakes a missed
         /// cycle's repeated command and a protective stop
         brake_accel_fraction: f64 = 0.5, [0.05, 1.0];
+        /// the hand's speed on the transfer into the pre-grasp pose, at the arm's pace (approach,
+        /// closing and lift keep the controller's careful speed) [m/s]
+        transfer_speed_m_s: f64 = 0.25, [0.01, 1.7];
+        /// the turn rate allowed on that transfer [rad/s]
+        transfer_angular_speed_rad_s: f64 = 1.5, [0.01, 2.5];
         /// differential IK: damping at zero manipulability
         ik_damping_max: f64 = 0.05, [0.0, 1.0];
         /// differential IK: manipulability below which the damping grows

@@ -13,7 +13,9 @@
 
 use crate::gate::PlanGate;
 use crate::grasping::GraspExecution;
-use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limited};
+use crate::motion::{
+    decelerate, explore_twist, keep_outside_sphere, limit, limit_within, Limited, SpeedLimits,
+};
 use config::Config;
 use nalgebra::Vector3;
 use wire::{
@@ -93,6 +95,8 @@ pub struct Controller {
     released_seq: u64,
     /// Counters of this episode.
     pub rejections: Rejections,
+    /// On an arm, the transfer into the pre-grasp pose moves at the arm's pace.
+    transfer_speeds: Option<SpeedLimits>,
 }
 
 impl Controller {
@@ -116,6 +120,12 @@ impl Controller {
             decision: None,
             released_seq: 0,
             rejections: Rejections::default(),
+            transfer_speeds: (config.robot.model == config::RobotModel::Panda).then_some(
+                SpeedLimits {
+                    linear: config.robot.transfer_speed_m_s,
+                    angular: config.robot.transfer_angular_speed_rad_s,
+                },
+            ),
         }
     }
 
@@ -324,13 +334,21 @@ impl Controller {
                 let phase = self.phase;
                 return self.output(zero, phase);
             }
+            let careful = SpeedLimits::of(&self.config);
+            let transfer = self.transfer_speeds.unwrap_or(careful);
             let step = execution.step(
                 &state.hand_pose.to_isometry(),
                 &state.camera_pose.to_isometry(),
                 state.header.world_time_ns as f64 * 1e-9,
-                self.config.max_linear_speed_m_s,
+                careful.linear,
+                transfer.linear,
             );
-            let out = limit(
+            let speeds = if step.phase == ControllerPhase::PreGrasp {
+                transfer
+            } else {
+                careful
+            };
+            let out = limit_within(
                 step.linear,
                 step.angular,
                 &measured_linear,
@@ -338,6 +356,7 @@ impl Controller {
                 &position,
                 dt,
                 &self.config,
+                speeds,
             );
             let mut cmd = self.output(out, step.phase);
             cmd.close_force = step.close.then_some(self.grasp_force);

@@ -126,13 +126,15 @@ impl GraspExecution {
     }
 
     /// The step for the hand at `hand` and the camera at `camera`, at world time `t` (s), with
-    /// speed limit `max_speed` (m/s).
+    /// speed limit `max_speed` (m/s), and `transfer_speed` on the transfer into the pre-grasp
+    /// pose.
     pub fn step(
         &mut self,
         hand: &Isometry3<f64>,
         camera: &Isometry3<f64>,
         t: f64,
         max_speed: f64,
+        transfer_speed: f64,
     ) -> ExecutionStep {
         let start = *self.stage_start_s.get_or_insert(t);
         let elapsed = t - start;
@@ -179,7 +181,12 @@ impl GraspExecution {
             (Vector3::zeros(), Vector3::zeros())
         } else {
             let n = error.norm();
-            let speed = (POSITION_GAIN * n).min(max_speed);
+            let limit = if self.stage == Stage::PreGrasp {
+                transfer_speed
+            } else {
+                max_speed
+            };
+            let speed = (POSITION_GAIN * n).min(limit);
             let v = if n > 0.0 { error * (speed / n) } else { error };
             (v, path_turn * ORIENTATION_GAIN + path_rate * speed)
         };
@@ -231,7 +238,7 @@ mod tests {
         let mut at_close = None;
         for i in 0..20_000 {
             let hand = camera * mount;
-            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05);
+            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05, 0.05);
             if s.close {
                 closes += 1;
                 at_close = Some(hand);
@@ -259,9 +266,58 @@ mod tests {
         assert!((top - grasp.translation.vector - Vector3::new(0.0, 0.0, LIFT_M)).norm() < 0.002);
     }
 
+    /// At the arm's pace the transfer takes a fraction of the time, and only the transfer: the
+    /// approach and the lift keep the careful speed.
+    #[test]
+    fn a_faster_transfer_shortens_the_transfer_alone() {
+        let (mount, grasp) = (mount(), top_down_grasp());
+        let time_in = |transfer: f64| {
+            let mut camera = Translation3::new(0.0, -0.2, 0.4) * grasp * mount.inverse();
+            let mut ex = GraspExecution::new(grasp);
+            let dt = 0.002;
+            let mut steps = std::collections::HashMap::new();
+            for i in 0..20_000 {
+                let hand = camera * mount;
+                let s = ex.step(&hand, &camera, i as f64 * dt, 0.05, transfer);
+                *steps.entry(s.phase as u32).or_insert(0u32) += 1;
+                if s.phase == ControllerPhase::Executed {
+                    break;
+                }
+                let limit = if s.phase == ControllerPhase::PreGrasp {
+                    transfer
+                } else {
+                    0.05
+                };
+                assert!(s.linear.norm() < limit * 1.25 + 1e-9, "{:?}", s.phase);
+                camera.translation.vector += s.linear * dt;
+                camera.rotation =
+                    UnitQuaternion::from_scaled_axis(s.angular * dt) * camera.rotation;
+            }
+            let of = |p: ControllerPhase| *steps.get(&(p as u32)).unwrap_or(&0) as f64 * dt;
+            (of(ControllerPhase::PreGrasp), of(ControllerPhase::Approach))
+        };
+        let (slow_transfer, slow_approach) = time_in(0.05);
+        let (fast_transfer, fast_approach) = time_in(0.25);
+        assert!(
+            fast_transfer < 0.4 * slow_transfer,
+            "{fast_transfer} vs {slow_transfer}"
+        );
+        assert!(
+            (fast_approach - slow_approach).abs() < 0.05,
+            "{fast_approach} vs {slow_approach}"
+        );
+    }
+
     /// The transfer keeps to the path the grasper checks: on the segment, turned in proportion.
     #[test]
     fn the_transfer_follows_the_checked_path_while_it_turns() {
+        // At the careful speed and at the arm's pace.
+        for transfer in [0.05, 0.25] {
+            transfer_keeps_to_the_path(transfer);
+        }
+    }
+
+    fn transfer_keeps_to_the_path(transfer: f64) {
         let (mount, grasp) = (mount(), top_down_grasp());
         let start = Isometry3::from_parts(
             Translation3::new(0.25, -0.15, 0.35),
@@ -274,7 +330,7 @@ mod tests {
         let (mut worst_off, mut worst_turn) = (0.0f64, 0.0f64);
         for i in 0..20_000 {
             let hand = camera * mount;
-            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05);
+            let s = ex.step(&hand, &camera, i as f64 * dt, 0.05, transfer);
             if s.phase != ControllerPhase::PreGrasp {
                 break;
             }
@@ -290,10 +346,13 @@ mod tests {
             camera.rotation = UnitQuaternion::from_scaled_axis(s.angular * dt) * camera.rotation;
         }
         assert!(start.rotation.angle_to(&pre.rotation) > 0.5, "a real turn");
-        assert!(worst_off < 0.001, "off the segment by {worst_off} m");
+        assert!(
+            worst_off < 0.001,
+            "{transfer} m/s: off the segment by {worst_off} m"
+        );
         assert!(
             worst_turn < 0.03,
-            "off the path's orientation by {worst_turn} rad"
+            "{transfer} m/s: off the path's orientation by {worst_turn} rad"
         );
     }
 }

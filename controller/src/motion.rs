@@ -130,6 +130,25 @@ pub struct Limited {
     pub clamped: bool,
 }
 
+/// Speed limits of one motion, m/s and rad/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedLimits {
+    /// Linear speed limit, m/s.
+    pub linear: f64,
+    /// Angular speed limit, rad/s.
+    pub angular: f64,
+}
+
+impl SpeedLimits {
+    /// The controller's configured limits (exploration and careful motion).
+    pub fn of(config: &ControllerConfig) -> Self {
+        Self {
+            linear: config.max_linear_speed_m_s,
+            angular: config.max_angular_speed_rad_s,
+        }
+    }
+}
+
 /// Limits a command: speed, then acceleration relative to the measured twist over `dt`, then
 /// the workspace (velocity components leading out of the box are removed at its boundary).
 /// Non-finite input becomes a deceleration towards zero.
@@ -141,6 +160,31 @@ pub fn limit(
     position: &Vector3<f64>,
     dt: f64,
     config: &ControllerConfig,
+) -> Limited {
+    limit_within(
+        linear,
+        angular,
+        measured_linear,
+        measured_angular,
+        position,
+        dt,
+        config,
+        SpeedLimits::of(config),
+    )
+}
+
+/// [`limit`] with the speed limits `speeds` instead of the configured ones (the transfer into
+/// the pre-grasp pose on an arm).
+#[allow(clippy::too_many_arguments)]
+pub fn limit_within(
+    linear: Vector3<f64>,
+    angular: Vector3<f64>,
+    measured_linear: &Vector3<f64>,
+    measured_angular: &Vector3<f64>,
+    position: &Vector3<f64>,
+    dt: f64,
+    config: &ControllerConfig,
+    speeds: SpeedLimits,
 ) -> Limited {
     let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
     let (mut linear, mut angular, mut clamped) = if finite(&linear) && finite(&angular) {
@@ -160,8 +204,8 @@ pub fn limit(
             Vector3::zeros()
         },
     );
-    let (l, c1) = clamp_norm(linear, config.max_linear_speed_m_s);
-    let (a, c2) = clamp_norm(angular, config.max_angular_speed_rad_s);
+    let (l, c1) = clamp_norm(linear, speeds.linear);
+    let (a, c2) = clamp_norm(angular, speeds.angular);
     let (dl, c3) = clamp_norm(l - ml, config.max_linear_accel_m_s2 * dt);
     let (da, c4) = clamp_norm(a - ma, config.max_angular_accel_rad_s2 * dt);
     linear = ml + dl;

@@ -146,6 +146,9 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
         "setup": Setup::from_u32(r.setup).map_or("unknown", |s| s.name()),
         "seed": r.seed,
         "search_time_s": r.search_time_s,
+        // From the grasp decision to the outcome (the lift and its hold included).
+        "execution_time_s": (p.decided != 0)
+            .then_some(r.header.world_time_ns as f64 * 1e-9 - r.search_time_s),
         "distance_m": r.distance_m,
         "views": r.views,
         "execution_views": r.execution_views,
