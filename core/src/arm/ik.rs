@@ -50,6 +50,10 @@ impl Default for IkConfig {
     }
 }
 
+/// Share of the usable acceleration that the speed bounds near a position limit plan to brake
+/// with (the rest is slack for a blend that holds a joint back).
+const BRAKING_SHARE: f64 = 0.5;
+
 /// Which linear algebra solves the damped system.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Backend {
@@ -219,7 +223,8 @@ impl DifferentialIk {
         for i in 0..DOF {
             dq[i] = base[i] + null_scale * null[i];
         }
-        let (accel_blend, rate_limited) = self.blend_within_accel(prev, &mut dq, dt);
+        let (accel_blend, mut rate_limited) = self.blend_within_accel(prev, &mut dq, dt);
+        rate_limited |= self.brake_before_the_limits(q, prev, &mut dq, dt);
         IkStep {
             dq,
             task_scale,
@@ -308,13 +313,44 @@ impl DifferentialIk {
         let mut hi = [0.0; DOF];
         for i in 0..DOF {
             let v = c.speed_margin * l.dq_max[i];
-            let a = c.accel_margin * l.ddq_max[i];
+            // Braking is planned at half the acceleration the command may use, so a blend that
+            // other joints slow down still stops this one before its margin.
+            let a = BRAKING_SHARE * c.accel_margin * l.ddq_max[i];
             let up = (l.q_max[i] - c.position_margin - q[i]).max(0.0);
             let down = (q[i] - l.q_min[i] - c.position_margin).max(0.0);
             hi[i] = v.min((2.0 * a * up).sqrt()).min(up / dt);
             lo[i] = -v.min((2.0 * a * down).sqrt()).min(down / dt);
         }
         (lo, hi)
+    }
+
+    /// The last guard of the position limits: a joint whose command (after the blend) would
+    /// still run past its braking bound is braked on its own, as hard as its acceleration and
+    /// jerk windows allow. True when one was.
+    fn brake_before_the_limits(
+        &self,
+        q: &Joints,
+        prev: &JointMotion,
+        dq: &mut Joints,
+        dt: f64,
+    ) -> bool {
+        let (l, c) = (&self.limits, &self.config);
+        let (lo, hi) = self.bounds(q, dt);
+        let mut braked = false;
+        for i in 0..DOF {
+            let target = dq[i].clamp(lo[i], hi[i]);
+            if target == dq[i] {
+                continue;
+            }
+            let a = c.accel_margin * l.ddq_max[i];
+            let jerk_step = c.accel_margin * l.dddq_max[i] * dt;
+            let lo_a = (-a).max(prev.ddq[i] - jerk_step);
+            let hi_a = a.min(prev.ddq[i] + jerk_step);
+            let rate = ((target - prev.dq[i]) / dt).clamp(lo_a, hi_a);
+            dq[i] = prev.dq[i] + rate * dt;
+            braked = true;
+        }
+        braked
     }
 
     /// Moves `dq` back toward `prev.dq` by the one factor β that keeps every joint's
@@ -551,6 +587,37 @@ mod tests {
             (achieved - twist).norm() / twist.norm() < 1e-3,
             "{achieved} vs {twist}"
         );
+    }
+
+    /// Twists that jump every 20 ms (so the acceleration blend holds every joint back) drive
+    /// the arm about for 20 s: no joint ever reaches its hard limit.
+    #[test]
+    fn jumping_twists_never_carry_a_joint_to_its_hard_limit() {
+        let mut ik = ik();
+        let mut rng = Rng(77);
+        let dt = 0.002;
+        let mut q = PANDA_READY;
+        q[6] = 2.6;
+        let mut prev = JointMotion::REST;
+        let mut twist = rng.twist(0.3, 1.5);
+        for k in 0..10_000 {
+            if k % 10 == 0 {
+                twist = rng.twist(0.3, 1.5);
+            }
+            let step = ik.step(&q, &prev, &twist, dt);
+            assert_within_limits(&q, &prev, &step.dq, dt);
+            for (qi, dqi) in q.iter_mut().zip(step.dq) {
+                *qi += dqi * dt;
+            }
+            for i in 0..DOF {
+                assert!(
+                    q[i] < PANDA_LIMITS.q_max[i] && q[i] > PANDA_LIMITS.q_min[i],
+                    "joint {i} at {} after {k} steps",
+                    q[i]
+                );
+            }
+            prev = prev.then(step.dq, dt);
+        }
     }
 
     #[test]
