@@ -131,6 +131,13 @@ config_section! {
         start_perturbation_m: f64 = 0.02, [0.0, 0.1];
         /// fault injection: a malformed frame after every N good ones (0 = off)
         inject_bad_frame_every: u32 = 0;
+        /// real time: mlockall the sim (the robot side); warns when not permitted
+        lock_memory: bool = false;
+        /// real time: SCHED_FIFO priority of the sim's robot loop, 0 = normal scheduling; warns
+        /// when not permitted
+        sched_fifo_priority: u32 = 0, [0.0, 99.0];
+        /// real time: CPU to pin the sim's robot loop to, -1 = none
+        cpu: i32 = -1, [-1.0, 1023.0];
         /// single setup: a folder of mesh folders (OBJ, one convex hull per part, model.urdf for
         /// scale/mass/friction); "" = built-in bottle, can, mug, bowl, banana
         single_mesh_dir: String = String::new();

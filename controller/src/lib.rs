@@ -9,7 +9,6 @@
 //! - [`process`]: the thin shell (lockstep: one reply per RobotState; real time: own timer).
 //!
 //! - [`logger`]: the loop's records go over a bounded channel to a histogram thread.
-//! - [`realtime`]: memory locking, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //!
 //! - [`grasping`]: grasp execution (pre-grasp, approach, close, lift) once a grasp's probability
 //!   reaches the threshold.
@@ -21,6 +20,5 @@ pub mod joint_drive;
 pub mod logger;
 pub mod motion;
 pub mod process;
-pub mod realtime;
 
 pub use episode::{Command, Controller};

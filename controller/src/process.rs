@@ -182,7 +182,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let mut log = TickLogger::start()?;
     let mut controller = Controller::new(cfg);
     let mut drive = JointDrive::from_config(cfg);
-    crate::realtime::apply(&cfg.controller);
+    runtime::realtime::apply("controller", &(&cfg.controller).into());
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
     let mut last_reply: Option<((u32, u64), Command)> = None;

@@ -7,9 +7,11 @@
 //! - [`latency`]: HdrHistogram recorders with the same bounds in every process.
 //! - [`signals`]: SIGINT/SIGTERM as a flag, death with the parent.
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps, timer slack.
+//! - [`realtime`]: locked memory, SCHED_FIFO and CPU pinning, each degrading with a warning.
 
 pub mod clock;
 pub mod ipc;
 pub mod latency;
+pub mod realtime;
 pub mod signals;
 pub mod stage;

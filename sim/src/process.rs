@@ -189,7 +189,12 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     let mut render_thread = match cfg.clock.mode {
         Mode::Realtime => {
             set_minimal_timer_slack();
-            Some(RenderThread::spawn()?)
+            // The render thread is spawned first, so that it keeps normal scheduling and the
+            // options apply to the robot loop alone.
+            let render = RenderThread::spawn()?;
+            let options = runtime::realtime::RealtimeOptions::from(&cfg.sim);
+            runtime::realtime::apply("sim", &options);
+            Some(render)
         }
         Mode::Lockstep => None,
     };

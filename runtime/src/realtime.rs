@@ -1,11 +1,51 @@
-//! The controller's real-time options: locked memory, SCHED_FIFO priority and CPU pinning.
-//! Each is applied only when configured, and each degrades to a warning on stderr (and a line in
-//! the returned report) when the process is not permitted to use it.
+//! A process's real-time options: locked memory, SCHED_FIFO priority and CPU pinning (the
+//! controller's, and the sim's robot loop). Each is applied only when configured, and each
+//! degrades to a warning on stderr (and a line in the returned report) when the process is not
+//! permitted to use it.
 
-use config::ControllerConfig;
+/// The options of one process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RealtimeOptions {
+    /// mlockall the process.
+    pub lock_memory: bool,
+    /// SCHED_FIFO priority; 0 = normal scheduling.
+    pub sched_fifo_priority: u32,
+    /// CPU to pin the calling thread to; -1 = none.
+    pub cpu: i32,
+}
 
-/// What was applied and what was refused, one line each.
-pub fn apply(config: &ControllerConfig) -> Vec<String> {
+impl RealtimeOptions {
+    /// No option: normal scheduling, unpinned, pageable.
+    pub const NONE: RealtimeOptions = RealtimeOptions {
+        lock_memory: false,
+        sched_fifo_priority: 0,
+        cpu: -1,
+    };
+}
+
+impl From<&config::ControllerConfig> for RealtimeOptions {
+    fn from(c: &config::ControllerConfig) -> Self {
+        Self {
+            lock_memory: c.lock_memory,
+            sched_fifo_priority: c.sched_fifo_priority,
+            cpu: c.cpu,
+        }
+    }
+}
+
+impl From<&config::SimConfig> for RealtimeOptions {
+    fn from(c: &config::SimConfig) -> Self {
+        Self {
+            lock_memory: c.lock_memory,
+            sched_fifo_priority: c.sched_fifo_priority,
+            cpu: c.cpu,
+        }
+    }
+}
+
+/// Applies `config` to the calling thread (and, for the memory lock, the process); what was
+/// applied and what was refused, one line each, printed with `who` in front.
+pub fn apply(who: &str, config: &RealtimeOptions) -> Vec<String> {
     let mut report = Vec::new();
     if config.lock_memory {
         // SAFETY: mlockall takes flags only.
@@ -50,7 +90,7 @@ pub fn apply(config: &ControllerConfig) -> Vec<String> {
         });
     }
     for line in &report {
-        eprintln!("controller: {line}");
+        eprintln!("{who}: {line}");
     }
     report
 }
@@ -61,12 +101,12 @@ mod tests {
 
     #[test]
     fn nothing_is_applied_by_default_and_a_missing_cpu_degrades_to_a_warning() {
-        assert!(apply(&ControllerConfig::default()).is_empty());
-        let config = ControllerConfig {
+        assert!(apply("test", &RealtimeOptions::NONE).is_empty());
+        let config = RealtimeOptions {
             cpu: 1000,
-            ..ControllerConfig::default()
+            ..RealtimeOptions::NONE
         };
-        let report = apply(&config);
+        let report = apply("test", &config);
         assert_eq!(report.len(), 1);
         assert!(
             report[0].starts_with("warning: cannot pin to CPU 1000"),
