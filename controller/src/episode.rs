@@ -13,9 +13,7 @@
 
 use crate::gate::PlanGate;
 use crate::grasping::GraspExecution;
-use crate::motion::{
-    decelerate, explore_twist, keep_outside_sphere, limit, limit_within, Limited, SpeedLimits,
-};
+use crate::motion::{decelerate, explore_twist, keep_outside_sphere, limit, Limited, SpeedLimits};
 use config::Config;
 use nalgebra::Vector3;
 use wire::{
@@ -348,7 +346,7 @@ impl Controller {
             } else {
                 careful
             };
-            let out = limit_within(
+            let out = limit(
                 step.linear,
                 step.angular,
                 &measured_linear,
@@ -401,6 +399,7 @@ impl Controller {
             &position,
             dt,
             &self.config,
+            SpeedLimits::of(&self.config),
         );
         let (linear, pushed) = keep_outside_sphere(
             out.linear,

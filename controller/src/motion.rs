@@ -149,34 +149,11 @@ impl SpeedLimits {
     }
 }
 
-/// Limits a command: speed, then acceleration relative to the measured twist over `dt`, then
-/// the workspace (velocity components leading out of the box are removed at its boundary).
-/// Non-finite input becomes a deceleration towards zero.
-pub fn limit(
-    linear: Vector3<f64>,
-    angular: Vector3<f64>,
-    measured_linear: &Vector3<f64>,
-    measured_angular: &Vector3<f64>,
-    position: &Vector3<f64>,
-    dt: f64,
-    config: &ControllerConfig,
-) -> Limited {
-    limit_within(
-        linear,
-        angular,
-        measured_linear,
-        measured_angular,
-        position,
-        dt,
-        config,
-        SpeedLimits::of(config),
-    )
-}
-
-/// [`limit`] with the speed limits `speeds` instead of the configured ones (the transfer into
-/// the pre-grasp pose on an arm).
+/// Limits a command: speed (to `speeds`), then acceleration relative to the measured twist over
+/// `dt`, then the workspace (velocity components leading out of the box are removed at its
+/// boundary). Non-finite input becomes a deceleration towards zero.
 #[allow(clippy::too_many_arguments)]
-pub fn limit_within(
+pub fn limit(
     linear: Vector3<f64>,
     angular: Vector3<f64>,
     measured_linear: &Vector3<f64>,
@@ -242,6 +219,7 @@ pub fn decelerate(
         position,
         dt,
         config,
+        SpeedLimits::of(config),
     )
 }
 
@@ -263,6 +241,7 @@ mod tests {
             &Vector3::new(0.0, 0.0, 0.5),
             dt,
             &c,
+            SpeedLimits::of(&c),
         );
         assert!(out.clamped);
         assert!((out.linear.norm() - c.max_linear_accel_m_s2 * dt).abs() < 1e-12);
@@ -275,6 +254,7 @@ mod tests {
             &Vector3::new(0.0, 0.0, 0.5),
             dt,
             &c,
+            SpeedLimits::of(&c),
         );
         assert!(out.linear.norm() <= c.max_linear_speed_m_s + 1e-12);
         let at_floor = Vector3::new(0.0, 0.0, c.workspace_min_m[2]);
@@ -286,6 +266,7 @@ mod tests {
             &at_floor,
             dt,
             &c,
+            SpeedLimits::of(&c),
         );
         assert_eq!(out.linear.z, 0.0);
     }
@@ -301,6 +282,7 @@ mod tests {
             &Vector3::new(0.0, 0.0, 0.5),
             0.002,
             &c,
+            SpeedLimits::of(&c),
         );
         assert!(out.clamped);
         assert!(out
