@@ -223,8 +223,9 @@ impl DifferentialIk {
         for i in 0..DOF {
             dq[i] = base[i] + null_scale * null[i];
         }
-        let (accel_blend, mut rate_limited) = self.blend_within_accel(prev, &mut dq, dt);
-        rate_limited |= self.brake_before_the_limits(q, prev, &mut dq, dt);
+        let windows = self.accel_windows(prev, dt);
+        let (accel_blend, mut rate_limited) = blend_within_accel(prev, &windows, &mut dq, dt);
+        rate_limited |= brake_before_the_limits(prev, &windows, &lo, &hi, &mut dq, dt);
         IkStep {
             dq,
             task_scale,
@@ -324,74 +325,86 @@ impl DifferentialIk {
         (lo, hi)
     }
 
-    /// The last guard of the position limits: a joint whose command (after the blend) would
-    /// still run past its braking bound is braked on its own, as hard as its acceleration and
-    /// jerk windows allow. True when one was.
-    fn brake_before_the_limits(
-        &self,
-        q: &Joints,
-        prev: &JointMotion,
-        dq: &mut Joints,
-        dt: f64,
-    ) -> bool {
+    /// Each joint's window of accelerations for the next command, rad/s²: within the
+    /// acceleration limit, and within the jerk limit of `prev.ddq` over `dt`.
+    fn accel_windows(&self, prev: &JointMotion, dt: f64) -> [(f64, f64); DOF] {
         let (l, c) = (&self.limits, &self.config);
-        let (lo, hi) = self.bounds(q, dt);
-        let mut braked = false;
-        for i in 0..DOF {
-            let target = dq[i].clamp(lo[i], hi[i]);
-            if target == dq[i] {
-                continue;
-            }
+        let mut windows = [(0.0, 0.0); DOF];
+        for (i, w) in windows.iter_mut().enumerate() {
             let a = c.accel_margin * l.ddq_max[i];
             let jerk_step = c.accel_margin * l.dddq_max[i] * dt;
-            let lo_a = (-a).max(prev.ddq[i] - jerk_step);
-            let hi_a = a.min(prev.ddq[i] + jerk_step);
-            let rate = ((target - prev.dq[i]) / dt).clamp(lo_a, hi_a);
-            dq[i] = prev.dq[i] + rate * dt;
+            *w = (
+                (-a).max(prev.ddq[i] - jerk_step),
+                a.min(prev.ddq[i] + jerk_step),
+            );
+        }
+        windows
+    }
+}
+
+/// Moves `dq` back toward `prev.dq` by the one factor β that keeps every joint's acceleration
+/// within its window (see [`DifferentialIk::accel_windows`]) over `dt`; returns β and whether no
+/// single β could, so that each joint was rate-limited alone.
+fn blend_within_accel(
+    prev: &JointMotion,
+    windows: &[(f64, f64); DOF],
+    dq: &mut Joints,
+    dt: f64,
+) -> (f64, bool) {
+    let (mut lo_beta, mut hi_beta) = (0.0f64, 1.0f64);
+    for i in 0..DOF {
+        let (lo, hi) = windows[i];
+        let rate = (dq[i] - prev.dq[i]) / dt;
+        if rate > 0.0 {
+            lo_beta = lo_beta.max(lo / rate);
+            hi_beta = hi_beta.min(hi / rate);
+        } else if rate < 0.0 {
+            lo_beta = lo_beta.max(hi / rate);
+            hi_beta = hi_beta.min(lo / rate);
+        } else if lo > 0.0 || hi < 0.0 {
+            hi_beta = -1.0;
+        }
+    }
+    if lo_beta <= hi_beta {
+        let beta = hi_beta;
+        if beta < 1.0 {
+            for (p, next) in prev.dq.iter().zip(dq.iter_mut()) {
+                *next = p + beta * (*next - p);
+            }
+        }
+        return (beta, false);
+    }
+    for i in 0..DOF {
+        dq[i] = toward(prev.dq[i], dq[i], windows[i], dt);
+    }
+    (0.0, true)
+}
+
+/// The last guard of the position limits: a joint whose command (after the blend) would still
+/// run past its braking bound `lo`/`hi` is braked on its own, as hard as its acceleration
+/// window allows. True when one was.
+fn brake_before_the_limits(
+    prev: &JointMotion,
+    windows: &[(f64, f64); DOF],
+    lo: &Joints,
+    hi: &Joints,
+    dq: &mut Joints,
+    dt: f64,
+) -> bool {
+    let mut braked = false;
+    for i in 0..DOF {
+        let target = dq[i].clamp(lo[i], hi[i]);
+        if target != dq[i] {
+            dq[i] = toward(prev.dq[i], target, windows[i], dt);
             braked = true;
         }
-        braked
     }
+    braked
+}
 
-    /// Moves `dq` back toward `prev.dq` by the one factor β that keeps every joint's
-    /// acceleration within its limit and its change from `prev.ddq` within the jerk limit over
-    /// `dt`; returns β and whether no single β could, so that each joint was rate-limited alone.
-    fn blend_within_accel(&self, prev: &JointMotion, dq: &mut Joints, dt: f64) -> (f64, bool) {
-        let (l, c) = (&self.limits, &self.config);
-        let (mut lo_beta, mut hi_beta) = (0.0f64, 1.0f64);
-        let mut windows = [(0.0, 0.0); DOF];
-        for i in 0..DOF {
-            let a = c.accel_margin * l.ddq_max[i];
-            let jerk_step = c.accel_margin * l.dddq_max[i] * dt;
-            let lo = (-a).max(prev.ddq[i] - jerk_step);
-            let hi = a.min(prev.ddq[i] + jerk_step);
-            windows[i] = (lo, hi);
-            let rate = (dq[i] - prev.dq[i]) / dt;
-            if rate > 0.0 {
-                lo_beta = lo_beta.max(lo / rate);
-                hi_beta = hi_beta.min(hi / rate);
-            } else if rate < 0.0 {
-                lo_beta = lo_beta.max(hi / rate);
-                hi_beta = hi_beta.min(lo / rate);
-            } else if lo > 0.0 || hi < 0.0 {
-                hi_beta = -1.0;
-            }
-        }
-        if lo_beta <= hi_beta {
-            let beta = hi_beta;
-            if beta < 1.0 {
-                for (p, next) in prev.dq.iter().zip(dq.iter_mut()) {
-                    *next = p + beta * (*next - p);
-                }
-            }
-            return (beta, false);
-        }
-        for i in 0..DOF {
-            let rate = ((dq[i] - prev.dq[i]) / dt).clamp(windows[i].0, windows[i].1);
-            dq[i] = prev.dq[i] + rate * dt;
-        }
-        (0.0, true)
-    }
+/// The speed after `dt` from `from` toward `to` with an acceleration within `window`.
+fn toward(from: f64, to: f64, window: (f64, f64), dt: f64) -> f64 {
+    from + ((to - from) / dt).clamp(window.0, window.1) * dt
 }
 
 /// The largest s ∈ [0, 1] with `base + s·dir` within [lo, hi] in every joint (`base` itself
@@ -412,7 +425,6 @@ fn largest_scale(base: &Joints, dir: &Joints, lo: &Joints, hi: &Joints) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::arm::ik::JointMotion;
     use crate::arm::panda::{camera_in_flange, PANDA_LIMITS, PANDA_READY};
     use nalgebra::Isometry3;
 
@@ -609,11 +621,10 @@ mod tests {
             for (qi, dqi) in q.iter_mut().zip(step.dq) {
                 *qi += dqi * dt;
             }
-            for i in 0..DOF {
+            for (i, qi) in q.iter().enumerate() {
                 assert!(
-                    q[i] < PANDA_LIMITS.q_max[i] && q[i] > PANDA_LIMITS.q_min[i],
-                    "joint {i} at {} after {k} steps",
-                    q[i]
+                    *qi < PANDA_LIMITS.q_max[i] && *qi > PANDA_LIMITS.q_min[i],
+                    "joint {i} at {qi} after {k} steps"
                 );
             }
             prev = prev.then(step.dq, dt);
