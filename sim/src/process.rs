@@ -48,8 +48,6 @@ struct Frames {
     next_seq: u64,
     /// Good frames sent.
     good: u64,
-    /// Real time: frames not asked for because the previous one was still rendering.
-    skipped: u64,
     policy_clock: PolicyClock,
     /// Frames sent since the loop last looked: (sequence, world time), policy frames apart.
     new_policy_frames: Vec<(u64, u64)>,
@@ -62,7 +60,6 @@ impl Frames {
             episode,
             next_seq: 0,
             good: 0,
-            skipped: 0,
             policy_clock,
             new_policy_frames: Vec::new(),
             new_other_frames: Vec::new(),
@@ -448,16 +445,7 @@ fn run_episode(
     if !lockstep {
         // Real time: the first state, which the first command answers.
         state_seq += 1;
-        let opening = obs.gripper_opening;
-        publish_state(
-            ports,
-            &world,
-            episode,
-            state_seq,
-            policy_seq,
-            opening,
-            ControllerMemory::default(),
-        )?;
+        publish_state(ports, &world, &obs, state_seq, policy_seq)?;
     }
 
     // What the lockstep plan wait blocks on (and drains): the plans, and a restarted
@@ -509,15 +497,15 @@ fn run_episode(
                     frames.sent(cfg, ports, &world.camera, t, &at, lockstep, &mut restore)?;
                 }
                 Some(r) => {
+                    // A frame due while the last one still renders is not asked for (a
+                    // camera's frame rate bounded by its exposure); not yet counted.
                     let moved = world.execution.object_poses();
-                    if !r.request(FrameRequest {
+                    r.request(FrameRequest {
                         episode,
                         t_ns: t,
                         at,
                         moved,
-                    }) {
-                        frames.skipped += 1;
-                    }
+                    });
                 }
             }
         }
@@ -595,13 +583,9 @@ fn run_episode(
         // in real time the newest command, which answers the state published after the
         // previous cycle (so it is computed from the speeds it follows).
         let round_trip_start = monotonic_ns();
-        let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
-        let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
         let cmd = if lockstep {
             state_seq += 1;
-            publish_state(
-                ports, &world, episode, state_seq, policy_seq, opening, memory,
-            )?;
+            publish_state(ports, &world, &obs, state_seq, policy_seq)?;
             protocol.state_sent(state_seq, round_trip_start);
             let mut got = None;
             loop {
@@ -616,9 +600,7 @@ fn run_episode(
                     ReplyGate::Wait => {}
                     ReplyGate::Resend => {
                         obs.sim_rejections.timeouts = protocol.stalls();
-                        publish_state(
-                            ports, &world, episode, state_seq, policy_seq, opening, memory,
-                        )?;
+                        publish_state(ports, &world, &obs, state_seq, policy_seq)?;
                     }
                     ReplyGate::GiveUp => break None,
                 }
@@ -692,11 +674,7 @@ fn run_episode(
         beat(heartbeat, ipc, ports)?;
         if !lockstep {
             state_seq += 1;
-            let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
-            let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
-            publish_state(
-                ports, &world, episode, state_seq, policy_seq, opening, memory,
-            )?;
+            publish_state(ports, &world, &obs, state_seq, policy_seq)?;
             next_wall += dt;
             let now = monotonic_ns();
             if now > next_wall {
@@ -793,15 +771,18 @@ fn record_policy_update(
     }
 }
 
+/// Publishes the robot's state now as state `seq`: the poses, the twist, the fingers' opening,
+/// the released plans, the echoed controller memory and, on an arm, the joints.
 fn publish_state(
     ports: &Ports,
     world: &World,
-    episode: u32,
+    obs: &Observed,
     seq: u64,
     policy_seq: u64,
-    opening: f64,
-    memory: ControllerMemory,
 ) -> Result<(), BoxError> {
+    let episode = world.episode;
+    let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
+    let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
     let arm = &world.arm;
     let (cam, hand) = (
         Pose::from_isometry(&arm.camera_pose),
