@@ -303,28 +303,28 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     newest = Some(*s);
                     last_state_tick = tick;
                 }
-                let fresh = newest.is_some_and(|s| {
-                    answered != Some((s.header.episode, s.header.seq))
-                        || tick - last_state_tick > STATE_TIMEOUT_PERIODS
+                let stale = tick - last_state_tick > STATE_TIMEOUT_PERIODS;
+                // Driven by the robot, a state is answered once (again only when stale).
+                let to_answer = newest.filter(|s| {
+                    !state_driven || stale || answered != Some((s.header.episode, s.header.seq))
                 });
-                let answer = !state_driven || fresh;
-                if let (Some(s), true) = (&newest, answer) {
-                    answered = Some((s.header.episode, s.header.seq));
-                }
-                let ready = match (&newest, answer) {
-                    (Some(state), true) => take_up(
-                        &mut resume,
-                        &mut controller,
-                        state,
-                        &ports,
-                        max_opening,
-                        false,
-                    )?,
-                    _ => false,
+                let ready = match &to_answer {
+                    Some(state) => {
+                        answered = Some((state.header.episode, state.header.seq));
+                        take_up(
+                            &mut resume,
+                            &mut controller,
+                            state,
+                            &ports,
+                            max_opening,
+                            false,
+                        )?
+                    }
+                    None => false,
                 };
-                if let (Some(state), true) = (newest, ready) {
+                if let (Some(state), true) = (to_answer, ready) {
                     let mut cmd = controller.update(&state);
-                    if tick - last_state_tick > STATE_TIMEOUT_PERIODS {
+                    if stale {
                         cmd.linear = [0.0; 3];
                         cmd.angular = [0.0; 3];
                     }
