@@ -131,6 +131,14 @@ config_section! {
         start_perturbation_m: f64 = 0.02, [0.0, 0.1];
         /// fault injection: a malformed frame after every N good ones (0 = off)
         inject_bad_frame_every: u32 = 0;
+        /// camera latency the driver does not see: each image is exposed this long before the
+        /// capture time it is stamped with (rounded to control periods) [s]
+        camera_latency_s: f64 = 0.0, [0.0, 0.1];
+        /// error of the camera mount (hand-eye transform) the robot does not know: the camera
+        /// really sits this far off the configured mount, along its optical x, y, z [mm]
+        camera_mount_error_mm: [f64; 3] = [0.0, 0.0, 0.0];
+        /// and turned by this much about its optical x, y, z (applied in that order) [deg]
+        camera_mount_error_deg: [f64; 3] = [0.0, 0.0, 0.0];
         /// real time: mlockall the sim (the robot side); warns when not permitted
         lock_memory: bool = false;
         /// real time: SCHED_FIFO priority of the sim's robot loop, 0 = normal scheduling; warns
@@ -165,6 +173,13 @@ config_section! {
         threads: u32 = 2, [1.0, 2.0];
         /// variance factor of clipped free-space measurements, ≥ 1 (1 = plain update)
         free_space_variance_factor: f64 = 10.0, [1.0, 1e6];
+        /// the camera's latency from exposure to the capture time it stamps (a calibration):
+        /// taken off each frame's capture time before its pose is looked up in the robot's
+        /// states [s]
+        camera_latency_s: f64 = 0.0, [0.0, 0.1];
+        /// real time: how long a frame waits for the robot state that follows its exposure;
+        /// then it is rejected (`pose_unavailable`) [s]
+        pose_wait_s: f64 = 0.05, [0.001, 1.0];
     }
 }
 
@@ -470,6 +485,33 @@ impl Config {
         }
 
         let i = &self.integrator;
+        // A restarted integrator re-fuses the frames after the last released policy frame,
+        // with the states it gets on connecting: they must reach back to the oldest exposure.
+        let states_needed = (c.control_rate_hz
+            * (1.0 / c.policy_rate_hz + c.lockstep_policy_budget_s + i.camera_latency_s))
+            .ceil() as usize
+            + 2;
+        if c.mode == Mode::Lockstep && states_needed > wire::services::ROBOT_STATE_WINDOW {
+            return Err(bad(
+                "clock.control_rate_hz",
+                format!(
+                    "lockstep: a policy period, its budget and the camera latency span \
+                     {states_needed} robot states, more than the {} the integrator keeps; \
+                     lower the control rate or raise the policy rate",
+                    wire::services::ROBOT_STATE_WINDOW
+                ),
+            ));
+        }
+        if c.mode == Mode::Lockstep && c.lockstep_policy_budget_s * c.control_rate_hz < 1.0 - 1e-9 {
+            return Err(bad(
+                "clock.lockstep_policy_budget_s",
+                format!(
+                    "must be at least one control period (1 / {} Hz): the integrator fuses a \
+                     frame once the robot state of its capture time is in",
+                    c.control_rate_hz
+                ),
+            ));
+        }
         if wire::grid::GridLayout::new(i.resolution as usize).is_none() {
             return Err(bad(
                 "integrator.resolution",

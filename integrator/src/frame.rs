@@ -2,7 +2,7 @@
 
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::sensor::SensorModel;
-use wire::{is_valid_depth, DepthFrame, Intrinsics, RejectKind, Rejections};
+use wire::{is_valid_depth, DepthFrame, Intrinsics, Pose, RejectKind, Rejections};
 
 /// A depth image ready to fuse, borrowed from wherever it lives (shared memory or a test).
 #[derive(Debug, Clone, Copy)]
@@ -20,25 +20,30 @@ pub struct FrameView<'a> {
 }
 
 impl<'a> FrameView<'a> {
-    /// Views a received frame; call after [`DepthFrame::check`] has accepted it.
-    pub fn of(frame: &'a DepthFrame) -> Self {
+    /// Views a received frame taken from `camera` (camera to world); call after
+    /// [`DepthFrame::check`] has accepted it.
+    pub fn of(frame: &'a DepthFrame, camera: &Pose) -> Self {
         Self {
             width: frame.width as usize,
             height: frame.height as usize,
             intrinsics: frame.intrinsics,
-            camera_to_world: frame.camera_pose.to_isometry(),
+            camera_to_world: camera.to_isometry(),
             depth: frame.pixels(),
         }
     }
 
     /// Number of pixels that are no measurement (NaN, ±inf, zero, negative).
     pub fn invalid_pixels(&self) -> u64 {
-        self.depth.iter().filter(|d| !is_valid_depth(**d)).count() as u64
+        invalid_pixels(self.depth)
     }
 }
 
-/// Admission control for the frame stream of one episode: size, intrinsics, pose, episode and
-/// sequence; every rejection is counted.
+fn invalid_pixels(depth: &[f32]) -> u64 {
+    depth.iter().filter(|d| !is_valid_depth(**d)).count() as u64
+}
+
+/// Admission control for the frame stream of one episode: episode, sequence, size, intrinsics
+/// and the camera pose found for it; every rejection is counted.
 #[derive(Debug, Clone)]
 pub struct FrameCheck {
     width: u32,
@@ -91,21 +96,22 @@ impl FrameCheck {
         self.episode
     }
 
-    /// Accepts or rejects a frame (and counts the rejection and the frame's invalid pixels).
-    pub fn admit(&mut self, frame: &DepthFrame) -> Result<(), RejectKind> {
-        let verdict = self.verdict(frame);
+    /// Accepts or rejects a frame taken from `camera` (`None`: the robot's states gave no pose
+    /// for it), and counts the rejection or the frame's invalid pixels.
+    pub fn admit(&mut self, frame: &DepthFrame, camera: Option<&Pose>) -> Result<(), RejectKind> {
+        let verdict = self.verdict(frame, camera);
         match verdict {
             Ok(()) => {
                 self.last_seq = Some(frame.header.seq);
                 self.last_time_ns = Some(frame.header.world_time_ns);
-                self.rejections.invalid_pixels += FrameView::of(frame).invalid_pixels();
+                self.rejections.invalid_pixels += invalid_pixels(frame.pixels());
             }
             Err(kind) => self.rejections.reject(kind),
         }
         verdict
     }
 
-    fn verdict(&self, frame: &DepthFrame) -> Result<(), RejectKind> {
+    fn verdict(&self, frame: &DepthFrame, camera: Option<&Pose>) -> Result<(), RejectKind> {
         if frame.header.episode != self.episode {
             return Err(RejectKind::WrongEpisode);
         }
@@ -116,7 +122,12 @@ impl FrameCheck {
         if stale_seq || stale_time {
             return Err(RejectKind::StaleSequence);
         }
-        frame.check(self.width, self.height)
+        frame.check(self.width, self.height)?;
+        match camera {
+            None => Err(RejectKind::PoseUnavailable),
+            Some(pose) if !pose.is_rigid() => Err(RejectKind::NonFinitePose),
+            Some(_) => Ok(()),
+        }
     }
 }
 

@@ -3,12 +3,14 @@
 //! [`TsdfVolume`] owns the map: a cube of voxels in 8³ blocks placed on the target box at each
 //! reset. [`TsdfVolume::integrate`] fuses one depth frame in a single pass over the blocks in the
 //! camera frustum; [`fusion`] holds the per-voxel update and the choices the paper leaves open.
+//! [`pose_history`] finds the camera pose at a frame's exposure in the robot's states.
 //! [`process`] is the thin shell that receives frames, rejects malformed ones and publishes the
 //! map in place at the policy rate.
 
 pub mod export;
 pub mod frame;
 pub mod fusion;
+pub mod pose_history;
 pub mod process;
 pub mod publish;
 pub mod resume;

@@ -7,10 +7,18 @@
 //! so a garbage frame cannot stall a lockstep episode. Frames of another episode or with a stale
 //! sequence are counted and dropped.
 //!
+//! A frame carries its capture time, not a pose: the camera pose at its exposure comes from
+//! the robot's states ([`crate::pose_history`]). A frame waits for the state that follows its
+//! exposure; in lockstep as long as it takes (the sim sends it before it waits for the frame's
+//! plans), in real time at most `integrator.pose_wait_s`, after which it is rejected
+//! (`pose_unavailable`).
+//!
 //! In lockstep a started integrator first resumes (see [`crate::resume`]): from the map of the
-//! newest released policy frame and the frames after it, which the sim sends on request.
+//! newest released policy frame and the frames after it, which the sim sends on request; the
+//! states those frames need come with the state stream's window on connecting.
 
 use crate::frame::{FrameCheck, SigmaTable};
+use crate::pose_history::{CameraAt, Lookup, PoseHistory};
 use crate::publish::{MapHeader, MapWriter};
 use crate::resume::{FrameAction, RestoreAction, Resume};
 use crate::volume::TsdfVolume;
@@ -19,11 +27,13 @@ use runtime::clock::monotonic_ns;
 use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::stage::{Heartbeat, StageContext};
+use std::time::Duration;
 use wire::services::{
-    Stage, DEPTH_FRAME, EPISODE_START, MAP_RESTORE, MAP_SNAPSHOT, RESUME_REQUEST,
+    Stage, DEPTH_FRAME, EPISODE_START, MAP_RESTORE, MAP_SNAPSHOT, RESUME_REQUEST, ROBOT_STATE,
+    ROBOT_STATE_WINDOW,
 };
 use wire::time::{policy_period_index, PolicyClock};
-use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind, ResumeRequest};
+use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind, ResumeRequest, RobotState};
 
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
@@ -132,6 +142,54 @@ impl EpisodeProgress {
     }
 }
 
+/// How a frame's camera pose is found in the robot's states.
+struct PoseWait {
+    /// The camera's latency from exposure to stamp, taken off each capture time.
+    latency_ns: u64,
+    /// Real time: how long a frame waits for the state after its exposure (lockstep: no limit).
+    limit: Option<Duration>,
+}
+
+impl PoseWait {
+    /// The camera at `frame`'s exposure, waiting for the robot's states to cover it; `None` if
+    /// they never will (older than the window, or the wait ran out in real time, or SIGTERM).
+    fn camera_for(
+        &self,
+        frame: &DepthFrame,
+        states: &runtime::ipc::Inbox<RobotState>,
+        poses: &mut PoseHistory,
+        heartbeat: &mut Heartbeat,
+        ipc: &Ipc,
+    ) -> Result<Option<CameraAt>, Box<dyn std::error::Error>> {
+        let exposure = frame.header.world_time_ns.saturating_sub(self.latency_ns);
+        let started = std::time::Instant::now();
+        loop {
+            // Wake-ups of states taken now are stale: drop them before taking the states.
+            states.drain_events();
+            while let Some(s) = states.receive()? {
+                poses.push(&s);
+            }
+            match poses.camera_at(frame.header.episode, exposure) {
+                Lookup::At(camera) => return Ok(Some(camera)),
+                Lookup::Gone => return Ok(None),
+                Lookup::NotYet => {}
+            }
+            let left = match self.limit {
+                Some(limit) => match limit.checked_sub(started.elapsed()) {
+                    Some(left) if !left.is_zero() => left,
+                    _ => return Ok(None),
+                },
+                None => MAX_WAIT,
+            };
+            if runtime::signals::termination_requested() {
+                return Ok(None);
+            }
+            states.wait(left);
+            heartbeat.tick(ipc)?;
+        }
+    }
+}
+
 /// Runs the integrator until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
@@ -146,6 +204,15 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let restores = ipc.inbox::<MapSnapshot>(&MAP_RESTORE)?;
     let _restore_guard = ws.attach_notification(restores.listener())?;
     let resume_requests = ipc.outbox::<ResumeRequest>(&RESUME_REQUEST)?;
+    let states = ipc.window_inbox::<RobotState>(&ROBOT_STATE)?;
+    let kinematics =
+        (cfg.robot.model == config::RobotModel::Panda).then(|| cfg.robot.camera_kinematics());
+    let mut poses = PoseHistory::new(ROBOT_STATE_WINDOW, kinematics);
+    let pose_wait = PoseWait {
+        latency_ns: (cfg.integrator.camera_latency_s * 1e9).round() as u64,
+        limit: (cfg.clock.mode == Mode::Realtime)
+            .then(|| Duration::from_secs_f64(cfg.integrator.pose_wait_s)),
+    };
 
     let mut state = State {
         volume: TsdfVolume::new(&cfg.integrator, [0.0; 3], [0.0; 3]),
@@ -206,14 +273,21 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             if resume.on_frame(frame.header.seq, frame.header.sent_mono_ns) == FrameAction::Drop {
                 continue;
             }
+            let camera = if frame.header.episode == state.check.episode() {
+                pose_wait.camera_for(&frame, &states, &mut poses, &mut heartbeat, &ipc)?
+            } else {
+                None
+            };
             let start = monotonic_ns();
-            match state.volume.ingest(&mut state.check, &frame, &sigma) {
+            let pose = camera.as_ref().map(|c| &c.pose);
+            match state.volume.ingest(&mut state.check, &frame, pose, &sigma) {
                 Ok(_) => {
                     latency.record_since(INTEGRATE, start);
+                    let camera = camera.expect("an admitted frame has its pose");
                     let progress = &mut state.progress;
                     progress.frames_integrated += 1;
-                    progress.camera_pose = frame.camera_pose;
-                    progress.camera_joints = frame.camera_joints;
+                    progress.camera_pose = camera.pose;
+                    progress.camera_joints = camera.joints;
                     progress.last_time_ns = frame.header.world_time_ns;
                 }
                 Err(RejectKind::StaleSequence | RejectKind::WrongEpisode) => continue,

@@ -542,15 +542,18 @@ fn integrate_blocks(
 pub const VOXELS_PER_BLOCK: usize = BLOCK_VOXELS;
 
 impl TsdfVolume {
-    /// Admits a received frame through `check` and fuses it if accepted; a rejected frame never
-    /// touches the map. This is the integrator process's whole per-frame rule.
+    /// Admits a received frame taken from `camera` (as the robot's states gave it, `None` if
+    /// they gave none) through `check` and fuses it if accepted; a rejected frame never touches
+    /// the map. This is the integrator process's whole per-frame rule.
     pub fn ingest(
         &mut self,
         check: &mut crate::frame::FrameCheck,
         frame: &wire::DepthFrame,
+        camera: Option<&wire::Pose>,
         sigma: &SigmaTable,
     ) -> Result<IntegrationStats, wire::RejectKind> {
-        check.admit(frame)?;
-        Ok(self.integrate(&FrameView::of(frame), sigma))
+        check.admit(frame, camera)?;
+        let camera = camera.expect("an admitted frame has its pose");
+        Ok(self.integrate(&FrameView::of(frame, camera), sigma))
     }
 }

@@ -1,7 +1,7 @@
 //! Bad frames never touch the map: invalid depth pixels (NaN, ±inf, 0, negative) are skipped
 //! one by one, and a frame of the wrong size, with bad intrinsics, a non-finite or non-rigid
-//! pose, a stale sequence or world time, or from another episode is rejected and counted, the map unchanged
-//! bit for bit.
+//! pose, no pose at all (the robot's states did not cover it), a stale sequence or world time,
+//! or from another episode is rejected and counted, the map unchanged bit for bit.
 
 mod common;
 
@@ -22,11 +22,15 @@ fn zeroed_frame() -> Box<DepthFrame> {
     unsafe { Box::<DepthFrame>::new_zeroed().assume_init() }
 }
 
+fn camera() -> Pose {
+    let target = Vector3::new(0.0, 0.0, 0.05);
+    Pose::from_isometry(&look_at(&(target + Vector3::new(0.0, -0.1, 0.4)), &target))
+}
+
 fn good_frame(seq: u64) -> Box<DepthFrame> {
     let mut f = zeroed_frame();
     let k = Intrinsics::from_vertical_fov(W, H, 55f64.to_radians());
-    let target = Vector3::new(0.0, 0.0, 0.05);
-    let pose = look_at(&(target + Vector3::new(0.0, -0.1, 0.4)), &target);
+    let pose = camera().to_isometry();
     let depth = common::render(&pose, &k, W as usize, H as usize, &[&common::plane(0.0)]);
     f.header = Header {
         episode: 1,
@@ -37,7 +41,6 @@ fn good_frame(seq: u64) -> Box<DepthFrame> {
     f.width = W;
     f.height = H;
     f.intrinsics = k;
-    f.camera_pose = Pose::from_isometry(&pose);
     f.depth[..depth.len()].copy_from_slice(&depth);
     f
 }
@@ -63,7 +66,7 @@ fn setup() -> (TsdfVolume, FrameCheck) {
     let mut check = FrameCheck::new(W, H);
     check.start_episode(1);
     volume
-        .ingest(&mut check, &good_frame(1), &sigma())
+        .ingest(&mut check, &good_frame(1), Some(&camera()), &sigma())
         .expect("a good frame is fused");
     (volume, check)
 }
@@ -78,7 +81,7 @@ fn invalid_pixels_are_skipped_and_counted() {
         *d = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.3][i % 5];
     }
     let stats = volume
-        .ingest(&mut check, &f, &sigma())
+        .ingest(&mut check, &f, Some(&camera()), &sigma())
         .expect("a frame of invalid pixels is still well formed");
     assert_eq!(stats.voxels_updated, 0);
     assert_eq!(
@@ -94,32 +97,36 @@ fn invalid_pixels_are_skipped_and_counted() {
 fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
     let (mut volume, mut check) = setup();
     let before = map_bytes(&volume);
-    let mut cases: Vec<(Box<DepthFrame>, RejectKind)> = Vec::new();
+    let good = Some(camera());
+    let mut cases: Vec<(Box<DepthFrame>, Option<Pose>, RejectKind)> = Vec::new();
     let mut f = good_frame(10);
     f.width = W / 2;
-    cases.push((f, RejectKind::FrameSize));
+    cases.push((f, good, RejectKind::FrameSize));
     let mut f = good_frame(11);
     f.height = 10_000;
-    cases.push((f, RejectKind::FrameSize));
+    cases.push((f, good, RejectKind::FrameSize));
     let mut f = good_frame(12);
     f.intrinsics.fx = f64::NAN;
-    cases.push((f, RejectKind::FrameIntrinsics));
-    let mut f = good_frame(13);
-    f.camera_pose.position[2] = f64::INFINITY;
-    cases.push((f, RejectKind::NonFinitePose));
-    let mut f = good_frame(14);
-    f.camera_pose.orientation_xyzw = [0.0, 0.0, 0.0, 2.0];
-    cases.push((f, RejectKind::NonFinitePose));
+    cases.push((f, good, RejectKind::FrameIntrinsics));
+    let mut pose = camera();
+    pose.position[2] = f64::INFINITY;
+    cases.push((good_frame(13), Some(pose), RejectKind::NonFinitePose));
+    let mut pose = camera();
+    pose.orientation_xyzw = [0.0, 0.0, 0.0, 2.0];
+    cases.push((good_frame(14), Some(pose), RejectKind::NonFinitePose));
+    cases.push((good_frame(17), None, RejectKind::PoseUnavailable));
     let mut f = good_frame(15);
     f.header.episode = 7;
-    cases.push((f, RejectKind::WrongEpisode));
-    cases.push((good_frame(1), RejectKind::StaleSequence));
+    cases.push((f, good, RejectKind::WrongEpisode));
+    cases.push((good_frame(1), good, RejectKind::StaleSequence));
     let mut f = good_frame(18);
     f.header.world_time_ns = 500; // before the accepted frame's 1000 ns
-    cases.push((f, RejectKind::StaleSequence));
-    for (frame, kind) in &cases {
+    cases.push((f, good, RejectKind::StaleSequence));
+    for (frame, pose, kind) in &cases {
         assert_eq!(
-            volume.ingest(&mut check, frame, &sigma()).unwrap_err(),
+            volume
+                .ingest(&mut check, frame, pose.as_ref(), &sigma())
+                .unwrap_err(),
             *kind
         );
         assert_eq!(map_bytes(&volume), before, "{kind:?} touched the map");
@@ -131,10 +138,16 @@ fn malformed_frames_are_rejected_counted_and_leave_the_map_bit_identical() {
     ] {
         assert_eq!(check.rejections.count(kind), 2, "{kind:?}");
     }
-    for kind in [RejectKind::FrameIntrinsics, RejectKind::WrongEpisode] {
+    for kind in [
+        RejectKind::FrameIntrinsics,
+        RejectKind::WrongEpisode,
+        RejectKind::PoseUnavailable,
+    ] {
         assert_eq!(check.rejections.count(kind), 1, "{kind:?}");
     }
     // The stream goes on: the next good frame is fused.
-    assert!(volume.ingest(&mut check, &good_frame(16), &sigma()).is_ok());
+    assert!(volume
+        .ingest(&mut check, &good_frame(16), Some(&camera()), &sigma())
+        .is_ok());
     assert_ne!(map_bytes(&volume), before);
 }

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use wire::{
     read_fixed_str, ControllerPhase, EpisodeResult, HandPart, ObjectRecord, Outcome, OutcomeReason,
-    Pose, RejectKind, Rejections, RobotCounters, Setup, ShapeKind,
+    Pose, RejectKind, Rejections, RobotCounters, Setup, ShapeKind, SurfaceError,
 };
 
 fn pose_json(p: &Pose) -> Value {
@@ -134,6 +134,19 @@ fn robot_json(c: &RobotCounters) -> Value {
     })
 }
 
+/// The map's surface error at the grasp decision (lockstep), in millimetres.
+fn surface_json(e: &SurfaceError) -> Value {
+    if e.points == 0 {
+        return Value::Null;
+    }
+    json!({
+        "points": e.points,
+        "mean_mm": e.mean_m * 1e3,
+        "median_mm": e.median_m * 1e3,
+        "p90_mm": e.p90_m * 1e3,
+    })
+}
+
 /// The `result.json` document of one episode.
 pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
     let n = (r.object_count as usize).min(r.objects.len());
@@ -187,6 +200,7 @@ pub fn result_json(r: &EpisodeResult, config: &Config) -> Value {
             "controller": rejections_json(&r.controller_rejections),
         },
         "robot": robot_json(&r.robot),
+        "map_surface_error": surface_json(&r.map_surface),
         "physics": config.physics.summary(),
         "settings": serde_json::to_value(config).expect("the configuration serialises"),
     })

@@ -117,8 +117,8 @@ impl Ipc {
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .history_size(spec.history)
-            .subscriber_max_buffer_size(spec.buffer)
+            .history_size(spec.history.max(spec.window))
+            .subscriber_max_buffer_size(spec.buffer.max(spec.window))
             .subscriber_max_borrowed_samples(spec.borrowed)
             .max_subscribers(spec.max_subscribers)
             .max_publishers(spec.max_publishers)
@@ -212,12 +212,37 @@ impl Ipc {
         &self,
         stream: &Stream<T>,
     ) -> Result<Inbox<T>, IpcError> {
+        self.inbox_sized(stream, stream.spec.buffer, stream.spec.history)
+    }
+
+    /// Creates a receiving end that queues the stream's window of recent samples
+    /// ([`StreamSpec::window`]) and gets as many on connecting.
+    pub fn window_inbox<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        stream: &Stream<T>,
+    ) -> Result<Inbox<T>, IpcError> {
+        let window = stream.spec.window;
+        if window == 0 {
+            return Err(err(
+                stream.spec.name,
+                "the stream keeps no window of recent samples",
+            ));
+        }
+        self.inbox_sized(stream, window, window)
+    }
+
+    fn inbox_sized<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        stream: &Stream<T>,
+        buffer: usize,
+        history: usize,
+    ) -> Result<Inbox<T>, IpcError> {
         let spec = &stream.spec;
         let subscriber = self
             .pubsub::<T>(spec)?
             .subscriber_builder()
-            .buffer_size(spec.buffer)
-            .history_request(spec.history)
+            .buffer_size(buffer)
+            .history_request(history)
             .create()
             .map_err(|e| err(format!("subscriber of {}", spec.name), e))?;
         let listener = self

@@ -9,6 +9,8 @@
 //! - [`render`]: a pinhole depth camera rendered by raycasting the scene.
 //! - [`render_thread`]: real time renders on a thread of its own, off the robot loop.
 //! - [`noise`]: the sensor noise applied to rendered depth.
+//! - [`camera_truth`]: where the camera really is at an exposure (camera latency, mount error).
+//! - [`surface_error`]: how far a fused map's surface lies from the true one.
 //! - [`depth_renderer`]: an episode's depth frames (camera, noise stream), apart from the world
 //!   so that real time renders on its own thread.
 //! - [`arm`]: the free-flying eye-in-hand camera that follows velocity commands within limits.
@@ -22,6 +24,7 @@
 //! - [`process`]: the sim process (lockstep and real-time loops).
 
 pub mod arm;
+pub mod camera_truth;
 pub mod convex;
 pub mod depth_renderer;
 pub mod execution;
@@ -37,4 +40,5 @@ pub mod render_thread;
 pub mod restore;
 pub mod robot;
 pub mod scene;
+pub mod surface_error;
 pub mod world;

@@ -239,8 +239,6 @@ pub enum LoggedFrame {
         seq: u64,
         /// World time, ns.
         t_ns: u64,
-        /// Where the camera was.
-        at: Capture,
         /// Depth, row-major, metres.
         depth: Vec<f32>,
     },
@@ -250,8 +248,6 @@ pub enum LoggedFrame {
         seq: u64,
         /// World time, ns.
         t_ns: u64,
-        /// Where the camera was.
-        at: Capture,
         /// Which fault.
         index: u64,
     },
@@ -264,15 +260,6 @@ impl LoggedFrame {
             Self::Rendered { seq, .. } | Self::Malformed { seq, .. } => *seq,
         }
     }
-}
-
-/// Where the camera was when a frame was taken: its pose and, on an arm, the joints.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Capture {
-    /// Camera-to-world pose.
-    pub pose: wire::Pose,
-    /// The arm's joints (`valid` 0 for the free-flying camera).
-    pub joints: wire::ArmJoints,
 }
 
 /// The frames sent after the newest released policy frame (all of the episode before the
@@ -295,26 +282,21 @@ impl FrameLog {
     }
 
     /// Logs a rendered frame.
-    pub fn rendered(&mut self, seq: u64, t_ns: u64, at: Capture, depth: &[f32]) {
+    pub fn rendered(&mut self, seq: u64, t_ns: u64, depth: &[f32]) {
         let mut buf = self.spare.pop().unwrap_or_default();
         buf.clear();
         buf.extend_from_slice(depth);
         self.frames.push(LoggedFrame::Rendered {
             seq,
             t_ns,
-            at,
             depth: buf,
         });
     }
 
     /// Logs an injected malformed frame.
-    pub fn malformed(&mut self, seq: u64, t_ns: u64, at: Capture, index: u64) {
-        self.frames.push(LoggedFrame::Malformed {
-            seq,
-            t_ns,
-            at,
-            index,
-        });
+    pub fn malformed(&mut self, seq: u64, t_ns: u64, index: u64) {
+        self.frames
+            .push(LoggedFrame::Malformed { seq, t_ns, index });
     }
 
     /// Drops the frames up to and including `seq` (they are in the released map).
@@ -503,17 +485,16 @@ mod tests {
     #[test]
     fn the_frame_log_keeps_what_follows_the_released_frame() {
         let mut log = FrameLog::new();
-        let pose = Capture::default();
-        log.rendered(1, 0, pose, &[1.0, 2.0]);
-        log.rendered(2, 33, pose, &[3.0, 4.0]);
-        log.malformed(3, 33, pose, 1);
-        log.rendered(4, 66, pose, &[5.0, 6.0]);
+        log.rendered(1, 0, &[1.0, 2.0]);
+        log.rendered(2, 33, &[3.0, 4.0]);
+        log.malformed(3, 33, 1);
+        log.rendered(4, 66, &[5.0, 6.0]);
         log.forget_through(2);
         let seqs: Vec<u64> = log.after(0).map(LoggedFrame::seq).collect();
         assert_eq!(seqs, [3, 4]);
         assert_eq!(log.after(3).count(), 1);
         // A freed buffer is reused for the next frame.
-        log.rendered(5, 99, pose, &[7.0, 8.0]);
+        log.rendered(5, 99, &[7.0, 8.0]);
         assert_eq!(log.spare.len(), 1);
         let LoggedFrame::Rendered { depth, .. } = log.after(4).next().unwrap() else {
             panic!("frame 5 is a rendered frame");

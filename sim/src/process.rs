@@ -13,7 +13,7 @@
 //! sleeps, waits for nobody, and uses the newest command.
 
 use crate::execution::GripperInput;
-use crate::lockstep::{Capture, Gate, Lockstep, PlansSeen, ReplyGate, Timing};
+use crate::lockstep::{Gate, Lockstep, PlansSeen, ReplyGate, Timing};
 use crate::render_thread::{FrameRequest, RenderThread};
 use crate::restore::RestoreSource;
 use crate::world::World;
@@ -75,7 +75,6 @@ impl Frames {
         ports: &Ports,
         cam: &crate::render::Camera,
         t: u64,
-        at: &Capture,
         lockstep: bool,
         restore: &mut RestoreSource,
     ) -> Result<(), BoxError> {
@@ -90,17 +89,9 @@ impl Frames {
         if every > 0 && self.good.is_multiple_of(every) {
             self.next_seq += 1;
             let index = self.good / every;
-            send_bad_frame(
-                &ports.frames,
-                self.episode,
-                self.next_seq,
-                t,
-                cam,
-                at,
-                index,
-            )?;
+            send_bad_frame(&ports.frames, self.episode, self.next_seq, t, cam, index)?;
             if lockstep {
-                restore.log().malformed(self.next_seq, t, *at, index);
+                restore.log().malformed(self.next_seq, t, index);
             }
         }
         Ok(())
@@ -298,6 +289,8 @@ struct Observed {
     rate_limited: u64,
     /// Real time: cycles the sim itself began late by more than a period.
     overruns: u64,
+    /// Lockstep: the surface error of the map held at the grasp decision (or the end).
+    map_surface: Option<SurfaceError>,
 }
 
 impl Observed {
@@ -477,7 +470,6 @@ fn run_episode(
         // when done, stamped with its capture time.
         if step.is_multiple_of(steps_per_frame) {
             let t = world.time_ns;
-            let at = capture(&world);
             match render_thread.as_mut() {
                 None => {
                     let start = monotonic_ns();
@@ -485,16 +477,16 @@ fn run_episode(
                     let (seq, cam) = (frames.next_seq, world.camera);
                     let log = lockstep.then(|| restore.log());
                     ports.frames.send_with(|f| {
-                        describe_frame(f, episode, seq, t, &cam, &at);
+                        describe_frame(f, episode, seq, t, &cam);
                         let depth = &mut f.depth[..cam.width * cam.height];
                         world.render_depth(depth);
                         if let Some(log) = log {
-                            log.rendered(seq, t, at, depth);
+                            log.rendered(seq, t, depth);
                         }
                         f.header.sent_mono_ns = monotonic_ns();
                     })?;
                     latency.record_since(RENDER, start);
-                    frames.sent(cfg, ports, &world.camera, t, &at, lockstep, &mut restore)?;
+                    frames.sent(cfg, ports, &world.camera, t, lockstep, &mut restore)?;
                 }
                 Some(r) => {
                     // A frame due while the last one still renders is not asked for (a
@@ -503,7 +495,7 @@ fn run_episode(
                     r.request(FrameRequest {
                         episode,
                         t_ns: t,
-                        at,
+                        camera: world.exposure_pose(),
                         moved,
                     });
                 }
@@ -516,13 +508,12 @@ fn run_episode(
                     frames.next_seq += 1;
                     let (seq, cam) = (frames.next_seq, world.camera);
                     ports.frames.send_with(|f| {
-                        describe_frame(f, episode, seq, q.t_ns, &cam, &q.at);
+                        describe_frame(f, episode, seq, q.t_ns, &cam);
                         f.depth[..done.depth.len()].copy_from_slice(&done.depth);
                         f.header.sent_mono_ns = monotonic_ns();
                     })?;
                     latency.record_us(RENDER, done.render_ns / 1000);
-                    let (t, at) = (q.t_ns, q.at);
-                    frames.sent(cfg, ports, &world.camera, t, &at, lockstep, &mut restore)?;
+                    frames.sent(cfg, ports, &world.camera, q.t_ns, lockstep, &mut restore)?;
                 }
                 r.recycle(done.depth);
             }
@@ -658,6 +649,7 @@ fn run_episode(
         if let Some(phase) = phase {
             if phase.is_execution() && obs.decision.is_none() {
                 obs.decision = Some((world.time_ns, world.distance));
+                obs.map_surface = restore.held_surface_error(&world.scene.objects);
             }
             let input = GripperInput {
                 opening: obs.gripper_opening,
@@ -688,6 +680,9 @@ fn run_episode(
             latency.record_since(CYCLE_LATE, next_wall);
         }
     };
+    if obs.map_surface.is_none() {
+        obs.map_surface = restore.held_surface_error(&world.scene.objects);
+    }
     publish_result(ports, &world, &obs, end, frames.next_seq, step)?;
     Ok(EpisodeEnd::Finished)
 }
@@ -749,6 +744,8 @@ fn serve_restore(
     };
     // Its wake-ups are drained by the plan wait (every step reads the queue, no syscall).
     while let Some(request) = r.requests.receive()? {
+        // The integrator's window of states comes first: the frames sent again need it.
+        ports.states.refresh();
         let from = restore.held_frame();
         if restore.answer(request.nonce, &r.restores, &ports.frames, episode, camera)? {
             eprintln!("sim: a restarted integrator resumes from frame {from} of episode {episode}");
@@ -858,6 +855,7 @@ fn publish_result(
         r.approach_contact = world.execution.contact;
         r.execution_views = last.execution_views;
         r.robot = robot_counters(world, obs);
+        r.map_surface = obs.map_surface.unwrap_or_default();
         r.header.sent_mono_ns = monotonic_ns();
     })?;
     Ok(())
@@ -885,29 +883,14 @@ fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
     }
 }
 
-/// Where the camera is now: its pose and, on an arm, the joints.
-fn capture(world: &World) -> Capture {
-    Capture {
-        pose: Pose::from_isometry(&world.arm.camera_pose),
-        joints: world
-            .robot
-            .as_ref()
-            .map_or_else(ArmJoints::default, |r| ArmJoints {
-                valid: 1,
-                reserved: 0,
-                q: *r.q(),
-            }),
-    }
-}
-
-/// Writes a frame's header, size, intrinsics and pose (everything but the depth).
+/// Writes a frame's header, size and intrinsics (everything but the depth). A frame carries
+/// its capture time, no pose: the integrator takes that from the robot's states.
 pub(crate) fn describe_frame(
     f: &mut DepthFrame,
     episode: u32,
     seq: u64,
     t: u64,
     cam: &crate::render::Camera,
-    at: &Capture,
 ) {
     f.header.episode = episode;
     f.header.seq = seq;
@@ -915,27 +898,24 @@ pub(crate) fn describe_frame(
     f.width = cam.width as u32;
     f.height = cam.height as u32;
     f.intrinsics = cam.intrinsics;
-    f.camera_pose = at.pose;
-    f.camera_joints = at.joints;
 }
 
 /// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
-/// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, a non-finite pose.
+/// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, non-finite intrinsics.
 pub(crate) fn send_bad_frame(
     frames: &Outbox<DepthFrame>,
     episode: u32,
     seq: u64,
     t: u64,
     cam: &crate::render::Camera,
-    at: &Capture,
     index: u64,
 ) -> Result<(), BoxError> {
     frames.send_with(|f| {
-        describe_frame(f, episode, seq, t, cam, at);
+        describe_frame(f, episode, seq, t, cam);
         match index % 3 {
             1 => f.depth[..cam.width * cam.height].fill(f32::NAN),
             2 => f.width = cam.width as u32 / 2,
-            _ => f.camera_pose.position[0] = f64::NAN,
+            _ => f.intrinsics.fx = f64::NAN,
         }
         f.header.sent_mono_ns = monotonic_ns();
     })?;

@@ -5,7 +5,6 @@
 //! exposure.
 
 use crate::depth_renderer::DepthRenderer;
-use crate::lockstep::Capture;
 use crate::scene::SceneObject;
 use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError};
 use nalgebra::Isometry3;
@@ -19,8 +18,8 @@ pub struct FrameRequest {
     pub episode: u32,
     /// Capture time, world ns.
     pub t_ns: u64,
-    /// Where the camera was.
-    pub at: Capture,
+    /// Where the camera really was at its exposure (camera to world).
+    pub camera: Isometry3<f64>,
     /// Where the grasp physics has moved the objects, once it runs.
     pub moved: Option<Vec<Isometry3<f64>>>,
 }
@@ -67,11 +66,10 @@ impl RenderThread {
                             if let Some((renderer, objects)) = episode.as_mut() {
                                 let cam = renderer.camera();
                                 depth.resize(cam.width * cam.height, 0.0);
-                                let pose = request.at.pose.to_isometry();
                                 renderer.render(
                                     objects,
                                     request.moved.as_deref(),
-                                    &pose,
+                                    &request.camera,
                                     &mut depth,
                                 );
                             }

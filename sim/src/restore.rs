@@ -35,6 +35,16 @@ impl RestoreSource {
         &mut self.log
     }
 
+    /// The surface error of the held map against `objects` (see [`crate::surface_error`]),
+    /// `None` if no map is held.
+    pub fn held_surface_error(
+        &self,
+        objects: &[crate::scene::SceneObject],
+    ) -> Option<wire::SurfaceError> {
+        let map = self.held.as_deref()?;
+        Some(crate::surface_error::surface_error(map, objects))
+    }
+
     /// Frames up to this one are in the held map (0: none held).
     pub fn held_frame(&self) -> u64 {
         self.held.as_ref().map_or(0, |m| m.frame_seq)
@@ -84,24 +94,14 @@ impl RestoreSource {
         }
         for frame in self.log.after(self.held_frame()) {
             match frame {
-                LoggedFrame::Rendered {
-                    seq,
-                    t_ns,
-                    at,
-                    depth,
-                } => frames.send_with(|f| {
-                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera, at);
+                LoggedFrame::Rendered { seq, t_ns, depth } => frames.send_with(|f| {
+                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera);
                     f.depth[..depth.len()].copy_from_slice(depth);
                     f.header.sent_mono_ns = monotonic_ns();
                 })?,
-                LoggedFrame::Malformed {
-                    seq,
-                    t_ns,
-                    at,
-                    index,
-                } => crate::process::send_bad_frame(
-                    frames, episode, *seq, *t_ns, camera, at, *index,
-                )?,
+                LoggedFrame::Malformed { seq, t_ns, index } => {
+                    crate::process::send_bad_frame(frames, episode, *seq, *t_ns, camera, *index)?
+                }
             }
         }
         self.answered.push(nonce);

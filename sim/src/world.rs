@@ -2,6 +2,7 @@
 //! what happened (path length, decision time) that becomes the EpisodeResult.
 
 use crate::arm::{Arm, ArmLimits};
+use crate::camera_truth::CameraTruth;
 use crate::depth_renderer::DepthRenderer;
 use crate::execution::{Execution, GripperInput};
 use crate::physics::Verdict;
@@ -54,6 +55,7 @@ pub struct World {
     /// The grasp execution (physics once the controller leaves exploration).
     pub execution: Execution,
     renderer: Option<DepthRenderer>,
+    truth: CameraTruth,
 }
 
 /// The arm in the configuration that puts the camera at `camera_pose`, found from Franka's
@@ -159,6 +161,11 @@ impl World {
             time_ns: 0,
             distance: 0.0,
             execution: Execution::new(&config.physics),
+            truth: CameraTruth::new(
+                &config.sim,
+                config.control_period_ns() as f64 * 1e-9,
+                camera_pose,
+            ),
             renderer: Some(DepthRenderer::new(
                 camera,
                 config.camera.noise,
@@ -168,8 +175,9 @@ impl World {
         })
     }
 
-    /// Renders the current view with noise into `depth` (`width × height` entries); once the
-    /// grasp physics runs, with the objects where it has moved them.
+    /// Renders the image stamped now with noise into `depth` (`width × height` entries), from
+    /// [`World::exposure_pose`]; once the grasp physics runs, with the objects where it has
+    /// moved them.
     ///
     /// # Panics
     /// If the renderer was taken ([`World::take_renderer`]).
@@ -179,9 +187,15 @@ impl World {
         renderer.render(
             &self.scene.objects,
             moved.as_deref(),
-            &self.arm.camera_pose,
+            &self.truth.exposure(),
             depth,
         );
+    }
+
+    /// Where the camera really is for an image stamped now (see [`crate::camera_truth`]): the
+    /// nominal camera pose unless a camera latency or mount error is configured.
+    pub fn exposure_pose(&self) -> Isometry3<f64> {
+        self.truth.exposure()
     }
 
     /// The renderer, for a thread of its own (real time); [`World::render_depth`] cannot be
@@ -206,6 +220,7 @@ impl World {
     pub fn step(&mut self, linear: Vector3<f64>, angular: Vector3<f64>, dt_ns: u64) {
         self.distance += self.arm.step(linear, angular, dt_ns as f64 * 1e-9);
         self.time_ns += dt_ns;
+        self.truth.stepped(self.arm.camera_pose);
     }
 
     /// Advances an arm by one robot cycle with this cycle's joint command (`None`: none came
@@ -222,12 +237,14 @@ impl World {
         self.arm.camera_pose = after;
         self.distance += shift.norm();
         self.time_ns += dt_ns;
+        self.truth.stepped(after);
         Some(outcome)
     }
 
     /// Lets one control period pass with the arm holding still (before its motion starts).
     pub fn hold(&mut self, dt_ns: u64) {
         self.time_ns += dt_ns;
+        self.truth.stepped(self.arm.camera_pose);
     }
 
     /// Writes the result record of this episode into `r` (in place: the record is large).

@@ -269,13 +269,14 @@ fn malformed_frames_are_rejected_counted_and_never_stall_the_episode() {
     let r = run.json("result.json");
     assert_eq!(r["reason"], "max_views");
     let integrator = &r["rejected"]["integrator"];
-    // Bad frames cycle: NaN depth (accepted, every pixel skipped), wrong size, non-finite pose.
+    // Bad frames cycle: NaN depth (accepted, every pixel skipped), wrong size, non-finite
+    // intrinsics.
     assert!(
         integrator["frame_size"].as_u64().unwrap() >= 1,
         "{integrator}"
     );
     assert!(
-        integrator["non_finite_pose"].as_u64().unwrap() >= 1,
+        integrator["frame_intrinsics"].as_u64().unwrap() >= 1,
         "{integrator}"
     );
     let pixels = 320 * 240;

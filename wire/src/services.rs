@@ -31,6 +31,9 @@ pub struct StreamSpec {
     pub history: usize,
     /// Samples queued per subscriber; older ones are overwritten (safe overflow).
     pub buffer: usize,
+    /// A subscriber that asks for the stream's recent past (`Ipc::window_inbox`) queues this
+    /// many samples and gets as many on connecting; the service is sized for it (0: none may).
+    pub window: usize,
     /// Samples a subscriber may hold at once.
     pub borrowed: usize,
     /// Subscribers the service accepts.
@@ -67,6 +70,7 @@ pub const EPISODE_CMD: Stream<crate::EpisodeCmd> = Stream::new(StreamSpec {
     index: 0,
     history: 0,
     buffer: 4,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
@@ -79,6 +83,7 @@ pub const EPISODE_START: Stream<crate::EpisodeStart> = Stream::new(StreamSpec {
     index: 1,
     history: 1,
     buffer: 2,
+    window: 0,
     borrowed: 1,
     max_subscribers: 8,
     max_publishers: 1,
@@ -92,6 +97,7 @@ pub const DEPTH_FRAME: Stream<crate::DepthFrame> = Stream::new(StreamSpec {
     index: 2,
     history: 1,
     buffer: 8,
+    window: 0,
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 1,
@@ -107,23 +113,30 @@ pub const MAP_SNAPSHOT: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     index: 3,
     history: 1,
     buffer: 1,
+    window: 0,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 1,
     recovery_only: false,
 });
 
-/// Sim → controller: robot state at the control rate.
+/// Sim → controller and integrator: robot state at the control rate. The integrator keeps a
+/// window of [`ROBOT_STATE_WINDOW`] states, from which it takes the camera pose at each frame's
+/// capture time; a restarted one gets them on connecting.
 pub const ROBOT_STATE: Stream<crate::RobotState> = Stream::new(StreamSpec {
     name: "pcag/robot_state",
     index: 4,
     history: 1,
     buffer: 4,
+    window: ROBOT_STATE_WINDOW,
     borrowed: 1,
     max_subscribers: 3,
     max_publishers: 1,
     recovery_only: false,
 });
+
+/// States in the integrator's window of [`ROBOT_STATE`]: at 1 kHz, half a second.
+pub const ROBOT_STATE_WINDOW: usize = 512;
 
 /// Controller → sim: one velocity command per control step.
 pub const TWIST_CMD: Stream<crate::TwistCmd> = Stream::new(StreamSpec {
@@ -131,6 +144,7 @@ pub const TWIST_CMD: Stream<crate::TwistCmd> = Stream::new(StreamSpec {
     index: 5,
     history: 0,
     buffer: 8,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
@@ -143,6 +157,7 @@ pub const GRIPPER_CMD: Stream<crate::GripperCmd> = Stream::new(StreamSpec {
     index: 6,
     history: 1,
     buffer: 8,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
@@ -155,6 +170,7 @@ pub const VIEW_PLAN: Stream<crate::ViewPlan> = Stream::new(StreamSpec {
     index: 7,
     history: 1,
     buffer: 8,
+    window: 0,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 1,
@@ -167,6 +183,7 @@ pub const GRASP_PLAN: Stream<crate::GraspPlan> = Stream::new(StreamSpec {
     index: 8,
     history: 1,
     buffer: 8,
+    window: 0,
     borrowed: 1,
     max_subscribers: 4,
     max_publishers: 1,
@@ -179,6 +196,7 @@ pub const EPISODE_RESULT: Stream<crate::EpisodeResult> = Stream::new(StreamSpec 
     index: 9,
     history: 1,
     buffer: 4,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
@@ -191,6 +209,7 @@ pub const STAGE_STATUS: Stream<crate::StageStatus> = Stream::new(StreamSpec {
     index: 10,
     history: 0,
     buffer: 32,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 12,
@@ -205,6 +224,7 @@ pub const MAP_RESTORE: Stream<crate::MapSnapshot> = Stream::new(StreamSpec {
     index: 11,
     history: 0,
     buffer: 1,
+    window: 0,
     borrowed: 1,
     max_subscribers: 2,
     max_publishers: 1,
@@ -218,6 +238,7 @@ pub const RESUME_REQUEST: Stream<crate::ResumeRequest> = Stream::new(StreamSpec 
     index: 12,
     history: 0,
     buffer: 4,
+    window: 0,
     borrowed: 1,
     max_subscribers: 1,
     max_publishers: 1,

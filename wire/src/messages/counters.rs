@@ -17,6 +17,9 @@ wire_enum! {
         NonFiniteCommand = 5 => "non_finite_command",
         /// A message whose declared counts exceed the capacity.
         BadCount = 6 => "bad_count",
+        /// A depth frame whose capture time the robot's state history does not cover (older
+        /// than its window, or newer than any state that came in time).
+        PoseUnavailable = 7 => "pose_unavailable",
     }
 }
 
@@ -28,7 +31,7 @@ pub const REJECT_KINDS: usize = 8;
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
 pub struct Rejections {
-    /// Rejected messages by [`RejectKind`] index (one spare slot).
+    /// Rejected messages by [`RejectKind`] index.
     pub counts: [u64; REJECT_KINDS],
     /// Depth pixels skipped as "no measurement" (NaN, ±inf, zero, negative) in accepted frames.
     pub invalid_pixels: u64,

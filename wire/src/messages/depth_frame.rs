@@ -1,5 +1,4 @@
 use super::{Header, RejectKind, ZeroValid};
-use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Largest supported image width in pixels.
@@ -46,13 +45,15 @@ impl Intrinsics {
     }
 }
 
-/// One depth image with everything needed to fuse it: intrinsics, the camera pose (camera to
-/// world, optical frame) at capture, world time and sequence number in the header.
+/// One depth image as a camera driver delivers it: intrinsics, and in the header the capture
+/// time on the robot's clock and the sequence number. It carries no pose, as a real camera
+/// cannot know it: the integrator takes the camera's pose at the capture time from the robot's
+/// state history (`integrator::pose_history`).
 ///
 /// Depth is in metres along the optical axis, row-major, `width × height` of the capacity used;
 /// NaN, ±inf, zero and negative values mean "no measurement".
 #[derive(Debug, ZeroCopySend)]
-#[type_name("pcag.DepthFrame.v2")]
+#[type_name("pcag.DepthFrame.v3")]
 #[repr(C)]
 pub struct DepthFrame {
     /// Episode, frame sequence, capture time.
@@ -63,10 +64,6 @@ pub struct DepthFrame {
     pub height: u32,
     /// Camera intrinsics.
     pub intrinsics: Intrinsics,
-    /// Camera-to-world transform at capture (optical frame).
-    pub camera_pose: Pose,
-    /// On an arm, its joints at capture (`valid` 0 for the free-flying camera).
-    pub camera_joints: crate::ArmJoints,
     /// Depth in metres, row-major; only the first `width × height` entries are used.
     pub depth: [f32; DEPTH_MAX_PIXELS],
 }
@@ -81,7 +78,7 @@ impl DepthFrame {
         &self.depth[..n]
     }
 
-    /// Checks the frame's structure against the expected image size: size, intrinsics and pose.
+    /// Checks the frame's structure against the expected image size: size and intrinsics.
     /// Pixel values are not checked here: invalid depths are skipped one by one.
     pub fn check(&self, expected_width: u32, expected_height: u32) -> Result<(), RejectKind> {
         let n = self.width as usize * self.height as usize;
@@ -94,9 +91,6 @@ impl DepthFrame {
         }
         if !self.intrinsics.is_valid() {
             return Err(RejectKind::FrameIntrinsics);
-        }
-        if !self.camera_pose.is_rigid() {
-            return Err(RejectKind::NonFinitePose);
         }
         Ok(())
     }

@@ -262,7 +262,7 @@ impl Exploration {
 
 /// The end of an episode, published by the sim.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("pcag.EpisodeResult.v5")]
+#[type_name("pcag.EpisodeResult.v6")]
 #[repr(C)]
 pub struct EpisodeResult {
     /// `episode` = the finished episode; world time at the end.
@@ -317,7 +317,28 @@ pub struct EpisodeResult {
     pub grasper_rejections: Rejections,
     /// The robot side's cycle contract (zero for the free-flying camera).
     pub robot: RobotCounters,
+    /// How far the map's surface is from the true one, at the grasp decision (or the end).
+    pub map_surface: SurfaceError,
 }
+
+/// How far a fused map's surface lies from the true surface: the zero crossings of μ̂ between
+/// observed neighbours within the target's box, each measured to the nearest true surface
+/// (objects and table). Lockstep only (`points` 0 otherwise).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+pub struct SurfaceError {
+    /// Surface points measured.
+    pub points: u64,
+    /// Mean distance, m.
+    pub mean_m: f64,
+    /// Median distance, m.
+    pub median_m: f64,
+    /// 90th percentile, m.
+    pub p90_m: f64,
+}
+
+// SAFETY: plain numbers.
+unsafe impl ZeroValid for SurfaceError {}
 
 /// The robot side's counters of one episode (see the README's "Robot contract").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]

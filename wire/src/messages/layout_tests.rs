@@ -71,7 +71,7 @@ fn small_building_blocks_have_no_padding() {
         }),
         96
     );
-    assert!(RejectKind::ALL.len() < REJECT_KINDS);
+    assert!(RejectKind::ALL.len() <= REJECT_KINDS);
     assert!(crate::services::ALL_STREAMS.len() <= STATUS_STREAMS);
 }
 
@@ -82,8 +82,6 @@ fn depth_frame_layout() {
         width: u32,
         height: u32,
         intrinsics: Intrinsics,
-        camera_pose: Pose,
-        camera_joints: ArmJoints,
         depth: [f32; DEPTH_MAX_PIXELS],
     });
     let _ = assert_packed!(ArmJoints {
@@ -91,7 +89,7 @@ fn depth_frame_layout() {
         reserved: u32,
         q: [f64; ARM_JOINTS],
     });
-    assert_eq!(size, 32 + 8 + 32 + 56 + 64 + 640 * 480 * 4);
+    assert_eq!(size, 32 + 8 + 32 + 640 * 480 * 4);
     assert_eq!(align_of::<DepthFrame>(), 8);
 }
 
@@ -313,6 +311,13 @@ fn episode_messages_layout() {
         planner_rejections: Rejections,
         grasper_rejections: Rejections,
         robot: RobotCounters,
+        map_surface: SurfaceError,
+    });
+    let _ = assert_packed!(SurfaceError {
+        points: u64,
+        mean_m: f64,
+        median_m: f64,
+        p90_m: f64,
     });
     let _ = assert_packed!(RobotCounters {
         arm: u32,
