@@ -398,3 +398,17 @@ fn fixed_strings_round_trip_and_truncate_at_char_boundaries() {
     assert_eq!(write_fixed_str(&mut buf, "aéééé"), 7);
     assert_eq!(read_fixed_str(&buf), "aééé");
 }
+
+#[test]
+fn the_robot_state_window_stays_small() {
+    // The window's samples are preallocated per subscriber (see `services::ROBOT_STATE`): keep
+    // the whole pool of the state stream in the low megabytes.
+    let spec = crate::services::ROBOT_STATE.spec;
+    let samples = spec.max_subscribers * (spec.window + spec.borrowed) + spec.window + 1;
+    let bytes = samples * size_of::<RobotState>();
+    assert!(
+        bytes < 4 << 20,
+        "{samples} samples of {} B",
+        size_of::<RobotState>()
+    );
+}
