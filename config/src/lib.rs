@@ -311,6 +311,12 @@ config_section! {
         /// consecutive cycles without a usable command (late, missing or rejected) that cause a
         /// protective stop (libfranka's communication constraint: 20)
         miss_limit: u32 = 20, [1.0, 10_000.0];
+        /// after a protective stop has braked the arm to rest, this many usable commands in a
+        /// row recover it (what a driver does by libfranka's automatic error recovery once its
+        /// controller answers again); 0 = a protective stop ends the episode
+        recovery_cycles: u32 = 100, [0.0, 100_000.0];
+        /// protective stops an episode may recover from; the one after ends it
+        max_protective_stops: u32 = 3, [1.0, 1000.0];
         /// fraction of each joint's acceleration limit with which the robot brakes a missed
         /// cycle's repeated command and a protective stop
         brake_accel_fraction: f64 = 0.5, [0.05, 1.0];

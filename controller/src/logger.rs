@@ -19,12 +19,15 @@ pub struct TickRecord {
     pub tick_ns: u64,
     /// Age of the newest RobotState when it was received, ns (`None` if none arrived).
     pub state_latency_ns: Option<u64>,
+    /// On an arm, the differential IK's step for the command sent, ns.
+    pub ik_ns: Option<u64>,
 }
 
 /// Indices of the controller's histograms.
 const STATE_LATENCY: usize = 0;
 const TICK: usize = 1;
 const PERIOD_JITTER: usize = 2;
+const IK_STEP: usize = 3;
 
 /// The loop's end of the logger.
 pub struct TickLogger {
@@ -40,8 +43,10 @@ impl TickLogger {
         let thread = std::thread::Builder::new()
             .name("controller-log".into())
             .spawn(move || {
-                let mut latency =
-                    LatencyRecorder::new("controller", &["state_latency", "tick", "period_jitter"]);
+                let mut latency = LatencyRecorder::new(
+                    "controller",
+                    &["state_latency", "tick", "period_jitter", "ik_step"],
+                );
                 for r in receiver {
                     if let Some(ns) = r.state_latency_ns {
                         latency.record_us(STATE_LATENCY, ns / 1000);
@@ -49,6 +54,9 @@ impl TickLogger {
                     latency.record_us(TICK, r.tick_ns / 1000);
                     if let Some(ns) = r.wake_late_ns {
                         latency.record_us(PERIOD_JITTER, ns / 1000);
+                    }
+                    if let Some(ns) = r.ik_ns {
+                        latency.record_us(IK_STEP, ns / 1000);
                     }
                 }
                 latency
@@ -96,6 +104,7 @@ mod tests {
                 wake_late_ns: (k % 2 == 0).then_some(5_000),
                 tick_ns: 20_000,
                 state_latency_ns: Some(3_000),
+                ik_ns: (k % 4 == 0).then_some(2_000),
             });
             if k % 200 == 0 {
                 std::thread::sleep(std::time::Duration::from_millis(1));
@@ -107,5 +116,8 @@ mod tests {
         assert_eq!(tick.len() + dropped, 1000);
         let jitter = latency.histogram(PERIOD_JITTER).unwrap();
         assert_eq!(jitter.value_at_quantile(0.5), 5);
+        let ik = latency.histogram(IK_STEP).unwrap();
+        assert_eq!(ik.value_at_quantile(0.5), 2);
+        assert!(ik.len() <= 250);
     }
 }

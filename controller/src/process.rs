@@ -131,12 +131,14 @@ fn send_command(
     state: &RobotState,
     cmd: &Command,
     seq: u64,
-) -> Result<(), BoxError> {
+) -> Result<Option<u64>, BoxError> {
     let rejections = controller.rejections;
+    let ik_start = monotonic_ns();
     let joints = drive
         .as_mut()
-        .map(|d| d.command(state, cmd.linear, cmd.angular))
-        .unwrap_or_default();
+        .map(|d| d.command(state, cmd.linear, cmd.angular));
+    let ik_ns = joints.map(|_| monotonic_ns().saturating_sub(ik_start));
+    let joints = joints.unwrap_or_default();
     if let Some(force) = cmd.close_force {
         ports.grippers.send_with(|g| {
             g.header.episode = state.header.episode;
@@ -163,7 +165,7 @@ fn send_command(
         t.joints = joints;
         t.header.sent_mono_ns = monotonic_ns();
     })?;
-    Ok(())
+    Ok(ik_ns)
 }
 
 /// Runs the controller until SIGINT/SIGTERM.
@@ -254,11 +256,12 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     };
                     last_reply = Some(((state.header.episode, state.header.seq), cmd));
                     seq += 1;
-                    send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
+                    let ik_ns = send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
                     log.log(TickRecord {
                         wake_late_ns: None,
                         tick_ns: monotonic_ns().saturating_sub(start),
                         state_latency_ns,
+                        ik_ns,
                     });
                 }
                 if heartbeat.tick(&ipc)? {
@@ -322,6 +325,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     }
                     None => false,
                 };
+                let mut ik_ns = None;
                 if let (Some(state), true) = (to_answer, ready) {
                     let mut cmd = controller.update(&state);
                     if stale {
@@ -329,12 +333,13 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         cmd.angular = [0.0; 3];
                     }
                     seq += 1;
-                    send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
+                    ik_ns = send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
                 }
                 log.log(TickRecord {
                     wake_late_ns,
                     tick_ns: monotonic_ns().saturating_sub(woke),
                     state_latency_ns,
+                    ik_ns,
                 });
                 if heartbeat.tick(&ipc)? {
                     ports.grippers.refresh();

@@ -131,6 +131,8 @@ fn robot_json(c: &RobotCounters) -> Value {
         "unreachable_grasps": c.unreachable_grasps,
         "sim_overruns": c.sim_overruns,
         "protective_stops": c.protective_stops,
+        "recoveries": c.recoveries,
+        "stopped_cycles": c.stopped_cycles,
     })
 }
 

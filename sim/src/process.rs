@@ -37,6 +37,9 @@ const STEP: usize = 3;
 const POLICY_UPDATE: usize = 4;
 /// Real time: how late each cycle began after its deadline.
 const CYCLE_LATE: usize = 5;
+/// Real time with an arm: from a state's publication to the command answering it, for the
+/// commands that made their cycle's deadline (the others are missed cycles).
+const COMMAND_REPLY: usize = 6;
 
 type BoxError = Box<dyn std::error::Error>;
 
@@ -171,6 +174,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             "step",
             "policy_update",
             "cycle_late",
+            "command_reply",
         ],
     );
     // Real time renders on a thread of its own, off the robot loop.
@@ -291,6 +295,8 @@ struct Observed {
     overruns: u64,
     /// Lockstep: the surface error of the map held at the grasp decision (or the end).
     map_surface: Option<SurfaceError>,
+    /// Real time: when the newest state was published (monotonic ns).
+    state_sent_ns: u64,
 }
 
 impl Observed {
@@ -438,7 +444,7 @@ fn run_episode(
     if !lockstep {
         // Real time: the first state, which the first command answers.
         state_seq += 1;
-        publish_state(ports, &world, &obs, state_seq, policy_seq)?;
+        obs.state_sent_ns = publish_state(ports, &world, &obs, state_seq, policy_seq)?;
     }
 
     // What the lockstep plan wait blocks on (and drains): the plans, and a restarted
@@ -621,7 +627,11 @@ fn run_episode(
         };
         let step_start = monotonic_ns();
         if world.robot.is_some() {
-            drive_robot(&mut world, &mut obs, &cmd, dt);
+            if let Some(reply_ns) = drive_robot(&mut world, &mut obs, &cmd, dt) {
+                if !lockstep {
+                    latency.record_us(COMMAND_REPLY, reply_ns / 1000);
+                }
+            }
         } else {
             let (linear, angular) = if cmd.is_finite() {
                 (Vector3::from(cmd.linear), Vector3::from(cmd.angular))
@@ -634,11 +644,7 @@ fn run_episode(
         obs.last_cmd = Some(cmd);
         step += 1;
         latency.record_since(STEP, step_start);
-        if world
-            .robot
-            .as_ref()
-            .is_some_and(|r| r.protective_stop() && r.at_rest())
-        {
+        if world.robot.as_ref().is_some_and(|r| r.stopped_for_good()) {
             break aborted(&world, OutcomeReason::ProtectiveStop);
         }
 
@@ -666,7 +672,7 @@ fn run_episode(
         beat(heartbeat, ipc, ports)?;
         if !lockstep {
             state_seq += 1;
-            publish_state(ports, &world, &obs, state_seq, policy_seq)?;
+            obs.state_sent_ns = publish_state(ports, &world, &obs, state_seq, policy_seq)?;
             next_wall += dt;
             let now = monotonic_ns();
             if now > next_wall {
@@ -690,24 +696,24 @@ fn run_episode(
 /// One robot cycle of the arm with the command, if it is this cycle's: it answers the state
 /// published for this cycle (in lockstep the reply; in real time the newest command, which had
 /// one cycle to arrive). Until the first usable command of the
-/// episode the arm holds still and nothing is counted (the motion has not started).
-fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, dt: u64) {
-    let Some(robot) = world.robot.as_ref() else {
-        return;
-    };
+/// episode the arm holds still and nothing is counted (the motion has not started). Returns,
+/// for a usable command, how long after the state it answers it was sent (ns).
+fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, dt: u64) -> Option<u64> {
+    let robot = world.robot.as_ref()?;
     let cycle = robot.counters().cycles;
     let j = &cmd.joints;
     let answers = j.cycle == cycle;
     let usable = j.valid == 1 && cmd.header.episode == world.episode && answers;
     if !obs.robot_started && !usable {
         world.hold(dt);
-        return;
+        return None;
     }
     obs.robot_started = true;
     if usable && j.rate_limited != 0 {
         obs.rate_limited += 1;
     }
     world.step_robot(usable.then_some(&j.dq), dt);
+    usable.then(|| cmd.header.sent_mono_ns.saturating_sub(obs.state_sent_ns))
 }
 
 /// How an episode ends: outcome, reason, and the world time and camera path at its end (or at
@@ -769,14 +775,15 @@ fn record_policy_update(
 }
 
 /// Publishes the robot's state now as state `seq`: the poses, the twist, the fingers' opening,
-/// the released plans, the echoed controller memory and, on an arm, the joints.
+/// the released plans, the echoed controller memory and, on an arm, the joints. Returns when it
+/// was sent (monotonic ns).
 fn publish_state(
     ports: &Ports,
     world: &World,
     obs: &Observed,
     seq: u64,
     policy_seq: u64,
-) -> Result<(), BoxError> {
+) -> Result<u64, BoxError> {
     let episode = world.episode;
     let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
     let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
@@ -805,6 +812,7 @@ fn publish_state(
             dq: *r.dq(),
             ddq: *r.ddq(),
         });
+    let sent = monotonic_ns();
     ports.states.send_with(|s| {
         s.header.episode = episode;
         s.header.seq = seq;
@@ -816,9 +824,9 @@ fn publish_state(
         s.gripper_opening = opening;
         s.policy_seq = policy_seq;
         s.controller_memory = memory;
-        s.header.sent_mono_ns = monotonic_ns();
+        s.header.sent_mono_ns = sent;
     })?;
-    Ok(())
+    Ok(sent)
 }
 
 fn publish_result(
@@ -870,6 +878,8 @@ fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
     RobotCounters {
         arm: 1,
         protective_stops: c.protective_stops,
+        recoveries: c.recoveries as u64,
+        stopped_cycles: c.stopped_cycles,
         cycles: c.cycles,
         missed: c.missed,
         longest_miss_run: c.longest_miss_run as u64,

@@ -7,8 +7,11 @@
 //! or jerk from the last acceleration. A cycle without a usable command — late, missing or
 //! rejected — repeats the last command braked toward zero and counts a miss; `miss_limit`
 //! such cycles in a row trigger a protective stop, which brakes to rest within the limits and
-//! ignores every later command. The joints integrate the applied speeds and never leave their
-//! position limits.
+//! ignores the commands. Once at rest, a robot with recovery (`[robot] recovery_cycles`)
+//! resumes after that many usable commands in a row, as a driver does when it calls libfranka's
+//! automatic error recovery once its controller answers again; after `max_protective_stops`
+//! recoveries, or without recovery, the next stop is final. The joints integrate the applied
+//! speeds and never leave their position limits.
 
 use nalgebra::Isometry3;
 use pcag_core::arm::{JointLimits, Joints, Kinematics, DOF};
@@ -54,8 +57,21 @@ pub struct ContractCounters {
     pub refused_limits: u64,
     /// Cycles at which a joint met its position limit and was held there.
     pub position_limit_holds: u64,
-    /// Protective stops (at most one an episode: it ends the episode).
+    /// Protective stops.
     pub protective_stops: u32,
+    /// Protective stops recovered from.
+    pub recoveries: u32,
+    /// Cycles spent in a protective stop.
+    pub stopped_cycles: u64,
+}
+
+/// When a protective stop is recovered from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Recovery {
+    /// Usable commands in a row, at rest, that end a stop (0: a stop is final).
+    pub after_cycles: u32,
+    /// Stops that may be recovered from; the one after is final.
+    pub max_stops: u32,
 }
 
 /// Relative slack on the limit checks, for rounding in the command's own computation.
@@ -73,6 +89,9 @@ pub struct JointRobot {
     ddq: Joints,
     run: u32,
     stopped: bool,
+    recovery: Recovery,
+    /// In a stop: usable commands in a row since the arm came to rest.
+    good_run: u32,
     counters: ContractCounters,
 }
 
@@ -99,8 +118,16 @@ impl JointRobot {
             ddq: [0.0; DOF],
             run: 0,
             stopped: false,
+            recovery: Recovery::default(),
+            good_run: 0,
             counters: ContractCounters::default(),
         }
+    }
+
+    /// The same robot, recovering from protective stops by `recovery`.
+    pub fn with_recovery(mut self, recovery: Recovery) -> Self {
+        self.recovery = recovery;
+        self
     }
 
     /// Joint positions, rad.
@@ -128,9 +155,19 @@ impl JointRobot {
         self.kinematics.tool_pose(&self.q)
     }
 
-    /// True once a protective stop was triggered.
+    /// True while in a protective stop.
     pub fn protective_stop(&self) -> bool {
         self.stopped
+    }
+
+    /// True once a stop has braked the arm to rest and will not be recovered from: the
+    /// episode is over.
+    pub fn stopped_for_good(&self) -> bool {
+        self.stopped && self.at_rest() && !self.may_recover()
+    }
+
+    fn may_recover(&self) -> bool {
+        self.recovery.after_cycles > 0 && self.counters.protective_stops <= self.recovery.max_stops
     }
 
     /// True when no joint moves.
@@ -167,7 +204,20 @@ impl JointRobot {
     pub fn cycle(&mut self, cmd: Option<&Joints>, dt: f64) -> CycleOutcome {
         self.counters.cycles += 1;
         let outcome = if self.stopped {
+            self.counters.stopped_cycles += 1;
+            let usable = cmd.is_some_and(|c| self.check(c, dt).is_none());
+            if self.may_recover() && usable && self.at_rest() {
+                self.good_run += 1;
+            } else {
+                self.good_run = 0;
+            }
             self.brake(dt);
+            if self.good_run >= self.recovery.after_cycles && self.may_recover() {
+                self.stopped = false;
+                self.run = 0;
+                self.good_run = 0;
+                self.counters.recoveries += 1;
+            }
             CycleOutcome::Stopped
         } else {
             match cmd.map(|c| (c, self.check(c, dt))) {
@@ -303,6 +353,59 @@ mod tests {
             cycles += 1;
             assert!(cycles < 1000, "never came to rest");
         }
+    }
+
+    /// Brings `r` into a protective stop and to rest.
+    fn stop_and_rest(r: &mut JointRobot) {
+        for _ in 0..20 {
+            r.cycle(None, DT);
+        }
+        assert!(r.protective_stop());
+        while !r.at_rest() {
+            r.cycle(None, DT);
+        }
+    }
+
+    #[test]
+    fn a_stopped_arm_at_rest_recovers_after_enough_usable_commands_and_a_later_stop_is_final() {
+        let mut r = robot().with_recovery(Recovery {
+            after_cycles: 50,
+            max_stops: 1,
+        });
+        ramp(&mut r, 0.2);
+        stop_and_rest(&mut r);
+        assert!(!r.stopped_for_good(), "it may recover");
+        let hold = [0.0; DOF];
+        // 49 usable commands, then a missed one: the count starts over.
+        for _ in 0..49 {
+            assert_eq!(r.cycle(Some(&hold), DT), CycleOutcome::Stopped);
+        }
+        r.cycle(None, DT);
+        for _ in 0..49 {
+            r.cycle(Some(&hold), DT);
+        }
+        assert!(r.protective_stop());
+        r.cycle(Some(&hold), DT);
+        assert!(!r.protective_stop(), "50 in a row recover");
+        assert_eq!(r.counters().recoveries, 1);
+        assert!(r.counters().stopped_cycles >= 100);
+        // Commands apply again; the second stop is beyond max_stops and final.
+        ramp(&mut r, 0.1);
+        stop_and_rest(&mut r);
+        assert!(r.stopped_for_good());
+        for _ in 0..200 {
+            assert_eq!(r.cycle(Some(&hold), DT), CycleOutcome::Stopped);
+        }
+        assert_eq!(r.counters().protective_stops, 2);
+        assert_eq!(r.counters().recoveries, 1);
+    }
+
+    #[test]
+    fn without_recovery_a_stop_is_final() {
+        let mut r = robot();
+        ramp(&mut r, 0.2);
+        stop_and_rest(&mut r);
+        assert!(r.stopped_for_good());
     }
 
     #[test]

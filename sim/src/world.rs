@@ -7,7 +7,7 @@ use crate::depth_renderer::DepthRenderer;
 use crate::execution::{Execution, GripperInput};
 use crate::physics::Verdict;
 use crate::render::{visible_pixels, Camera};
-use crate::robot::{CycleOutcome, JointRobot};
+use crate::robot::{CycleOutcome, JointRobot, Recovery};
 use crate::scene::{clutter_objects, single_object, Scene, SceneObject, SingleObjects};
 use config::{Config, RobotModel};
 use nalgebra::{Isometry3, Vector3};
@@ -81,7 +81,11 @@ fn start_robot(config: &Config, camera_pose: &Isometry3<f64>) -> Result<JointRob
         q,
         config.robot.miss_limit,
         config.robot.brake_accel_fraction,
-    ))
+    )
+    .with_recovery(Recovery {
+        after_cycles: config.robot.recovery_cycles,
+        max_stops: config.robot.max_protective_stops,
+    }))
 }
 
 /// The start pose: outside the view sphere, looking at the workspace, perturbed by the seed.

@@ -2,7 +2,8 @@
 //!
 //! It runs `pcag episodes` over the seeds as a child process and, while that runs, every
 //! `--fault-every-s` sends a fault (SIGKILL, or SIGSTOP and SIGCONT after `--stop-s`) to a stage
-//! drawn from `--stages` (the schedule is a function of `--fault-seed`). Every second it samples
+//! drawn from `--stages`, or loads every core for `--hog-s` (a CPU hog: busy threads of the soak
+//! itself at normal priority); the schedule is a function of `--fault-seed`. Every second it samples
 //! each stage process (RSS, open fds, threads). At the end it compares every `result.json` with
 //! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
 //! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
@@ -43,7 +44,8 @@ pub struct SoakArgs {
     /// Stages that get faults, comma separated.
     #[arg(long, default_value = "integrator,planner,grasper,controller")]
     pub stages: String,
-    /// Fault kinds, comma separated: `kill` (SIGKILL), `stop` (SIGSTOP, then SIGCONT).
+    /// Fault kinds, comma separated: `kill` (SIGKILL), `stop` (SIGSTOP, then SIGCONT), `hog`
+    /// (every core busy for `--hog-s`).
     #[arg(long, default_value = "kill,stop")]
     pub faults: String,
     /// Wall time between faults, s.
@@ -52,6 +54,9 @@ pub struct SoakArgs {
     /// How long a stopped stage stays stopped, s.
     #[arg(long, default_value_t = 1.0)]
     pub stop_s: f64,
+    /// How long a CPU hog keeps every core busy, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub hog_s: f64,
     /// Seed of the fault schedule.
     #[arg(long, default_value_t = 1)]
     pub fault_seed: u64,
@@ -105,7 +110,8 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         .map(|k| match k {
             "kill" => Ok("kill"),
             "stop" => Ok("stop"),
-            other => Err(format!("unknown fault {other:?} (kill, stop)")),
+            "hog" => Ok("hog"),
+            other => Err(format!("unknown fault {other:?} (kill, stop, hog)")),
         })
         .collect::<Result<_, _>>()?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
@@ -212,7 +218,18 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
             next_fault += args.fault_every_s;
             let stage = stages[rng.random_range(0..stages.len())].clone();
             let kind = kinds[rng.random_range(0..kinds.len())];
-            if let Some((pid, _)) = running.iter().find(|(_, n)| *n == stage) {
+            if kind == "hog" {
+                hog(args.hog_s);
+                faults.push(Fault {
+                    at_s: now,
+                    stage: "every core".into(),
+                    kind,
+                    pid: 0,
+                    at_mono_ns: runtime::clock::monotonic_ns(),
+                    respawn_s: None,
+                    recovery_s: None,
+                });
+            } else if let Some((pid, _)) = running.iter().find(|(_, n)| *n == stage) {
                 if kind == "kill" {
                     signal(*pid, libc::SIGKILL);
                 } else {
@@ -358,6 +375,22 @@ fn episodes(
         .map_err(|e| format!("starting pcag episodes: {e}"))
 }
 
+/// Keeps every core busy for `for_s` with threads of normal priority (they end by themselves).
+fn hog(for_s: f64) {
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let until = Instant::now() + Duration::from_secs_f64(for_s);
+    for _ in 0..cores {
+        std::thread::spawn(move || {
+            let mut x = 1u64;
+            while Instant::now() < until {
+                for _ in 0..10_000 {
+                    x = std::hint::black_box(x.wrapping_mul(6_364_136_223_846_793_005) ^ 1);
+                }
+            }
+        });
+    }
+}
+
 fn signal(pid: u32, sig: i32) {
     // SAFETY: a signal to a stage process of the launcher this soak started.
     unsafe {
@@ -445,6 +478,8 @@ fn judge(
             .copied()
     };
     let failed = !lost.is_empty() || !diverged.is_empty() || !leaks.is_empty();
+    // A hog has no stage whose output could come back.
+    let stage_faults = faults.iter().filter(|f| f.kind != "hog").count();
     json!({
         "failed": failed,
         "episodes": seeds.len(),
@@ -456,14 +491,16 @@ fn judge(
         "processes_too_short_to_judge": too_short,
         "kills": faults.iter().filter(|f| f.kind == "kill").count(),
         "stops": faults.iter().filter(|f| f.kind == "stop").count(),
+        "hogs": faults.iter().filter(|f| f.kind == "hog").count(),
         "stop_s": args.stop_s,
+        "hog_s": args.hog_s,
         "respawn_s_max": respawn.iter().copied().fold(0.0, f64::max),
         "respawn_s_mean": if respawn.is_empty() { 0.0 } else { respawn.iter().sum::<f64>() / respawn.len() as f64 },
         "recovery_s": recovery,
         "recovery_s_p50": quantile(0.5),
         "recovery_s_p90": quantile(0.9),
         "recovery_s_max": recovery.last(),
-        "faults_without_recovery": faults.len() - recovery.len(),
+        "faults_without_recovery": stage_faults - recovery.len(),
         "shm_files_left": left,
     })
 }
@@ -471,8 +508,8 @@ fn judge(
 fn markdown(report: &Value) -> String {
     let v = &report["verdict"];
     format!(
-        "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops; {} restarts; \
-         launcher: {}{}.\n\n\
+        "# pcag soak\n\n**{}** — {} episodes in {:.0} s; {} kills, {} stops, {} CPU hogs; \
+         {} restarts; launcher: {}{}.\n\n\
          | check | result |\n|---|---|\n\
          | lost episodes | {} |\n| diverged from the fault-free run | {} |\n| leaks | {} \
          ({} processes watched, {} too short to judge: < 30 s) |\n\
@@ -485,6 +522,7 @@ fn markdown(report: &Value) -> String {
         report["wall_s"].as_f64().unwrap_or(0.0),
         v["kills"],
         v["stops"],
+        v["hogs"],
         report["restarts"],
         report["launcher_exit"].as_str().unwrap_or("?"),
         report["launcher_error"]

@@ -346,7 +346,7 @@ unsafe impl ZeroValid for SurfaceError {}
 pub struct RobotCounters {
     /// 1 for an arm, 0 for the free-flying camera.
     pub arm: u32,
-    /// Protective stops (at most one: it ends the episode).
+    /// Protective stops.
     pub protective_stops: u32,
     /// Robot cycles run.
     pub cycles: u64,
@@ -369,6 +369,10 @@ pub struct RobotCounters {
     /// Real time: cycles the sim began more than a period late (its own lateness, not counted
     /// as misses).
     pub sim_overruns: u64,
+    /// Protective stops recovered from (the episode went on).
+    pub recoveries: u64,
+    /// Robot cycles spent in a protective stop.
+    pub stopped_cycles: u64,
 }
 
 // SAFETY: plain integers.

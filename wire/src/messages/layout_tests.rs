@@ -332,6 +332,8 @@ fn episode_messages_layout() {
         unreachable_views: u64,
         unreachable_grasps: u64,
         sim_overruns: u64,
+        recoveries: u64,
+        stopped_cycles: u64,
     });
     let _ = assert_packed!(ApproachContact {
         touched: u32,
