@@ -8,7 +8,8 @@
 //! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
 //! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
 //! with 1 on a lost episode, a divergence from the reference, or a leak (private memory growing
-//! after warm-up, fds or threads above their settled count, shared memory of the run left, a zombie;
+//! after warm-up, fds or threads above their settled count, shared memory of the run left, a zombie
+//! left unreaped;
 //! a process watched for less than 30 s is not judged for growth).
 
 mod probe;
@@ -201,7 +202,10 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
                 continue;
             };
             let track = tracks.entry(*pid).or_default();
-            track.stage.clone_from(name);
+            // A zombie has no command line left: keep the name it had.
+            if !name.is_empty() {
+                track.stage.clone_from(name);
+            }
             if track.samples.last().is_none_or(|(t, _)| now - t >= 1.0) {
                 track.samples.push((now, s));
             }
@@ -459,8 +463,13 @@ fn judge(
         }
     }
     for (pid, t) in tracks {
-        if t.samples.last().is_some_and(|(_, s)| s.zombie) {
-            leaks.push(format!("{} {pid}: a zombie at the end", t.stage));
+        let zombie: Vec<(f64, f64)> = t
+            .samples
+            .iter()
+            .map(|(at, s)| (*at, f64::from(u8::from(s.zombie))))
+            .collect();
+        if verdict::unreaped_zombie(&zombie) {
+            leaks.push(format!("{} {pid}: a zombie left unreaped", t.stage));
         }
     }
     if !left.is_empty() {

@@ -45,6 +45,25 @@ pub fn count_leak(series: &Series) -> bool {
     end > settled
 }
 
+/// Seconds a process may stay a zombie: a killed stage is one until the launcher's next poll
+/// reaps it (a tenth of a second).
+pub const ZOMBIE_GRACE_S: f64 = 2.0;
+
+/// Whether a process (its series: 1 while a zombie, 0 before) was still a zombie at its last
+/// sample, [`ZOMBIE_GRACE_S`] or more after it was first seen as one: left unreaped.
+pub fn unreaped_zombie(series: &Series) -> bool {
+    let Some(&(last, _)) = series.last() else {
+        return false;
+    };
+    let since = series
+        .iter()
+        .rev()
+        .take_while(|(_, z)| *z > 0.0)
+        .last()
+        .map(|(at, _)| *at);
+    since.is_some_and(|since| last - since >= ZOMBIE_GRACE_S)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -77,5 +96,20 @@ mod tests {
     fn a_count_above_its_settled_maximum_at_the_end_is_a_leak() {
         assert!(!count_leak(&series(|i| 20.0 + (i % 2) as f64)));
         assert!(count_leak(&series(|i| 20.0 + (i / 10) as f64)));
+    }
+
+    #[test]
+    fn a_zombie_is_a_leak_only_once_it_outlives_the_grace() {
+        let zombie_from = |k: usize| -> Vec<(f64, f64)> {
+            (0..10)
+                .map(|i| (i as f64, f64::from(u8::from(i >= k))))
+                .collect()
+        };
+        assert!(!unreaped_zombie(&zombie_from(10)), "never a zombie");
+        assert!(
+            !unreaped_zombie(&zombie_from(9)),
+            "killed just before the last sample"
+        );
+        assert!(unreaped_zombie(&zombie_from(7)), "a zombie for 2 s");
     }
 }
