@@ -6,7 +6,9 @@
 //! itself at normal priority); the schedule is a function of `--fault-seed`. Every second it samples
 //! each stage process (RSS, open fds, threads). At the end it compares every `result.json` with
 //! a fault-free run of the same seeds and configuration (`--reference`, or one run first into
-//! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. It exits
+//! `<out>/reference`; lockstep only) and writes `soak.json`, `soak.md` and `rss.png`. With
+//! `--duration-s` the seeds are run again and again, each pass into `soak/pass-K` and compared
+//! with the same reference, until that much wall time has passed. It exits
 //! with 1 on a lost episode, a divergence from the reference, or a leak (private memory growing
 //! after warm-up, fds or threads above their settled count, shared memory of the run left, a zombie
 //! left unreaped;
@@ -61,6 +63,10 @@ pub struct SoakArgs {
     /// Seed of the fault schedule.
     #[arg(long, default_value_t = 1)]
     pub fault_seed: u64,
+    /// Run the seeds again and again (passes) until this much wall time has passed, s; a pass
+    /// under way is finished (0: one pass).
+    #[arg(long, default_value_t = 0.0)]
+    pub duration_s: f64,
     /// A fault-free `pcag episodes` folder of the same seeds and configuration to compare with
     /// (default: one is run first into `<out>/reference`).
     #[arg(long)]
@@ -90,6 +96,8 @@ struct Fault {
 #[derive(Debug, Default)]
 struct Track {
     stage: String,
+    /// The pass (launcher) it belongs to.
+    pass: usize,
     samples: Vec<(f64, ProcessSample)>,
 }
 
@@ -146,19 +154,30 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         }
         None => PathBuf::new(),
     };
-    let soak_dir = args.out.join("soak");
     let log = std::fs::File::create(args.out.join("soak.log")).map_err(|e| e.to_string())?;
-    // The launcher's output and its restart messages go to the log; the soak prints progress.
-    let errors = log.try_clone().map_err(|e| e.to_string())?;
     let prefix = format!("pcagsoak{}_", std::process::id());
-    let mut child = episodes(
-        args,
-        seeds,
-        &soak_dir,
-        Some(&prefix),
-        Stdio::from(log),
-        Stdio::from(errors),
-    )?;
+    let pass_dir = |k: usize| {
+        if args.duration_s > 0.0 {
+            args.out.join("soak").join(format!("pass-{k}"))
+        } else {
+            args.out.join("soak")
+        }
+    };
+    // The launcher's output and its restart messages go to the log; the soak prints progress.
+    let start_pass = |k: usize| -> Result<Child, String> {
+        let out = log.try_clone().map_err(|e| e.to_string())?;
+        let errors = log.try_clone().map_err(|e| e.to_string())?;
+        episodes(
+            args,
+            seeds,
+            &pass_dir(k),
+            Some(&prefix),
+            Stdio::from(out),
+            Stdio::from(errors),
+        )
+    };
+    let mut passes = vec![pass_dir(0)];
+    let mut child = start_pass(0)?;
     let mut watch: Option<watch::Watch> = None;
     let mut rng = ChaCha8Rng::seed_from_u64(args.fault_seed);
     let start = Instant::now();
@@ -167,10 +186,17 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     let mut stopped: Vec<(u32, Instant)> = Vec::new();
     let mut next_fault = args.fault_every_s;
     let mut next_progress = 5.0;
-    let launcher = child.id();
+    let mut launcher = child.id();
     let status = loop {
         if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
-            break status;
+            if !status.success() || start.elapsed().as_secs_f64() >= args.duration_s {
+                break status;
+            }
+            // The next pass, in a domain of the same name: the launcher removed its own.
+            drop(watch.take());
+            child = start_pass(passes.len())?;
+            passes.push(pass_dir(passes.len()));
+            launcher = child.id();
         }
         std::thread::sleep(Duration::from_millis(200));
         let now = start.elapsed().as_secs_f64();
@@ -202,6 +228,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
                 continue;
             };
             let track = tracks.entry(*pid).or_default();
+            track.pass = passes.len() - 1;
             // A zombie has no command line left: keep the name it had.
             if !name.is_empty() {
                 track.stage.clone_from(name);
@@ -253,13 +280,18 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         }
         if now >= next_progress {
             next_progress += 5.0;
-            let done = seeds
+            let done: usize = passes
                 .iter()
-                .filter(|s| soak_dir.join(format!("result-{s}.json")).exists())
-                .count();
+                .map(|d| {
+                    seeds
+                        .iter()
+                        .filter(|s| d.join(format!("result-{s}.json")).exists())
+                        .count()
+                })
+                .sum();
             eprintln!(
-                "pcag soak: {now:.0} s, episodes {done}/{}, faults {}, restarts {}",
-                seeds.len(),
+                "pcag soak: {now:.0} s, pass {}, episodes {done}, faults {}, restarts {}",
+                passes.len(),
                 faults.len(),
                 restarts(&tracks)
             );
@@ -280,7 +312,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     let summary = judge(
         args,
         seeds,
-        &soak_dir,
+        &passes,
         lockstep.then_some(reference.as_path()),
         &tracks,
         &faults,
@@ -288,6 +320,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     );
     let report = json!({
         "seeds": seeds,
+        "passes": passes.len(),
         "wall_s": elapsed,
         "launcher_exit": crate::supervisor::describe_exit(&status),
         "launcher_error": last_error(&args.out.join("soak.log")),
@@ -402,11 +435,11 @@ fn signal(pid: u32, sig: i32) {
     }
 }
 
-/// Processes beyond the first of each stage.
+/// Processes beyond the first of each stage in each pass.
 fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
-    let mut per_stage: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut per_stage: BTreeMap<(usize, &str), usize> = BTreeMap::new();
     for t in tracks.values() {
-        *per_stage.entry(t.stage.as_str()).or_default() += 1;
+        *per_stage.entry((t.pass, t.stage.as_str())).or_default() += 1;
     }
     per_stage.values().map(|n| n.saturating_sub(1)).sum()
 }
@@ -415,29 +448,34 @@ fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
 fn judge(
     args: &SoakArgs,
     seeds: &[u64],
-    soak_dir: &Path,
+    passes: &[PathBuf],
     reference: Option<&Path>,
     tracks: &BTreeMap<u32, Track>,
     faults: &[Fault],
     left: &[String],
 ) -> Value {
     let result = |dir: &Path, s: u64| std::fs::read(dir.join(format!("result-{s}.json"))).ok();
-    let lost: Vec<u64> = seeds
-        .iter()
-        .copied()
-        .filter(|s| result(soak_dir, *s).is_none())
-        .collect();
-    let diverged: Vec<u64> = match reference {
-        Some(r) => seeds
-            .iter()
-            .copied()
-            .filter(|s| {
-                let soak = result(soak_dir, *s);
-                soak.is_some() && soak != result(r, *s)
-            })
-            .collect(),
-        None => Vec::new(),
+    // Episodes are named by seed, with the pass when there are several.
+    let name = |k: usize, s: u64| {
+        if passes.len() > 1 {
+            format!("pass {k} seed {s}")
+        } else {
+            s.to_string()
+        }
     };
+    let mut lost = Vec::new();
+    let mut diverged = Vec::new();
+    for (k, dir) in passes.iter().enumerate() {
+        for &s in seeds {
+            match (result(dir, s), reference) {
+                (None, _) => lost.push(name(k, s)),
+                (Some(soak), Some(r)) if result(r, s).as_ref() != Some(&soak) => {
+                    diverged.push(name(k, s))
+                }
+                _ => {}
+            }
+        }
+    }
     let mut leaks = Vec::new();
     let mut too_short = 0;
     for (pid, t) in tracks {
@@ -491,7 +529,7 @@ fn judge(
     let stage_faults = faults.iter().filter(|f| f.kind != "hog").count();
     json!({
         "failed": failed,
-        "episodes": seeds.len(),
+        "episodes": seeds.len() * passes.len(),
         "lost": lost,
         "compared_with_reference": reference.map(|r| r.display().to_string()),
         "diverged": diverged,
