@@ -458,9 +458,9 @@ fn judge(
     // Episodes are named by seed, with the pass when there are several.
     let name = |k: usize, s: u64| {
         if passes.len() > 1 {
-            format!("pass {k} seed {s}")
+            json!({ "pass": k, "seed": s })
         } else {
-            s.to_string()
+            json!(s)
         }
     };
     let mut lost = Vec::new();
