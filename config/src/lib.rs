@@ -186,6 +186,9 @@ config_section! {
 config_section! {
     /// `[planner]`: view candidates and utility.
     PlannerConfig "planner" (p) {
+        /// fault injection: a malformed ViewPlan after every N maps (NaN pose, chosen index out
+        /// of range, a future episode, a future frame, in turn; 0 = off)
+        inject_bad_plan_every: u32 = 0;
         /// "average-entropy" (paper), "summed-entropy", "rear-side" (ablations), "initial-view",
         /// "top-view", "circular" (baselines)
         policy: PlannerPolicy = PlannerPolicy::AverageEntropy;
@@ -219,6 +222,9 @@ config_section! {
 config_section! {
     /// `[grasper]`: grasp evaluation.
     GrasperConfig "grasper" (g) {
+        /// fault injection: a malformed GraspPlan after every N maps (probability out of range,
+        /// NaN pose, a future episode, a future frame, in turn; 0 = off)
+        inject_bad_plan_every: u32 = 0;
         /// grasp probability needed to execute, P_thr of eq. 20 (paper: 0.85), 0.5..=1 (a mean
         /// outside the cone then rules a pair out exactly)
         probability_threshold: f64 = 0.85, [0.5, 1.0];
@@ -258,6 +264,9 @@ config_section! {
 config_section! {
     /// `[controller]`: the Cartesian velocity controller.
     ControllerConfig "controller" (k) {
+        /// fault injection: a malformed TwistCmd after every N good ones (NaN with a NaN
+        /// gripper close, a reply to a future state, a future episode, in turn; 0 = off)
+        inject_bad_command_every: u32 = 0;
         /// camera speed limit while exploring [m/s] (paper: 0.05)
         max_linear_speed_m_s: f64 = 0.05, [0.001, 1.7];
         /// angular speed limit [rad/s]
@@ -342,6 +351,10 @@ config_section! {
         restart_burst: u32 = 5, [1.0, 1000.0];
         /// the window of `restart_burst` [s] (systemd's StartLimitIntervalSec)
         restart_interval_s: f64 = 60.0, [1.0, 86_400.0];
+        /// fault injection: every stage sends a malformed status after every N heartbeats (an
+        /// unknown stage, a process not the stage's, a heartbeat from the future, in turn; 0 =
+        /// off)
+        inject_bad_status_every: u32 = 0;
         /// a stage that sent no heartbeat for this long is stuck: it is killed and restarted
         /// (systemd's WatchdogSec; stages beat every 0.1 s) [s]
         liveness_timeout_s: f64 = 5.0, [0.5, 3600.0];

@@ -212,17 +212,13 @@ impl Controller {
             self.rejections.reject(RejectKind::WrongEpisode);
             return;
         }
-        let Some(chosen) = plan.chosen_view() else {
-            self.rejections.reject(RejectKind::BadCount);
-            return;
-        };
-        if !chosen.pose.is_rigid()
-            || !plan.look_at.iter().all(|v| v.is_finite())
-            || !plan.radius.is_finite()
-        {
-            self.rejections.reject(RejectKind::NonFinitePose);
+        if let Err(kind) = plan.check() {
+            self.rejections.reject(kind);
             return;
         }
+        let chosen = plan
+            .chosen_view()
+            .expect("a checked plan has its chosen view");
         let target = ViewTarget {
             pose: chosen.pose,
             look_at: plan.look_at,
@@ -239,12 +235,8 @@ impl Controller {
             self.rejections.reject(RejectKind::WrongEpisode);
             return;
         }
-        if !plan.probability.is_finite() {
-            self.rejections.reject(RejectKind::NonFiniteCommand);
-            return;
-        }
-        if plan.found != 0 && !plan.pose.is_rigid() {
-            self.rejections.reject(RejectKind::NonFinitePose);
+        if let Err(kind) = plan.check() {
+            self.rejections.reject(kind);
             return;
         }
         let summary = GraspSummary {
@@ -298,6 +290,12 @@ impl Controller {
             return self.output(zero, phase);
         }
         self.released_seq = state.policy_seq;
+        // A plan of a frame the sim has not sent cannot be real.
+        let future = self.views.drop_beyond(state.newest_frame_seq)
+            + self.grasps.drop_beyond(state.newest_frame_seq);
+        for _ in 0..future {
+            self.rejections.reject(RejectKind::StaleSequence);
+        }
         if let Some((_, v)) = self.views.release(state.policy_seq) {
             self.current = Some(v);
         }
@@ -419,7 +417,7 @@ mod tests {
     use super::*;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
     use pcag_core::geometry::look_at;
-    use wire::{Header, ViewCandidate, MAX_VIEW_CANDIDATES};
+    use wire::{Header, ViewCandidate, MAX_VIEW_CANDIDATES, POLICY_SEQ_ANY};
 
     fn start() -> EpisodeStart {
         EpisodeStart {
@@ -477,6 +475,8 @@ mod tests {
             )),
             twist,
             policy_seq,
+            // Every frame these tests plan from was sent.
+            newest_frame_seq: 1_000,
             ..RobotState::default()
         }
     }
@@ -492,6 +492,20 @@ mod tests {
         let moving = c.update(&state(2, 2_000_000, 3, [0.0, -0.4, 0.4], [0.0; 6]));
         assert_eq!(moving.phase, ControllerPhase::Explore);
         assert!(Vector3::from(moving.linear).norm() > 0.0);
+    }
+
+    #[test]
+    fn plans_of_frames_not_sent_yet_are_dropped_and_counted() {
+        let mut c = Controller::new(&Config::default());
+        c.start_episode(&start());
+        c.offer_view(&plan(3, 0, 1, [0.3, 0.0, 0.3]));
+        c.offer_view(&plan(900_000, 0, 2, [0.0, 0.3, 0.3]));
+        let mut s = state(1, 0, POLICY_SEQ_ANY, [0.0, -0.4, 0.4], [0.0; 6]);
+        s.newest_frame_seq = 5;
+        let cmd = c.update(&s);
+        assert_eq!(c.rejections.count(RejectKind::StaleSequence), 1);
+        // The real plan of frame 3 is the one taken.
+        assert_eq!(cmd.views, 1);
     }
 
     #[test]

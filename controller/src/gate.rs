@@ -47,6 +47,19 @@ impl<T: Copy> PlanGate<T> {
         self.slots.iter().flatten().map(|(q, _)| *q).max()
     }
 
+    /// Drops the plans of frames after `newest_frame` (which cannot exist yet); returns how
+    /// many.
+    pub fn drop_beyond(&mut self, newest_frame: u64) -> usize {
+        let mut dropped = 0;
+        for s in &mut self.slots {
+            if s.is_some_and(|(q, _)| q > newest_frame) {
+                *s = None;
+                dropped += 1;
+            }
+        }
+        dropped
+    }
+
     /// Takes the newest plan with sequence ≤ `allowed` and drops every older one; plans newer
     /// than `allowed` stay.
     pub fn release(&mut self, allowed: u64) -> Option<(u64, T)> {

@@ -131,6 +131,7 @@ fn send_command(
     state: &RobotState,
     cmd: &Command,
     seq: u64,
+    inject_every: u32,
 ) -> Result<Option<u64>, BoxError> {
     let rejections = controller.rejections;
     let ik_start = monotonic_ns();
@@ -165,7 +166,40 @@ fn send_command(
         t.joints = joints;
         t.header.sent_mono_ns = monotonic_ns();
     })?;
+    let every = u64::from(inject_every);
+    if every > 0 && seq.is_multiple_of(every) {
+        send_malformed(ports, state, seq, seq / every)?;
+    }
     Ok(ik_ns)
+}
+
+/// Fault injection: a malformed command after the good one, of kind `index` in turn: NaN
+/// velocities (with a gripper close of NaN force), a reply to a state not published yet, a
+/// command of a future episode.
+fn send_malformed(ports: &Ports, state: &RobotState, seq: u64, index: u64) -> Result<(), BoxError> {
+    let kind = index % 3;
+    ports.twists.send_with(|t| {
+        t.header.episode = state.header.episode;
+        t.header.seq = seq;
+        t.header.world_time_ns = state.header.world_time_ns;
+        t.reply_to_seq = state.header.seq;
+        match kind {
+            0 => t.linear = [f64::NAN; 3],
+            1 => t.reply_to_seq = state.header.seq + 1_000_000,
+            _ => t.header.episode = state.header.episode + 1_000,
+        }
+        t.header.sent_mono_ns = monotonic_ns();
+    })?;
+    if kind == 0 {
+        ports.grippers.send_with(|g| {
+            g.header.episode = state.header.episode;
+            g.header.world_time_ns = state.header.world_time_ns;
+            g.action = GripperAction::Close as u32;
+            g.force = f64::NAN;
+            g.header.sent_mono_ns = monotonic_ns();
+        })?;
+    }
+    Ok(())
 }
 
 /// Runs the controller until SIGINT/SIGTERM.
@@ -180,13 +214,15 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
         twists: ipc.outbox(&TWIST_CMD)?,
         grippers: ipc.outbox(&GRIPPER_CMD)?,
     };
-    let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?;
+    let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?
+        .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
     let mut log = TickLogger::start()?;
     let mut controller = Controller::new(cfg);
     let mut drive = JointDrive::from_config(cfg);
     runtime::realtime::apply("controller", &(&cfg.controller).into());
     let max_opening = cfg.grasper.max_opening_m;
     let mut seq = 0u64;
+    let inject_every = cfg.controller.inject_bad_command_every;
     let mut last_reply: Option<((u32, u64), Command)> = None;
     let mut resume = if ctx.restart > 0 {
         TakeUp::Pending
@@ -256,7 +292,15 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     };
                     last_reply = Some(((state.header.episode, state.header.seq), cmd));
                     seq += 1;
-                    let ik_ns = send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
+                    let ik_ns = send_command(
+                        &ports,
+                        &controller,
+                        &mut drive,
+                        &state,
+                        &cmd,
+                        seq,
+                        inject_every,
+                    )?;
                     log.log(TickRecord {
                         wake_late_ns: None,
                         tick_ns: monotonic_ns().saturating_sub(start),
@@ -333,7 +377,15 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         cmd.angular = [0.0; 3];
                     }
                     seq += 1;
-                    ik_ns = send_command(&ports, &controller, &mut drive, &state, &cmd, seq)?;
+                    ik_ns = send_command(
+                        &ports,
+                        &controller,
+                        &mut drive,
+                        &state,
+                        &cmd,
+                        seq,
+                        inject_every,
+                    )?;
                 }
                 log.log(TickRecord {
                     wake_late_ns,

@@ -104,6 +104,7 @@ fn run(from: Vector3<f64>, to: Vector3<f64>, seconds: f64) -> Run {
             )),
             twist,
             policy_seq: u64::MAX,
+            newest_frame_seq: k / per_policy + 1,
             ..RobotState::default()
         };
         let cmd = c.update(&state);

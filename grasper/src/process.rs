@@ -66,6 +66,25 @@ impl MapConsumer for Grasper {
             p.header.sent_mono_ns = monotonic_ns();
         })
     }
+
+    fn malformed(&self, map: &MapSnapshot, index: u64, p: &mut GraspPlan) {
+        // A grasp good enough to be executed at once, then broken.
+        p.header.episode = map.header.episode;
+        p.header.seq = map.frame_seq;
+        p.header.world_time_ns = map.header.world_time_ns;
+        p.map_frame_seq = map.frame_seq;
+        p.found = 1;
+        p.pose = map.camera_pose;
+        p.width = 0.04;
+        p.probability = 0.99;
+        match index % 4 {
+            0 => p.probability = 7.0,
+            1 => p.pose.orientation_xyzw = [f64::NAN; 4],
+            2 => p.header.episode += 1_000,
+            _ => p.map_frame_seq += 1_000_000,
+        }
+        p.header.sent_mono_ns = monotonic_ns();
+    }
 }
 
 /// Runs the grasper until SIGINT/SIGTERM.
@@ -73,5 +92,13 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let mut grasper = Grasper {
         evaluator: GraspEvaluator::new(&ctx.config.grasper).with_reach(ctx.config.robot.reach()),
     };
-    run_map_consumer(ctx, Stage::Grasper, &GRASP_PLAN, "evaluate", &mut grasper)
+    let inject = ctx.config.grasper.inject_bad_plan_every;
+    run_map_consumer(
+        ctx,
+        Stage::Grasper,
+        &GRASP_PLAN,
+        "evaluate",
+        inject,
+        &mut grasper,
+    )
 }

@@ -197,7 +197,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;
     let frames = ipc.inbox::<DepthFrame>(&DEPTH_FRAME)?;
     let maps = ipc.outbox::<MapSnapshot>(&MAP_SNAPSHOT)?;
-    let mut heartbeat = Heartbeat::new(&ipc, Stage::Integrator)?;
+    let mut heartbeat = Heartbeat::new(&ipc, Stage::Integrator)?
+        .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _frame_guard = ws.attach_notification(frames.listener())?;

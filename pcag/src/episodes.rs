@@ -206,6 +206,9 @@ fn wait_ready(
             return Err("interrupted".into());
         }
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
+            if !supervisor.admit(&s) {
+                continue;
+            }
             if let Some(stage) = Stage::from_u32(s.stage) {
                 ready[stage as usize] = true;
             }
@@ -258,8 +261,10 @@ fn run_seed(
             return Ok(SeedEnd::Interrupted);
         }
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
-            state.stage_counts.record(&s);
-            state.supervisor.beat(&s);
+            if state.supervisor.admit(&s) {
+                state.stage_counts.record(&s);
+                state.supervisor.beat(&s);
+            }
         }
         while let Some(g) = ports.grasps.receive().map_err(ipc_err)? {
             if g.header.episode == *episode_id {
@@ -421,11 +426,19 @@ fn run_with_prefix(
     while settle.elapsed() < Duration::from_nanos(3 * runtime::stage::HEARTBEAT_PERIOD_NS) {
         let _ = wait_any(&ws, &listeners, MAX_WAIT);
         while let Some(s) = ports.status.receive().map_err(ipc_err)? {
-            state.stage_counts.record(&s);
-            state.supervisor.beat(&s);
+            if state.supervisor.admit(&s) {
+                state.stage_counts.record(&s);
+                state.supervisor.beat(&s);
+            }
         }
     }
     let streams = state.stage_counts.streams_json(ipc.counters());
+    let r = state.supervisor.rejections();
+    let status_rejected = json!({
+        "unknown_stage": r.count(RejectKind::BadCount),
+        "not_a_stage_process": r.count(RejectKind::WrongEpisode),
+        "from_the_future": r.count(RejectKind::StaleSequence),
+    });
     let stopped = state.supervisor.stop(STOP_GRACE);
     drop(guards);
     drop((ports, ws));
@@ -449,6 +462,7 @@ fn run_with_prefix(
         "episodes": state.timings,
         "stopped": stopped.iter().map(|s| json!({"stage": s.stage.name(), "exit_ms": s.exit_ms, "killed": s.killed, "exit": s.exit})).collect::<Vec<_>>(),
         "streams": streams,
+        "status_rejected": status_rejected,
         "dead_nodes_cleaned": cleaned,
         "dead_node_cleanup_failures": failed,
         "nodes_alive_after_stop": alive,

@@ -52,6 +52,10 @@ pub struct Supervisor {
     started: Instant,
     interval: Duration,
     liveness_ns: u64,
+    /// Every stage process started in this run (a status from any other is not ours).
+    spawned: Vec<(Stage, u32)>,
+    /// Statuses rejected by [`Supervisor::admit`].
+    rejections: wire::Rejections,
 }
 
 /// Describes an exit status.
@@ -88,9 +92,12 @@ impl Supervisor {
             started: Instant::now(),
             interval,
             liveness_ns: (restarts.liveness_timeout_s * 1e9) as u64,
+            spawned: Vec::new(),
+            rejections: wire::Rejections::default(),
         };
         for stage in Stage::ALL {
             let child = s.spawn(stage, 0)?;
+            s.spawned.push((stage, child.id()));
             s.slots.push(Slot {
                 stage,
                 child,
@@ -133,6 +140,39 @@ impl Supervisor {
     /// Process ids by stage.
     pub fn pids(&self) -> Vec<(Stage, u32)> {
         self.slots.iter().map(|s| (s.stage, s.child.id())).collect()
+    }
+
+    /// Checks a status before anything uses it: a known stage (`BadCount`), sent no later
+    /// than now (`StaleSequence`: a heartbeat from the future would keep a hung stage alive),
+    /// from a process this run started for that stage (`WrongEpisode`). Rejections are
+    /// counted ([`Supervisor::rejections`]).
+    pub fn admit(&mut self, status: &wire::StageStatus) -> bool {
+        let verdict = match Stage::from_u32(status.stage) {
+            None => Err(wire::RejectKind::BadCount),
+            Some(_) if status.header.sent_mono_ns > monotonic_ns() => {
+                Err(wire::RejectKind::StaleSequence)
+            }
+            Some(stage) => {
+                let ours = self
+                    .spawned
+                    .iter()
+                    .any(|(st, pid)| *st == stage && u64::from(*pid) == status.pid);
+                if ours {
+                    Ok(())
+                } else {
+                    Err(wire::RejectKind::WrongEpisode)
+                }
+            }
+        };
+        if let Err(kind) = verdict {
+            self.rejections.reject(kind);
+        }
+        verdict.is_ok()
+    }
+
+    /// The statuses rejected so far.
+    pub fn rejections(&self) -> &wire::Rejections {
+        &self.rejections
     }
 
     /// Records a heartbeat (drain the status stream before each [`Supervisor::poll`]).
@@ -187,6 +227,7 @@ impl Supervisor {
             let restarts = self.slots[i].restarts + 1;
             let child = self.spawn(stage, restarts)?;
             let new_pid = child.id();
+            self.spawned.push((stage, new_pid));
             self.slots[i].child = child;
             self.slots[i].restarts = restarts;
             self.slots[i].last_beat_ns = monotonic_ns();

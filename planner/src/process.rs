@@ -69,6 +69,29 @@ impl MapConsumer for Planner {
             p.header.sent_mono_ns = monotonic_ns();
         })
     }
+
+    fn malformed(&self, map: &MapSnapshot, index: u64, p: &mut ViewPlan) {
+        // A plausible plan towards a pose half a metre above the map's camera, then broken.
+        let mut far = map.camera_pose;
+        far.position[2] += 0.5;
+        p.header.episode = map.header.episode;
+        p.header.seq = map.frame_seq;
+        p.header.world_time_ns = map.header.world_time_ns;
+        p.map_frame_seq = map.frame_seq;
+        p.view_index = map.update_index;
+        p.candidate_count = 1;
+        p.look_at = map.camera_pose.position;
+        p.radius = 0.3;
+        p.camera_pose = map.camera_pose;
+        p.candidates[0].pose = far;
+        match index % 4 {
+            0 => p.candidates[0].pose.position[0] = f64::NAN,
+            1 => p.chosen = 7,
+            2 => p.header.episode += 1_000,
+            _ => p.map_frame_seq += 1_000_000,
+        }
+        p.header.sent_mono_ns = monotonic_ns();
+    }
 }
 
 /// Runs the planner until SIGINT/SIGTERM.
@@ -77,5 +100,13 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         nbv: NextBestView::new(&ctx.config),
         policy: ctx.config.planner.policy as u32,
     };
-    run_map_consumer(ctx, Stage::Planner, &VIEW_PLAN, "plan", &mut planner)
+    let inject = ctx.config.planner.inject_bad_plan_every;
+    run_map_consumer(
+        ctx,
+        Stage::Planner,
+        &VIEW_PLAN,
+        "plan",
+        inject,
+        &mut planner,
+    )
 }

@@ -32,6 +32,7 @@ pub struct Heartbeat {
     outbox: Outbox<StageStatus>,
     last_ns: u64,
     seq: u64,
+    bad_every: u64,
 }
 
 impl Heartbeat {
@@ -42,7 +43,15 @@ impl Heartbeat {
             outbox: ipc.outbox(&STAGE_STATUS)?,
             last_ns: 0,
             seq: 0,
+            bad_every: 0,
         })
+    }
+
+    /// Fault injection: a malformed status after every `n`-th one (an unknown stage, a
+    /// process that is not the stage's, a heartbeat from the future, in turn; 0 = none).
+    pub fn with_bad_status_every(mut self, n: u32) -> Self {
+        self.bad_every = u64::from(n);
+        self
     }
 
     /// Publishes a status now (readiness once every port exists) with the node's counters.
@@ -61,7 +70,24 @@ impl Heartbeat {
             s.pid = std::process::id() as u64;
             s.sent[..sent.len()].copy_from_slice(&sent);
             s.received[..received.len()].copy_from_slice(&received);
-        })
+        })?;
+        if self.bad_every > 0 && seq.is_multiple_of(self.bad_every) {
+            let kind = (seq / self.bad_every) % 3;
+            self.outbox.send_with(|s| {
+                s.header.seq = seq;
+                s.header.sent_mono_ns = now;
+                s.stage = stage;
+                s.ready = 1;
+                s.pid = std::process::id() as u64;
+                s.sent.fill(u64::MAX);
+                match kind {
+                    0 => s.stage = 99,
+                    1 => s.pid = 0,
+                    _ => s.header.sent_mono_ns = now + 3_600_000_000_000,
+                }
+            })?;
+        }
+        Ok(())
     }
 
     /// Publishes a status if the last one is older than [`HEARTBEAT_PERIOD_NS`]; returns true
@@ -112,17 +138,24 @@ pub trait MapConsumer {
         rejections: &wire::Rejections,
         out: &Outbox<Self::Plan>,
     ) -> Result<(), IpcError>;
+
+    /// Fault injection: fills `plan` (zeroed) as a malformed plan for `map`, of kind `index`
+    /// in turn (each kind one its consumers must reject).
+    fn malformed(&self, map: &wire::MapSnapshot, index: u64, plan: &mut Self::Plan);
 }
 
 /// Runs a [`MapConsumer`] as the process `stage` until SIGINT/SIGTERM: waits on maps and
 /// episode starts, rejects maps of another episode or with a bad geometry or pose (counted),
 /// takes the newest map as history at start-up (a restarted process answers the map it missed),
-/// and records `<stage>.map_latency` and `<stage>.<compute_metric>`.
+/// and records `<stage>.map_latency` and `<stage>.<compute_metric>`. With `inject_bad_every`
+/// N > 0, the plan of every map whose frame is a multiple of N is followed by a malformed one
+/// ([`MapConsumer::malformed`]).
 pub fn run_map_consumer<C: MapConsumer>(
     ctx: &StageContext,
     stage: Stage,
     output: &wire::services::Stream<C::Plan>,
     compute_metric: &'static str,
+    inject_bad_every: u32,
     consumer: &mut C,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use crate::ipc::{wait_any, waitset, Wake, MAX_WAIT};
@@ -133,13 +166,16 @@ pub fn run_map_consumer<C: MapConsumer>(
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;
     let maps = ipc.inbox::<MapSnapshot>(&MAP_SNAPSHOT)?;
     let plans = ipc.outbox::<C::Plan>(output)?;
-    let mut heartbeat = Heartbeat::new(&ipc, stage)?;
+    let mut heartbeat = Heartbeat::new(&ipc, stage)?
+        .with_bad_status_every(ctx.config.supervisor.inject_bad_status_every);
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _map_guard = ws.attach_notification(maps.listener())?;
     let mut latency = LatencyRecorder::new(stage.name(), &["map_latency", compute_metric]);
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
+    // Maps answered by this process (fault injection counts them).
+    let mut consumed = 0u64;
     heartbeat.send(&ipc)?;
     // A map of an episode whose start has not arrived yet: a restarted process can get the
     // newest map (history) before the episode start (history of another publisher).
@@ -180,6 +216,12 @@ pub fn run_map_consumer<C: MapConsumer>(
                 let start = monotonic_ns();
                 consumer.consume(&map, &rejections, &plans)?;
                 latency.record_since(1, start);
+                consumed += 1;
+                let every = u64::from(inject_bad_every);
+                if every > 0 && consumed.is_multiple_of(every) {
+                    let index = consumed / every - 1;
+                    plans.send_with(|p| consumer.malformed(&map, index, p))?;
+                }
             }
         }
         if heartbeat.tick(&ipc)? {

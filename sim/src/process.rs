@@ -156,7 +156,8 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             None
         },
     };
-    let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?;
+    let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?
+        .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
     // The lockstep plan wait blocks on these two streams.
     let ws = waitset()?;
     let _view_guard = ws.attach_notification(ports.views.listener())?;
@@ -297,6 +298,8 @@ struct Observed {
     map_surface: Option<SurfaceError>,
     /// Real time: when the newest state was published (monotonic ns).
     state_sent_ns: u64,
+    /// Sequence of the newest frame sent (plans of later frames cannot be real).
+    newest_frame_seq: u64,
 }
 
 impl Observed {
@@ -339,9 +342,55 @@ impl Observed {
         self.unreleased_grasps.retain(|g| g.0 > seq);
     }
 
+    /// Whether a command of the controller may be used: well formed, of this episode, and
+    /// answering a state already published (`state_seq` the newest). Malformed commands, those
+    /// of a future episode and replies to future states are counted; those of an earlier
+    /// episode or answering an earlier state are stale and dropped.
+    fn admit_command(&mut self, c: &TwistCmd, episode: u32, state_seq: u64) -> bool {
+        let verdict = if c.header.episode > episode {
+            Err(RejectKind::WrongEpisode)
+        } else if c.reply_to_seq > state_seq {
+            Err(RejectKind::StaleSequence)
+        } else {
+            c.check()
+        };
+        match verdict {
+            Err(kind) => {
+                self.sim_rejections.reject(kind);
+                false
+            }
+            Ok(()) => c.header.episode == episode,
+        }
+    }
+
+    /// Whether a plan of frame `frame` of `plan_episode` may be recorded: its content checked
+    /// (`check`), its episode this one (a future one counted), its frame one that was sent.
+    fn admit_plan(
+        &mut self,
+        check: Result<(), RejectKind>,
+        plan_episode: u32,
+        frame: u64,
+        episode: u32,
+    ) -> bool {
+        let verdict = if plan_episode > episode {
+            Err(RejectKind::WrongEpisode)
+        } else if frame > self.newest_frame_seq {
+            Err(RejectKind::StaleSequence)
+        } else {
+            check
+        };
+        match verdict {
+            Err(kind) => {
+                self.sim_rejections.reject(kind);
+                false
+            }
+            Ok(()) => plan_episode == episode,
+        }
+    }
+
     fn drain_plans(&mut self, ports: &Ports, episode: u32) -> Result<(), BoxError> {
         while let Some(v) = ports.views.receive()? {
-            if v.header.episode == episode {
+            if self.admit_plan(v.check(), v.header.episode, v.map_frame_seq, episode) {
                 self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
                 self.unreleased_views.push(ViewRecord {
                     frame: v.map_frame_seq,
@@ -354,7 +403,7 @@ impl Observed {
             }
         }
         while let Some(g) = ports.grasps.receive()? {
-            if g.header.episode == episode {
+            if self.admit_plan(g.check(), g.header.episode, g.map_frame_seq, episode) {
                 self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
                 self.unreleased_grasps
                     .push((g.map_frame_seq, g.rejections, g.unreachable));
@@ -364,16 +413,16 @@ impl Observed {
             self.release(POLICY_SEQ_ANY);
         }
         while let Some(g) = ports.grippers.receive()? {
+            if g.header.episode > episode {
+                self.sim_rejections.reject(RejectKind::WrongEpisode);
+                continue;
+            }
             if g.header.episode != episode {
                 continue;
             }
             let open = g.action == GripperAction::Open as u32;
-            let close = g.action == GripperAction::Close as u32;
-            let valid = g.width.is_finite()
-                && g.force.is_finite()
-                && (open && g.width >= 0.0 || close && g.force > 0.0);
-            if !valid {
-                self.sim_rejections.reject(RejectKind::NonFiniteCommand);
+            if let Err(kind) = g.check() {
+                self.sim_rejections.reject(kind);
             } else if open {
                 self.gripper_opening = g.width.min(pcag_core::hand::MAX_OPENING);
             } else if self.closed_at != Some(g.header.world_time_ns) {
@@ -524,6 +573,7 @@ fn run_episode(
                 r.recycle(done.depth);
             }
         }
+        obs.newest_frame_seq = frames.next_seq;
         for (seq, t) in frames.new_policy_frames.drain(..) {
             protocol.frame_sent(seq, t, lockstep);
             timing_policy = Some((seq, monotonic_ns()));
@@ -587,8 +637,8 @@ fn run_episode(
             let mut got = None;
             loop {
                 while let Some(c) = ports.twists.receive()? {
-                    if c.header.episode == episode && c.reply_to_seq == state_seq {
-                        got = Some(*c.payload());
+                    if obs.admit_command(&c, episode, state_seq) && c.reply_to_seq == state_seq {
+                        got = got.or(Some(*c.payload()));
                     }
                 }
                 let replied = if got.is_some() { state_seq } else { 0 };
@@ -608,11 +658,15 @@ fn run_episode(
                 ports.twists.wait(MAX_WAIT);
             }
         } else {
-            // Real time: the newest command of this episode; before the first one the arm holds.
-            let newest = ports.twists.receive_newest()?.map(|c| *c.payload());
-            let cmd = newest
-                .filter(|c| c.header.episode == episode)
-                .or(obs.last_cmd);
+            // Real time: the newest good command of this episode; before the first one the arm
+            // holds.
+            let mut newest = None;
+            while let Some(c) = ports.twists.receive()? {
+                if obs.admit_command(&c, episode, state_seq) {
+                    newest = Some(*c.payload());
+                }
+            }
+            let cmd = newest.or(obs.last_cmd);
             Some(cmd.unwrap_or_else(|| TwistCmd {
                 header: Header {
                     episode,
@@ -823,6 +877,7 @@ fn publish_state(
         s.twist = twist;
         s.gripper_opening = opening;
         s.policy_seq = policy_seq;
+        s.newest_frame_seq = obs.newest_frame_seq;
         s.controller_memory = memory;
         s.header.sent_mono_ns = sent;
     })?;

@@ -531,3 +531,69 @@ fn a_stage_that_keeps_dying_within_the_restart_window_ends_the_run() {
         runtime::ipc::leftover_files(&run.prefix)
     );
 }
+
+#[test]
+fn malformed_commands_and_plans_are_rejected_counted_and_change_nothing() {
+    let run_seed = |config: &str| {
+        let mut run = Launch::start(&["demo", "--seed", "2", "--quiet"], config);
+        assert!(run.finish(EPISODE_TIMEOUT).success());
+        (run.json("result.json"), run.json("run.json"))
+    };
+    let (clean, _) = run_seed("");
+    // Every stage's publisher sends garbage after some of its messages: the controller NaN
+    // commands, replies to future states and future episodes; the planner and the grasper
+    // NaN poses, out-of-range indices and probabilities, future episodes and future frames;
+    // every stage statuses of unknown stages, of other processes and from the future.
+    let (faulty, runinfo) = run_seed(
+        "[controller]\ninject_bad_command_every = 40\n\
+         [planner]\ninject_bad_plan_every = 1\n\
+         [grasper]\ninject_bad_plan_every = 1\n\
+         [supervisor]\ninject_bad_status_every = 2\n",
+    );
+    for key in [
+        "outcome",
+        "reason",
+        "search_time_s",
+        "distance_m",
+        "views",
+        "grasp",
+    ] {
+        assert_eq!(faulty[key], clean[key], "{key}: {faulty}");
+    }
+    // Wrong-episode counts depend on timing, and are in run.json rather than result.json.
+    let count = |who: &str, kind: &str| {
+        let counters = &runinfo["episodes"][0]["counters"][who];
+        faulty["rejected"][who][kind]
+            .as_u64()
+            .or(counters[kind].as_u64())
+            .unwrap_or_else(|| panic!("{who} {kind} is counted somewhere: {counters}"))
+    };
+    for kind in ["non_finite_command", "stale_sequence", "wrong_episode"] {
+        assert!(
+            count("sim", kind) >= 1,
+            "sim {kind}: {}",
+            faulty["rejected"]
+        );
+    }
+    for kind in [
+        "non_finite_pose",
+        "bad_count",
+        "wrong_episode",
+        "stale_sequence",
+        "non_finite_command",
+    ] {
+        assert!(
+            count("controller", kind) >= 1,
+            "controller {kind}: {}",
+            faulty["rejected"]
+        );
+    }
+    for kind in ["unknown_stage", "not_a_stage_process", "from_the_future"] {
+        let n = runinfo["status_rejected"][kind].as_u64().unwrap();
+        assert!(n >= 1, "launcher {kind}: {}", runinfo["status_rejected"]);
+    }
+    assert_eq!(
+        runinfo["episodes"][0]["counters"]["sim"]["timeouts"], 0,
+        "nothing stalled: {runinfo}"
+    );
+}

@@ -9,7 +9,9 @@ wire_enum! {
         FrameIntrinsics = 1 => "frame_intrinsics",
         /// A non-finite or non-rigid pose.
         NonFinitePose = 2 => "non_finite_pose",
-        /// A sequence number not greater than the last one accepted (stale or repeated).
+        /// A sequence number out of order: not greater than the last one accepted (stale or
+        /// repeated), or beyond any that exists yet (a plan of a frame not sent, a reply to a
+        /// state not published).
         StaleSequence = 3 => "stale_sequence",
         /// A message from another episode than the current one.
         WrongEpisode = 4 => "wrong_episode",

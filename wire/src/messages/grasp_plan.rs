@@ -1,4 +1,4 @@
-use super::{Header, Rejections, ZeroValid};
+use super::{Header, RejectKind, Rejections, ZeroValid};
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -37,3 +37,23 @@ pub struct GraspPlan {
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for GraspPlan {}
+
+impl GraspPlan {
+    /// Checks what a plan carries: a probability in [0, 1] and, for a found grasp, a finite,
+    /// non-negative width (`NonFiniteCommand`) and a rigid pose (`NonFinitePose`). Episode and
+    /// sequence are the receiver's to check.
+    pub fn check(&self) -> Result<(), RejectKind> {
+        if !(0.0..=1.0).contains(&self.probability) {
+            return Err(RejectKind::NonFiniteCommand);
+        }
+        if self.found != 0 {
+            if !self.width.is_finite() || self.width < 0.0 {
+                return Err(RejectKind::NonFiniteCommand);
+            }
+            if !self.pose.is_rigid() {
+                return Err(RejectKind::NonFinitePose);
+            }
+        }
+        Ok(())
+    }
+}

@@ -132,6 +132,7 @@ fn control_messages_layout() {
         policy_seq: u64,
         controller_memory: ControllerMemory,
         joints: JointState,
+        newest_frame_seq: u64,
     });
     let _ = assert_packed!(JointState {
         valid: u32,
@@ -413,4 +414,75 @@ fn the_robot_state_window_stays_small() {
         "{samples} samples of {} B",
         size_of::<RobotState>()
     );
+}
+
+#[test]
+fn plans_and_commands_reject_what_they_cannot_carry() {
+    let mut view = ViewPlan {
+        header: Header::default(),
+        map_frame_seq: 1,
+        view_index: 1,
+        candidate_count: 2,
+        chosen: 1,
+        policy: 0,
+        look_at: [0.0; 3],
+        radius: 0.3,
+        camera_pose: Pose::IDENTITY,
+        box_entropy: 0.0,
+        rays: 0,
+        voxels: 0,
+        unreachable: 0,
+        reserved: 0,
+        rejections: Rejections::default(),
+        map_rejections: Rejections::default(),
+        candidates: [ViewCandidate {
+            pose: Pose::IDENTITY,
+            ..ViewCandidate::default()
+        }; MAX_VIEW_CANDIDATES],
+    };
+    assert_eq!(view.check(), Ok(()));
+    view.chosen = 2;
+    assert_eq!(view.check(), Err(RejectKind::BadCount));
+    view.chosen = 0;
+    view.candidate_count = 1000;
+    assert_eq!(view.check(), Err(RejectKind::BadCount));
+    view.candidate_count = 2;
+    view.candidates[0].pose.position[1] = f64::NAN;
+    assert_eq!(view.check(), Err(RejectKind::NonFinitePose));
+
+    let mut grasp = GraspPlan {
+        found: 1,
+        pose: Pose::IDENTITY,
+        width: 0.04,
+        probability: 0.9,
+        ..GraspPlan::default()
+    };
+    assert_eq!(grasp.check(), Ok(()));
+    grasp.probability = 7.0;
+    assert_eq!(grasp.check(), Err(RejectKind::NonFiniteCommand));
+    grasp.probability = f64::NAN;
+    assert_eq!(grasp.check(), Err(RejectKind::NonFiniteCommand));
+    grasp.probability = 0.9;
+    grasp.pose.orientation_xyzw = [0.0, 0.0, 0.0, 3.0];
+    assert_eq!(grasp.check(), Err(RejectKind::NonFinitePose));
+
+    let mut twist = TwistCmd::default();
+    assert_eq!(twist.check(), Ok(()));
+    twist.phase = 99;
+    assert_eq!(twist.check(), Err(RejectKind::NonFiniteCommand));
+    twist.phase = 0;
+    twist.joints.valid = 1;
+    twist.joints.dq[3] = f64::INFINITY;
+    assert_eq!(twist.check(), Err(RejectKind::NonFiniteCommand));
+
+    let mut gripper = GripperCmd {
+        action: GripperAction::Close as u32,
+        force: 10.0,
+        ..GripperCmd::default()
+    };
+    assert_eq!(gripper.check(), Ok(()));
+    gripper.force = f64::NAN;
+    assert_eq!(gripper.check(), Err(RejectKind::NonFiniteCommand));
+    gripper.action = 9;
+    assert_eq!(gripper.check(), Err(RejectKind::NonFiniteCommand));
 }

@@ -1,4 +1,4 @@
-use super::{Header, Rejections, ZeroValid};
+use super::{Header, RejectKind, Rejections, ZeroValid};
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -7,7 +7,7 @@ pub const POLICY_SEQ_ANY: u64 = u64::MAX;
 
 /// The robot's state at one control step, published by the sim (or an arm driver).
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
-#[type_name("pcag.RobotState.v3")]
+#[type_name("pcag.RobotState.v4")]
 #[repr(C)]
 pub struct RobotState {
     /// Episode, state sequence (one per control step), world time.
@@ -28,6 +28,9 @@ pub struct RobotState {
     pub controller_memory: ControllerMemory,
     /// The arm's joints (`valid` 0 for the free-flying camera).
     pub joints: JointState,
+    /// Sequence of the newest depth frame sent: a plan computed from a later frame cannot
+    /// exist, and is rejected.
+    pub newest_frame_seq: u64,
 }
 
 // SAFETY: plain numbers.
@@ -234,6 +237,20 @@ impl TwistCmd {
             .chain(&self.angular)
             .all(|v| v.is_finite())
     }
+
+    /// Checks what a command carries: finite velocities and joint speeds, a known phase
+    /// (`NonFiniteCommand` otherwise). Episode and sequence are the receiver's to check.
+    pub fn check(&self) -> Result<(), RejectKind> {
+        let joints_finite = self.joints.valid == 0 || self.joints.dq.iter().all(|v| v.is_finite());
+        if !self.is_finite()
+            || !joints_finite
+            || ControllerPhase::from_u32(self.phase).is_none()
+            || !self.best_grasp_probability.is_finite()
+        {
+            return Err(RejectKind::NonFiniteCommand);
+        }
+        Ok(())
+    }
 }
 
 wire_enum! {
@@ -265,3 +282,20 @@ pub struct GripperCmd {
 
 // SAFETY: plain numbers.
 unsafe impl ZeroValid for GripperCmd {}
+
+impl GripperCmd {
+    /// Checks what a command carries: a known action with a finite, non-negative opening (open)
+    /// or a finite, positive force (close); `NonFiniteCommand` otherwise.
+    pub fn check(&self) -> Result<(), RejectKind> {
+        let valid = match GripperAction::from_u32(self.action) {
+            Some(GripperAction::Open) => self.width.is_finite() && self.width >= 0.0,
+            Some(GripperAction::Close) => self.force.is_finite() && self.force > 0.0,
+            None => false,
+        };
+        if valid {
+            Ok(())
+        } else {
+            Err(RejectKind::NonFiniteCommand)
+        }
+    }
+}

@@ -1,4 +1,4 @@
-use super::{Header, Rejections, ZeroValid};
+use super::{Header, RejectKind, Rejections, ZeroValid};
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -71,5 +71,24 @@ impl ViewPlan {
     pub fn chosen_view(&self) -> Option<&ViewCandidate> {
         let n = (self.candidate_count as usize).min(MAX_VIEW_CANDIDATES);
         self.candidates[..n].get(self.chosen as usize)
+    }
+
+    /// Checks what a plan carries: consistent counts and indices (`BadCount`), a rigid chosen
+    /// pose and a finite view sphere (`NonFinitePose`). Episode and sequence are
+    /// the receiver's to check.
+    pub fn check(&self) -> Result<(), RejectKind> {
+        if self.candidate_count as usize > MAX_VIEW_CANDIDATES {
+            return Err(RejectKind::BadCount);
+        }
+        let Some(chosen) = self.chosen_view() else {
+            return Err(RejectKind::BadCount);
+        };
+        if !chosen.pose.is_rigid()
+            || !self.look_at.iter().all(|v| v.is_finite())
+            || !self.radius.is_finite()
+        {
+            return Err(RejectKind::NonFinitePose);
+        }
+        Ok(())
     }
 }
