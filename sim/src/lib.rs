@@ -19,6 +19,8 @@
 //! - [`world`]: one episode's world: scene, arm, camera, and the result record.
 //! - [`lockstep`]: the lockstep protocol as a state machine (policy frames, replies, stalls).
 //! - [`restore`]: what the sim keeps for a restarted integrator (lockstep).
+//! - `process`'s parts: `ports` (the streams), `observed` (what the stages sent, admitted or
+//!   rejected), `publish` (frames, states and the result it sends).
 //! - [`robot`]: the robot side of the cycle contract for the Panda (misses, refusals, the
 //!   protective stop, joint integration within the limits).
 //! - [`process`]: the sim process (lockstep and real-time loops).
@@ -31,10 +33,13 @@ pub mod execution;
 pub mod lockstep;
 pub mod mesh;
 pub mod noise;
+mod observed;
 pub mod occluded;
 pub mod physics;
+mod ports;
 pub mod procedural;
 pub mod process;
+mod publish;
 pub mod render;
 pub mod render_thread;
 pub mod restore;

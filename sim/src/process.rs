@@ -14,13 +14,16 @@
 
 use crate::execution::GripperInput;
 use crate::lockstep::{Gate, Lockstep, PlansSeen, ReplyGate, Timing};
+use crate::observed::Observed;
+use crate::ports::{BoxError, Ports, ResumePorts};
+use crate::publish::{describe_frame, publish_result, publish_state, End, Frames};
 use crate::render_thread::{FrameRequest, RenderThread};
 use crate::restore::RestoreSource;
 use crate::world::World;
 use config::{Config, Mode};
 use nalgebra::Vector3;
 use runtime::clock::{monotonic_ns, set_minimal_timer_slack, sleep_until_mono_ns};
-use runtime::ipc::{wait_any, waitset, Inbox, Ipc, Outbox, Wake, MAX_WAIT};
+use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::signals;
 use runtime::stage::{Heartbeat, StageContext};
@@ -41,66 +44,6 @@ const CYCLE_LATE: usize = 5;
 /// commands that made their cycle's deadline (the others are missed cycles).
 const COMMAND_REPLY: usize = 6;
 
-type BoxError = Box<dyn std::error::Error>;
-
-/// An episode's frames as the sim sends them: sequence numbers, which are policy frames, the
-/// injected malformed ones.
-struct Frames {
-    episode: u32,
-    /// Sequence of the newest frame sent.
-    next_seq: u64,
-    /// Good frames sent.
-    good: u64,
-    policy_clock: PolicyClock,
-    /// Frames sent since the loop last looked: (sequence, world time), policy frames apart.
-    new_policy_frames: Vec<(u64, u64)>,
-    new_other_frames: Vec<(u64, u64)>,
-}
-
-impl Frames {
-    fn new(episode: u32, policy_clock: PolicyClock) -> Self {
-        Self {
-            episode,
-            next_seq: 0,
-            good: 0,
-            policy_clock,
-            new_policy_frames: Vec::new(),
-            new_other_frames: Vec::new(),
-        }
-    }
-
-    /// Records the good frame `next_seq` taken at `t`, and sends a malformed one after it when
-    /// the fault injection asks for one.
-    #[allow(clippy::too_many_arguments)]
-    fn sent(
-        &mut self,
-        cfg: &Config,
-        ports: &Ports,
-        cam: &crate::render::Camera,
-        t: u64,
-        lockstep: bool,
-        restore: &mut RestoreSource,
-    ) -> Result<(), BoxError> {
-        self.good += 1;
-        let seq = self.next_seq;
-        if self.policy_clock.is_policy_frame(t) {
-            self.new_policy_frames.push((seq, t));
-        } else {
-            self.new_other_frames.push((seq, t));
-        }
-        let every = cfg.sim.inject_bad_frame_every as u64;
-        if every > 0 && self.good.is_multiple_of(every) {
-            self.next_seq += 1;
-            let index = self.good / every;
-            send_bad_frame(&ports.frames, self.episode, self.next_seq, t, cam, index)?;
-            if lockstep {
-                restore.log().malformed(self.next_seq, t, index);
-            }
-        }
-        Ok(())
-    }
-}
-
 /// How an episode loop ended.
 enum EpisodeEnd {
     /// The result was published.
@@ -109,27 +52,6 @@ enum EpisodeEnd {
     Reset(EpisodeCmd),
     /// SIGINT/SIGTERM.
     Terminate,
-}
-
-struct Ports {
-    commands: Inbox<EpisodeCmd>,
-    twists: Inbox<TwistCmd>,
-    grippers: Inbox<GripperCmd>,
-    views: Inbox<ViewPlan>,
-    grasps: Inbox<GraspPlan>,
-    starts: Outbox<EpisodeStart>,
-    frames: Outbox<DepthFrame>,
-    states: Outbox<RobotState>,
-    results: Outbox<EpisodeResult>,
-    /// Lockstep: the integrator's maps (the released one is held), the restore stream and the
-    /// restarted integrator's request for it.
-    resume: Option<ResumePorts>,
-}
-
-struct ResumePorts {
-    maps: Inbox<MapSnapshot>,
-    restores: Outbox<MapSnapshot>,
-    requests: Inbox<ResumeRequest>,
 }
 
 /// Runs the sim until SIGINT/SIGTERM.
@@ -243,197 +165,6 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     }
     ctx.write_histograms(&latency);
     Ok(())
-}
-
-/// What the sim records of a view plan.
-#[derive(Debug, Clone, Copy)]
-struct ViewRecord {
-    frame: u64,
-    box_entropy: f64,
-    chosen: u32,
-    unreachable: u32,
-    planner: Rejections,
-    integrator: Rejections,
-}
-
-/// What the sim tracks of the other stages during an episode.
-#[derive(Default)]
-struct Observed {
-    newest_view_seq: u64,
-    newest_grasp_seq: u64,
-    last_cmd: Option<TwistCmd>,
-    sim_rejections: Rejections,
-    gripper_opening: f64,
-    /// A gripper close command not yet applied: its force per finger, N.
-    close_request: Option<f64>,
-    /// World time of the state the newest close command answered.
-    closed_at: Option<u64>,
-    /// World time and camera path when the controller stopped exploring.
-    decision: Option<(u64, f64)>,
-    /// Real time: plans are recorded as they arrive (lockstep: once waited for).
-    release_on_arrival: bool,
-    /// Lockstep: the policy frames sent in this episode; only their plans are recorded (a map
-    /// published on a restarted consumer's request can hold any frame).
-    policy_frames: Vec<u64>,
-    /// View plans received but not yet released.
-    unreleased_views: Vec<ViewRecord>,
-    /// Grasp plans received but not yet released: (frame, grasper's counters, unreachable
-    /// grasps).
-    unreleased_grasps: Vec<(u64, Rejections, u32)>,
-    /// Unreachable view candidates and grasps in the released plans.
-    unreachable: (u64, u64),
-    integrator_rejections: Rejections,
-    planner_rejections: Rejections,
-    grasper_rejections: Rejections,
-    exploration: Exploration,
-    newest_recorded_plan: Option<u64>,
-    newest_recorded_grasp: Option<u64>,
-    /// An arm's first usable command was applied (its motion, and the miss count, started).
-    robot_started: bool,
-    /// Commands of the controller's IK that were rate-limited joint by joint.
-    rate_limited: u64,
-    /// Real time: cycles the sim itself began late by more than a period.
-    overruns: u64,
-    /// Lockstep: the surface error of the map held at the grasp decision (or the end).
-    map_surface: Option<SurfaceError>,
-    /// Real time: when the newest state was published (monotonic ns).
-    state_sent_ns: u64,
-    /// Sequence of the newest frame sent (plans of later frames cannot be real).
-    newest_frame_seq: u64,
-}
-
-impl Observed {
-    /// Records the plans of frames up to `seq` (in lockstep, the frames whose plans the sim has
-    /// waited for), so that what the result reports of them never depends on which later plans
-    /// happened to arrive before the episode ended.
-    fn release(&mut self, seq: u64) {
-        let recorded = |s: u64| self.release_on_arrival || self.policy_frames.contains(&s);
-        for v in &self.unreleased_views {
-            if v.frame > seq || !recorded(v.frame) {
-                continue;
-            }
-            if self.newest_recorded_plan.is_none_or(|r| v.frame > r) {
-                self.newest_recorded_plan = Some(v.frame);
-                self.exploration.record(v.box_entropy, v.chosen);
-                self.planner_rejections = v.planner;
-                self.integrator_rejections = v.integrator;
-                self.unreachable.0 += v.unreachable as u64;
-            }
-        }
-        self.unreleased_views.retain(|v| v.frame > seq);
-        let released = || {
-            self.unreleased_grasps
-                .iter()
-                .filter(|g| g.0 <= seq && recorded(g.0))
-        };
-        // A restarted grasper may send a frame's plan again; the counters are the last copy's,
-        // as they were before arms were counted.
-        if let Some(g) = released().max_by_key(|g| g.0) {
-            self.grasper_rejections = g.1;
-        }
-        let mut newest = self.newest_recorded_grasp;
-        for g in released() {
-            if newest.is_none_or(|r| g.0 > r) {
-                newest = Some(g.0);
-                self.unreachable.1 += g.2 as u64;
-            }
-        }
-        self.newest_recorded_grasp = newest;
-        self.unreleased_grasps.retain(|g| g.0 > seq);
-    }
-
-    /// Whether a command of the controller may be used: well formed, of this episode, and
-    /// answering a state already published (`state_seq` the newest). Malformed commands, those
-    /// of a future episode and replies to future states are counted; those of an earlier
-    /// episode or answering an earlier state are stale and dropped.
-    fn admit_command(&mut self, c: &TwistCmd, episode: u32, state_seq: u64) -> bool {
-        let verdict = if c.header.episode > episode {
-            Err(RejectKind::WrongEpisode)
-        } else if c.reply_to_seq > state_seq {
-            Err(RejectKind::StaleSequence)
-        } else {
-            c.check()
-        };
-        match verdict {
-            Err(kind) => {
-                self.sim_rejections.reject(kind);
-                false
-            }
-            Ok(()) => c.header.episode == episode,
-        }
-    }
-
-    /// Whether a plan of frame `frame` of `plan_episode` may be recorded: its content checked
-    /// (`check`), its episode this one (a future one counted), its frame one that was sent.
-    fn admit_plan(
-        &mut self,
-        check: Result<(), RejectKind>,
-        plan_episode: u32,
-        frame: u64,
-        episode: u32,
-    ) -> bool {
-        let verdict = if plan_episode > episode {
-            Err(RejectKind::WrongEpisode)
-        } else if frame > self.newest_frame_seq {
-            Err(RejectKind::StaleSequence)
-        } else {
-            check
-        };
-        match verdict {
-            Err(kind) => {
-                self.sim_rejections.reject(kind);
-                false
-            }
-            Ok(()) => plan_episode == episode,
-        }
-    }
-
-    fn drain_plans(&mut self, ports: &Ports, episode: u32) -> Result<(), BoxError> {
-        while let Some(v) = ports.views.receive()? {
-            if self.admit_plan(v.check(), v.header.episode, v.map_frame_seq, episode) {
-                self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
-                self.unreleased_views.push(ViewRecord {
-                    frame: v.map_frame_seq,
-                    box_entropy: v.box_entropy,
-                    chosen: v.chosen,
-                    unreachable: v.unreachable,
-                    planner: v.rejections,
-                    integrator: v.map_rejections,
-                });
-            }
-        }
-        while let Some(g) = ports.grasps.receive()? {
-            if self.admit_plan(g.check(), g.header.episode, g.map_frame_seq, episode) {
-                self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
-                self.unreleased_grasps
-                    .push((g.map_frame_seq, g.rejections, g.unreachable));
-            }
-        }
-        if self.release_on_arrival {
-            self.release(POLICY_SEQ_ANY);
-        }
-        while let Some(g) = ports.grippers.receive()? {
-            if g.header.episode > episode {
-                self.sim_rejections.reject(RejectKind::WrongEpisode);
-                continue;
-            }
-            if g.header.episode != episode {
-                continue;
-            }
-            let open = g.action == GripperAction::Open as u32;
-            if let Err(kind) = g.check() {
-                self.sim_rejections.reject(kind);
-            } else if open {
-                self.gripper_opening = g.width.min(pcag_core::hand::MAX_OPENING);
-            } else if self.closed_at != Some(g.header.world_time_ns) {
-                // A close for the state of an earlier close is its copy: a restarted
-                // controller repeating the reply its predecessor began.
-                self.closed_at = Some(g.header.world_time_ns);
-                self.close_request = Some(g.force);
-            }
-        }
-        Ok(())
-    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -770,10 +501,6 @@ fn drive_robot(world: &mut World, obs: &mut Observed, cmd: &TwistCmd, dt: u64) -
     usable.then(|| cmd.header.sent_mono_ns.saturating_sub(obs.state_sent_ns))
 }
 
-/// How an episode ends: outcome, reason, and the world time and camera path at its end (or at
-/// the grasp decision).
-type End = (Outcome, OutcomeReason, u64, f64);
-
 /// The end of an episode aborted now for `reason`.
 fn aborted(world: &World, reason: OutcomeReason) -> End {
     (Outcome::Aborted, reason, world.time_ns, world.distance)
@@ -826,163 +553,4 @@ fn record_policy_update(
             *timing = None;
         }
     }
-}
-
-/// Publishes the robot's state now as state `seq`: the poses, the twist, the fingers' opening,
-/// the released plans, the echoed controller memory and, on an arm, the joints. Returns when it
-/// was sent (monotonic ns).
-fn publish_state(
-    ports: &Ports,
-    world: &World,
-    obs: &Observed,
-    seq: u64,
-    policy_seq: u64,
-) -> Result<u64, BoxError> {
-    let episode = world.episode;
-    let opening = world.execution.opening().unwrap_or(obs.gripper_opening);
-    let memory = obs.last_cmd.map(|c| c.memory).unwrap_or_default();
-    let arm = &world.arm;
-    let (cam, hand) = (
-        Pose::from_isometry(&arm.camera_pose),
-        Pose::from_isometry(&arm.hand_pose()),
-    );
-    let twist = [
-        arm.linear.x,
-        arm.linear.y,
-        arm.linear.z,
-        arm.angular.x,
-        arm.angular.y,
-        arm.angular.z,
-    ];
-    let t = world.time_ns;
-    let joints = world
-        .robot
-        .as_ref()
-        .map_or_else(JointState::default, |r| JointState {
-            valid: 1,
-            protective_stop: r.protective_stop() as u32,
-            cycle: r.counters().cycles,
-            q: *r.q(),
-            dq: *r.dq(),
-            ddq: *r.ddq(),
-        });
-    let sent = monotonic_ns();
-    ports.states.send_with(|s| {
-        s.header.episode = episode;
-        s.header.seq = seq;
-        s.joints = joints;
-        s.header.world_time_ns = t;
-        s.camera_pose = cam;
-        s.hand_pose = hand;
-        s.twist = twist;
-        s.gripper_opening = opening;
-        s.policy_seq = policy_seq;
-        s.newest_frame_seq = obs.newest_frame_seq;
-        s.controller_memory = memory;
-        s.header.sent_mono_ns = sent;
-    })?;
-    Ok(sent)
-}
-
-fn publish_result(
-    ports: &Ports,
-    world: &World,
-    obs: &Observed,
-    end: End,
-    frames: u64,
-    steps: u64,
-) -> Result<(), BoxError> {
-    let last = obs.last_cmd.unwrap_or_default();
-    let (views, prob, ctrl) = (last.views, last.best_grasp_probability, last.rejections);
-    let mut sim_rejections = obs.sim_rejections;
-    sim_rejections.clamps += world.arm.clamps;
-    ports.results.send_with(|r| {
-        world.write_result(
-            r,
-            end.0,
-            end.1,
-            views,
-            prob,
-            (end.2, end.3),
-            (frames, steps),
-            &sim_rejections,
-            &ctrl,
-        );
-        r.integrator_rejections = obs.integrator_rejections;
-        r.planner_rejections = obs.planner_rejections;
-        r.grasper_rejections = obs.grasper_rejections;
-        r.exploration = obs.exploration;
-        r.grasp = world.execution.grasp;
-        r.grasp.probability = last.planned_grasp.probability;
-        r.planned_grasp = last.planned_grasp;
-        r.approach_contact = world.execution.contact;
-        r.execution_views = last.execution_views;
-        r.robot = robot_counters(world, obs);
-        r.map_surface = obs.map_surface.unwrap_or_default();
-        r.header.sent_mono_ns = monotonic_ns();
-    })?;
-    Ok(())
-}
-
-/// The robot side's counters of the episode (zero for the free-flying camera).
-fn robot_counters(world: &World, obs: &Observed) -> RobotCounters {
-    let Some(robot) = &world.robot else {
-        return RobotCounters::default();
-    };
-    let c = robot.counters();
-    RobotCounters {
-        arm: 1,
-        protective_stops: c.protective_stops,
-        recoveries: c.recoveries as u64,
-        stopped_cycles: c.stopped_cycles,
-        cycles: c.cycles,
-        missed: c.missed,
-        longest_miss_run: c.longest_miss_run as u64,
-        refused_non_finite: c.refused_non_finite,
-        refused_limits: c.refused_limits,
-        position_limit_holds: c.position_limit_holds,
-        rate_limited: obs.rate_limited,
-        unreachable_views: obs.unreachable.0,
-        unreachable_grasps: obs.unreachable.1,
-        sim_overruns: obs.overruns,
-    }
-}
-
-/// Writes a frame's header, size and intrinsics (everything but the depth). A frame carries
-/// its capture time, no pose: the integrator takes that from the robot's states.
-pub(crate) fn describe_frame(
-    f: &mut DepthFrame,
-    episode: u32,
-    seq: u64,
-    t: u64,
-    cam: &crate::render::Camera,
-) {
-    f.header.episode = episode;
-    f.header.seq = seq;
-    f.header.world_time_ns = t;
-    f.width = cam.width as u32;
-    f.height = cam.height as u32;
-    f.intrinsics = cam.intrinsics;
-}
-
-/// Publishes a malformed frame (fault injection), cycling through the kinds the integrator must
-/// handle: all-NaN depth (accepted, every pixel skipped), a wrong size, non-finite intrinsics.
-pub(crate) fn send_bad_frame(
-    frames: &Outbox<DepthFrame>,
-    episode: u32,
-    seq: u64,
-    t: u64,
-    cam: &crate::render::Camera,
-    index: u64,
-) -> Result<(), BoxError> {
-    frames.send_with(|f| {
-        describe_frame(f, episode, seq, t, cam);
-        match index % 3 {
-            1 => f.depth[..cam.width * cam.height].fill(f32::NAN),
-            2 => f.width = cam.width as u32 / 2,
-            _ => f.intrinsics.fx = f64::NAN,
-        }
-        f.header.sent_mono_ns = monotonic_ns();
-    })?;
-    Ok(())
 }

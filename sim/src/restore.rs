@@ -95,12 +95,12 @@ impl RestoreSource {
         for frame in self.log.after(self.held_frame()) {
             match frame {
                 LoggedFrame::Rendered { seq, t_ns, depth } => frames.send_with(|f| {
-                    crate::process::describe_frame(f, episode, *seq, *t_ns, camera);
+                    crate::publish::describe_frame(f, episode, *seq, *t_ns, camera);
                     f.depth[..depth.len()].copy_from_slice(depth);
                     f.header.sent_mono_ns = monotonic_ns();
                 })?,
                 LoggedFrame::Malformed { seq, t_ns, index } => {
-                    crate::process::send_bad_frame(frames, episode, *seq, *t_ns, camera, *index)?
+                    crate::publish::send_bad_frame(frames, episode, *seq, *t_ns, camera, *index)?
                 }
             }
         }
