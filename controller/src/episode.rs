@@ -206,6 +206,12 @@ impl Controller {
         self.execution = GraspExecution::recall(m);
     }
 
+    /// World time of the frame the view plan being followed was computed from (its capture),
+    /// if one is followed.
+    pub fn plan_frame_time_ns(&self) -> Option<u64> {
+        self.current.map(|v| v.world_time_ns)
+    }
+
     /// Offers a view plan; it takes effect once the robot state allows its frame.
     pub fn offer_view(&mut self, plan: &ViewPlan) {
         if plan.header.episode != self.episode {

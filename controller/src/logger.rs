@@ -21,6 +21,9 @@ pub struct TickRecord {
     pub state_latency_ns: Option<u64>,
     /// On an arm, the differential IK's step for the command sent, ns.
     pub ik_ns: Option<u64>,
+    /// World time from the capture of the frame the followed plan came from to the state the
+    /// command answers, ns: the age of the plan the command acts on.
+    pub plan_age_ns: Option<u64>,
 }
 
 /// Indices of the controller's histograms.
@@ -28,6 +31,7 @@ const STATE_LATENCY: usize = 0;
 const TICK: usize = 1;
 const PERIOD_JITTER: usize = 2;
 const IK_STEP: usize = 3;
+const PLAN_AGE: usize = 4;
 
 /// The loop's end of the logger.
 pub struct TickLogger {
@@ -37,15 +41,22 @@ pub struct TickLogger {
 }
 
 impl TickLogger {
-    /// Starts the logger thread.
-    pub fn start() -> std::io::Result<Self> {
+    /// Starts the logger thread for a loop of period `period_ns` (the period jitter counts
+    /// the cycles a late wake-up swallowed, see `LatencyRecorder::record_periodic_us`).
+    pub fn start(period_ns: u64) -> std::io::Result<Self> {
         let (sender, receiver) = bounded::<TickRecord>(CHANNEL_CAPACITY);
         let thread = std::thread::Builder::new()
             .name("controller-log".into())
             .spawn(move || {
                 let mut latency = LatencyRecorder::new(
                     "controller",
-                    &["state_latency", "tick", "period_jitter", "ik_step"],
+                    &[
+                        "state_latency",
+                        "tick",
+                        "period_jitter",
+                        "ik_step",
+                        "plan_age",
+                    ],
                 );
                 for r in receiver {
                     if let Some(ns) = r.state_latency_ns {
@@ -53,10 +64,13 @@ impl TickLogger {
                     }
                     latency.record_us(TICK, r.tick_ns / 1000);
                     if let Some(ns) = r.wake_late_ns {
-                        latency.record_us(PERIOD_JITTER, ns / 1000);
+                        latency.record_periodic_us(PERIOD_JITTER, ns / 1000, period_ns / 1000);
                     }
                     if let Some(ns) = r.ik_ns {
                         latency.record_us(IK_STEP, ns / 1000);
+                    }
+                    if let Some(ns) = r.plan_age_ns {
+                        latency.record_us(PLAN_AGE, ns / 1000);
                     }
                 }
                 latency
@@ -98,13 +112,14 @@ mod tests {
 
     #[test]
     fn every_record_sent_reaches_the_histograms() {
-        let mut log = TickLogger::start().unwrap();
+        let mut log = TickLogger::start(1_000_000).unwrap();
         for k in 0..1000u64 {
             log.log(TickRecord {
                 wake_late_ns: (k % 2 == 0).then_some(5_000),
                 tick_ns: 20_000,
                 state_latency_ns: Some(3_000),
                 ik_ns: (k % 4 == 0).then_some(2_000),
+                plan_age_ns: Some(150_000_000),
             });
             if k % 200 == 0 {
                 std::thread::sleep(std::time::Duration::from_millis(1));
@@ -119,5 +134,7 @@ mod tests {
         let ik = latency.histogram(IK_STEP).unwrap();
         assert_eq!(ik.value_at_quantile(0.5), 2);
         assert!(ik.len() <= 250);
+        let age = latency.histogram(PLAN_AGE).unwrap();
+        assert_eq!(age.len() + dropped, 1000);
     }
 }

@@ -124,6 +124,13 @@ fn take_inputs(
     Ok(())
 }
 
+/// World time from the capture of the followed plan's frame to `state`, ns.
+fn plan_age(controller: &Controller, state: &RobotState) -> Option<u64> {
+    controller
+        .plan_frame_time_ns()
+        .map(|t| state.header.world_time_ns.saturating_sub(t))
+}
+
 fn send_command(
     ports: &Ports,
     controller: &Controller,
@@ -216,7 +223,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
     };
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Controller)?
         .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
-    let mut log = TickLogger::start()?;
+    let mut log = TickLogger::start(cfg.control_period_ns())?;
     let mut controller = Controller::new(cfg);
     let mut drive = JointDrive::from_config(cfg);
     runtime::realtime::apply("controller", &(&cfg.controller).into());
@@ -306,6 +313,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         tick_ns: monotonic_ns().saturating_sub(start),
                         state_latency_ns,
                         ik_ns,
+                        plan_age_ns: plan_age(&controller, &state),
                     });
                 }
                 if heartbeat.tick(&ipc)? {
@@ -370,6 +378,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     None => false,
                 };
                 let mut ik_ns = None;
+                let mut plan_age_ns = None;
                 if let (Some(state), true) = (to_answer, ready) {
                     let mut cmd = controller.update(&state);
                     if stale {
@@ -386,12 +395,14 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                         seq,
                         inject_every,
                     )?;
+                    plan_age_ns = plan_age(&controller, &state);
                 }
                 log.log(TickRecord {
                     wake_late_ns,
                     tick_ns: monotonic_ns().saturating_sub(woke),
                     state_latency_ns,
                     ik_ns,
+                    plan_age_ns,
                 });
                 if heartbeat.tick(&ipc)? {
                     ports.grippers.refresh();

@@ -42,6 +42,19 @@ impl LatencyRecorder {
         }
     }
 
+    /// Records how late a periodic loop of period `period_us` ran (metric `index`), with the
+    /// cycles a stall swallowed: a cycle `k` periods late stands for the `k` cycles that did
+    /// not run in time, recorded as late by `us − period`, `us − 2·period`, … (HdrHistogram's
+    /// correction for coordinated omission), so a 10 ms stall of a 1 ms loop is 10 samples.
+    #[inline]
+    pub fn record_periodic_us(&mut self, index: usize, us: u64, period_us: u64) {
+        if let Some((_, h)) = self.histograms.get_mut(index) {
+            let value = us.clamp(LOWEST_US, HIGHEST_US);
+            // Cannot fail: the value is within the bounds.
+            let _ = h.record_correct(value, period_us.max(LOWEST_US));
+        }
+    }
+
     /// Records the time from `start_mono_ns` to now for metric `index`.
     #[inline]
     pub fn record_since(&mut self, index: usize, start_mono_ns: u64) {
@@ -131,6 +144,19 @@ pub fn percentile_text(h: &Histogram<u64>, scale: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stall_of_a_periodic_loop_counts_every_cycle_it_swallowed() {
+        let mut rec = LatencyRecorder::new("loop", &["late"]);
+        for _ in 0..100 {
+            rec.record_periodic_us(0, 50, 1000);
+        }
+        // One wake-up 10 ms late: 10 cycles of a 1 ms loop did not run in time.
+        rec.record_periodic_us(0, 10_000, 1000);
+        let h = rec.histogram(0).unwrap();
+        assert_eq!(h.len(), 110);
+        assert_eq!(h.count_between(900, 10_100), 10);
+    }
 
     #[test]
     fn written_histograms_read_back_equal_and_merge() {

@@ -460,15 +460,19 @@ fn run_episode(
             obs.state_sent_ns = publish_state(ports, &world, &obs, state_seq, policy_seq)?;
             next_wall += dt;
             let now = monotonic_ns();
-            if now > next_wall {
+            let late_ns = if now > next_wall {
                 // The sim itself is late (the robot's side would not be): it does not catch up
                 // with cycles back to back, which would leave the controller no time to answer
                 // and count the sim's lateness as the controller's misses.
                 obs.overruns += 1;
+                let late = now - next_wall;
                 next_wall = now;
-            }
-            sleep_until_mono_ns(next_wall);
-            latency.record_since(CYCLE_LATE, next_wall);
+                late
+            } else {
+                sleep_until_mono_ns(next_wall);
+                monotonic_ns().saturating_sub(next_wall)
+            };
+            latency.record_periodic_us(CYCLE_LATE, late_ns / 1000, dt / 1000);
         }
     };
     if obs.map_surface.is_none() {
