@@ -27,6 +27,8 @@ pub enum SetupArg {
     Single,
     /// A short target among taller neighbours, seen only through two openings.
     Occluded,
+    /// The clutter layout with a shiny (noisy, dropping out) pair of faces on every object.
+    Noisy,
 }
 
 impl From<SetupArg> for Setup {
@@ -35,6 +37,7 @@ impl From<SetupArg> for Setup {
             SetupArg::Clutter => Setup::Clutter,
             SetupArg::Single => Setup::Single,
             SetupArg::Occluded => Setup::Occluded,
+            SetupArg::Noisy => Setup::Noisy,
         }
     }
 }

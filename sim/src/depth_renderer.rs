@@ -53,15 +53,13 @@ impl DepthRenderer {
             }
             objects
         });
-        render(
-            &self.camera,
-            moved.as_deref().unwrap_or(objects),
-            pose,
-            depth,
-            Some(&mut self.hits),
-        );
+        let objects = moved.as_deref().unwrap_or(objects);
+        render(&self.camera, objects, pose, depth, Some(&mut self.hits));
         if self.noise != NoiseModel::None {
-            let sigma_m = |i: usize| objects[i].surface_noise;
+            let finish = |hit: &Hit| {
+                hit.object
+                    .map_or((0.0, 0.0), |i| objects[i].finish_at(&hit.normal))
+            };
             let settings = noise::NoiseSettings {
                 sensor: self.noise.sensor(),
                 grazing_dropout: self.grazing_dropout,
@@ -70,11 +68,61 @@ impl DepthRenderer {
                 &self.camera,
                 pose,
                 &self.hits,
-                &sigma_m,
+                &finish,
                 &settings,
                 &mut self.noise_rng,
                 depth,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{SceneObject, Shape, ShinyFaces};
+    use nalgebra::Vector3;
+    use pcag_core::geometry::look_at;
+
+    /// The fraction of the box's pixels with no measurement, seen head-on along −x, with the
+    /// box's ±x faces shiny or not.
+    fn missing_on_the_box(shiny: bool) -> f64 {
+        let camera = Camera::from_config(&config::CameraConfig::default());
+        let mut o = SceneObject::procedural(
+            Shape::Box {
+                half: Vector3::new(0.03, 0.06, 0.06),
+            },
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        );
+        o.shiny = shiny.then_some(ShinyFaces {
+            axis: Vector3::x(),
+            sigma_m: 0.006,
+            dropout: 0.4,
+        });
+        let pose = look_at(&Vector3::new(0.4, 0.0, 0.06), &Vector3::new(0.0, 0.0, 0.06));
+        let objects = [o];
+        let n = camera.width * camera.height;
+        let (mut clean, mut hits) = (vec![0.0; n], vec![None; n]);
+        render(&camera, &objects, &pose, &mut clean, Some(&mut hits));
+        let mut r = DepthRenderer::new(camera, config::NoiseModel::Nguyen, 0.5, 7);
+        let mut noisy = vec![0.0; n];
+        r.render(&objects, None, &pose, &mut noisy);
+        // Pixels that see the box's front face, head-on.
+        let on_box: Vec<usize> = (0..n)
+            .filter(|&i| hits[i].is_some_and(|h: Hit| h.object == Some(0) && h.normal.x > 0.99))
+            .collect();
+        assert!(on_box.len() > 500, "{} pixels on the box", on_box.len());
+        on_box.iter().filter(|&&i| noisy[i].is_nan()).count() as f64 / on_box.len() as f64
+    }
+
+    #[test]
+    fn a_shiny_face_drops_pixels_and_a_matte_one_does_not() {
+        let matte = missing_on_the_box(false);
+        let shiny = missing_on_the_box(true);
+        assert!(matte < 0.05, "matte: {matte}");
+        assert!((shiny - 0.4).abs() < 0.06, "shiny: {shiny}");
     }
 }

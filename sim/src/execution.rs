@@ -193,6 +193,7 @@ mod tests {
             mass: 0.3,
             friction: 0.5,
             surface_noise: 0.0,
+            shiny: None,
         };
         let scene = Scene {
             objects: vec![o.clone()],

@@ -3,6 +3,7 @@
 //! - [`scene`]: the clutter setup generated from a seed (upright boxes and cylinders on a
 //!   table, resampled on collision; the target is the visible object with the fewest pixels).
 //! - [`occluded`]: the occluded setup (a short target ringed by taller neighbours, two openings).
+//! - [`noisy`]: the noisy setup (clutter whose objects each have a shiny pair of faces).
 //! - [`convex`]: convex parts, the geometry of meshes and built-in objects.
 //! - [`procedural`]: the built-in household objects (bottle, can, mug, bowl, banana).
 //! - [`mesh`]: OBJ mesh folders (one convex hull per part) with their URDF values.
@@ -33,6 +34,7 @@ pub mod execution;
 pub mod lockstep;
 pub mod mesh;
 pub mod noise;
+pub mod noisy;
 mod observed;
 pub mod occluded;
 pub mod physics;

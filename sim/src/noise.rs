@@ -4,9 +4,10 @@
 //!    jitter of the model's lateral σ_L (pixels, rounded to the nearest pixel): edges fray as
 //!    on a real structured-light camera.
 //! 2. **Dropout**: with probability `grazing_dropout`·(1 − cos θ) the pixel is missing (NaN),
-//!    θ the incidence angle of the surface it sees.
+//!    θ the incidence angle of the surface it sees, plus the surface's own dropout (a shiny
+//!    face's, see `scene::ShinyFaces`).
 //! 3. **Axial**: Gaussian depth noise of σ = √(σ_z(z, θ)² + σ_m²), σ_z from the sensor model
-//!    and σ_m the hit object's extra surface noise (the τ of eq. 1).
+//!    and σ_m the surface's extra noise (the τ of eq. 1).
 //!
 //! Random numbers are drawn in a fixed order per pixel, so a seed gives the same image.
 
@@ -31,13 +32,13 @@ fn incidence(camera: &Camera, pose: &Isometry3<f64>, u: usize, v: usize, hit: &H
     (-ray.dot(&hit.normal)).clamp(-1.0, 1.0).acos()
 }
 
-/// Writes noisy depth into `depth` from the noise-free `hits` of the same render;
-/// `sigma_m` gives each object's extra surface noise (m).
+/// Writes noisy depth into `depth` from the noise-free `hits` of the same render; `finish`
+/// gives the surface hit's extra noise σ_m (m) and extra dropout probability.
 pub fn apply(
     camera: &Camera,
     camera_to_world: &Isometry3<f64>,
     hits: &[Option<Hit>],
-    sigma_m: &dyn Fn(usize) -> f64,
+    finish: &dyn Fn(&Hit) -> (f64, f64),
     settings: &NoiseSettings,
     rng: &mut ChaCha8Rng,
     depth: &mut [f32],
@@ -65,12 +66,12 @@ pub fn apply(
                 continue;
             };
             let theta = incidence(camera, camera_to_world, su, sv, &seen);
-            if drop < settings.grazing_dropout * (1.0 - theta.cos()) {
+            let (extra, dropout) = finish(&seen);
+            if drop < settings.grazing_dropout * (1.0 - theta.cos()) + dropout {
                 depth[i] = f32::NAN;
                 continue;
             }
             let sz = settings.sensor.axial_sigma(seen.depth, theta);
-            let extra = seen.object.map_or(0.0, sigma_m);
             let sigma = (sz * sz + extra * extra).sqrt();
             depth[i] = (seen.depth + sigma * axial) as f32;
         }

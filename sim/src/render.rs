@@ -284,6 +284,7 @@ mod tests {
             mass: 0.1,
             friction: 0.5,
             surface_noise: 0.0,
+            shiny: None,
         };
         let mut depth = vec![0.0; 64 * 48];
         let mut hits = vec![None; 64 * 48];

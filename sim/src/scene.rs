@@ -132,6 +132,39 @@ pub struct SceneObject {
     pub friction: f64,
     /// Extra surface noise σ_m (the τ of eq. 1), m.
     pub surface_noise: f64,
+    /// A shiny part of the surface, noisier and with dropouts (`None`: the whole surface has
+    /// `surface_noise`).
+    pub shiny: Option<ShinyFaces>,
+}
+
+/// The faces of an object that are shiny, as a transparent or glossy finish looks to a depth
+/// camera: the faces whose outward normal lies within 45° of ±`axis` (object frame), with
+/// their own σ_m and an extra dropout probability per pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShinyFaces {
+    /// Unit axis in the object frame; both directions are shiny.
+    pub axis: Vector3<f64>,
+    /// σ_m of the shiny faces, m.
+    pub sigma_m: f64,
+    /// Probability that a pixel on a shiny face is missing, on top of the grazing dropout.
+    pub dropout: f64,
+}
+
+impl SceneObject {
+    /// σ_m and extra dropout of the surface with outward normal `world_normal` (world).
+    pub fn finish_at(&self, world_normal: &Vector3<f64>) -> (f64, f64) {
+        match &self.shiny {
+            Some(f)
+                if (self.pose.rotation.inverse() * world_normal)
+                    .dot(&f.axis)
+                    .abs()
+                    >= std::f64::consts::FRAC_1_SQRT_2 =>
+            {
+                (f.sigma_m, f.dropout)
+            }
+            _ => (self.surface_noise, 0.0),
+        }
+    }
 }
 
 impl SceneObject {
@@ -234,6 +267,7 @@ impl SceneObject {
             mass,
             friction: PROCEDURAL_FRICTION,
             surface_noise,
+            shiny: None,
         }
     }
 }
@@ -305,6 +339,7 @@ pub fn mesh_object(dir: &std::path::Path) -> Result<SceneObject, String> {
         mass,
         friction,
         surface_noise,
+        shiny: None,
     })
 }
 
@@ -353,6 +388,7 @@ pub fn single_object(
         mass,
         friction,
         surface_noise,
+        shiny: None,
     })
 }
 

@@ -130,6 +130,11 @@ impl World {
                 ]
             }
             Setup::Occluded => crate::occluded::occluded_objects(&mut rng),
+            Setup::Noisy => crate::noisy::noisy_objects(
+                &mut rng,
+                config.sim.clutter_objects as usize,
+                config.sim.workspace_side_m,
+            ),
         };
         let mut objects: Vec<SceneObject> = objects.into_iter().take(MAX_SCENE_OBJECTS).collect();
         crate::physics::settle(&mut objects, &config.physics);

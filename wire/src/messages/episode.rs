@@ -12,6 +12,9 @@ wire_enum! {
         /// A short target packed among taller neighbours, visible only through two openings
         /// (see the sim's `occluded` module).
         Occluded = 2 => "occluded",
+        /// The clutter layout with a shiny pair of faces on every object (see the sim's `noisy`
+        /// module).
+        Noisy = 3 => "noisy",
     }
 }
 
