@@ -75,6 +75,7 @@ fn a_yawed_box_renders_within_half_a_millimetre_of_the_analytic_depth() {
         mass: 0.1,
         friction: 0.5,
         surface_noise: 0.0,
+        shiny: None,
     };
     let pose = tilted(0.55, 20f64.to_radians());
     let n = cam.width * cam.height;
@@ -131,6 +132,7 @@ fn measured_over_model(pose: &Isometry3<f64>, sigma_m: f64) -> f64 {
         mass: 1.0,
         friction: 0.5,
         surface_noise: sigma_m,
+        shiny: None,
     };
     let objects = [slab];
     render(&cam, &objects, pose, &mut clean, Some(&mut hits));
@@ -141,7 +143,7 @@ fn measured_over_model(pose: &Isometry3<f64>, sigma_m: f64) -> f64 {
     let (mut sum2, mut count) = (0.0, 0usize);
     for seed in 0..10 {
         let mut noisy = vec![0.0f32; n];
-        let sigma = |_: usize| sigma_m;
+        let sigma = |_: &Hit| (sigma_m, 0.0);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         apply(&cam, pose, &hits, &sigma, &settings, &mut rng, &mut noisy);
         for v in 100..140 {
@@ -191,6 +193,7 @@ fn lateral_jitter_frays_edges_as_the_model_says_and_dropouts_follow_the_incidenc
         mass: 0.1,
         friction: 0.5,
         surface_noise: 0.0,
+        shiny: None,
     };
     let pose = tilted(0.6, 0.0);
     let n = cam.width * cam.height;
