@@ -15,6 +15,7 @@ fn upright(shape: Shape, x: f64, y: f64, mass: f64, friction: f64) -> SceneObjec
         mass,
         friction,
         surface_noise: 0.0,
+        shiny: None,
     }
 }
 
