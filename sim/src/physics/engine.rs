@@ -392,8 +392,9 @@ impl GraspWorld {
     }
 
     /// The first contact of the hand (palm, then the +y finger, then the −y finger) with
-    /// anything it touches (see [`Self::touch_tolerance`]): which part, what it touches, the
-    /// deepest contact point on the hand (world) and how deep it overlaps (m).
+    /// anything it touches (an object within about 0.4 mm, the table where the hand overlaps
+    /// it): which part, what it touches, the deepest contact point on the hand (world) and how
+    /// deep it overlaps (m).
     pub fn first_hand_contact(&self) -> Option<(HandPart, Body, Point3<f64>, f64)> {
         let parts = [
             (HandPart::Palm, self.palm_collider),

@@ -4,7 +4,7 @@
 //! - [`judge`]: the outcome rules (collision on approach, no contact, slipped, wrong object,
 //!   held), shared by the scripted trial and the sim process.
 //! - [`face_support`]: contacts over the whole of wide hull faces (a parry limit).
-//! - [`settle`]: the scene comes to rest before the episode.
+//! - [`mod@settle`]: the scene comes to rest before the episode.
 //! - [`trial`]: a scripted grasp (pre-grasp, approach, close, lift, hold) for tests, benchmarks
 //!   and replays.
 
