@@ -102,10 +102,14 @@ impl Observed {
     }
 
     /// Whether a command of the controller may be used: well formed, of this episode, and
-    /// answering a state already published (`state_seq` the newest). Malformed commands, those
-    /// of a future episode and replies to future states are counted; those of an earlier
-    /// episode or answering an earlier state are stale and dropped.
+    /// answering a state already published (`state_seq` the newest; which of those it answers
+    /// is the caller's to judge). Malformed commands, those of a future episode and replies to
+    /// future states are counted; those of an earlier episode are stale and dropped uncounted
+    /// (they may still arrive after a reset).
     pub(crate) fn admit_command(&mut self, c: &TwistCmd, episode: u32, state_seq: u64) -> bool {
+        if c.header.episode < episode {
+            return false;
+        }
         let verdict = if c.header.episode > episode {
             Err(RejectKind::WrongEpisode)
         } else if c.reply_to_seq > state_seq {
@@ -118,12 +122,13 @@ impl Observed {
                 self.sim_rejections.reject(kind);
                 false
             }
-            Ok(()) => c.header.episode == episode,
+            Ok(()) => true,
         }
     }
 
     /// Whether a plan of frame `frame` of `plan_episode` may be recorded: its content checked
-    /// (`check`), its episode this one (a future one counted), its frame one that was sent.
+    /// (`check`), its episode this one (a future one counted, an earlier one dropped
+    /// uncounted), its frame one that was sent.
     pub(crate) fn admit_plan(
         &mut self,
         check: Result<(), RejectKind>,
@@ -131,6 +136,9 @@ impl Observed {
         frame: u64,
         episode: u32,
     ) -> bool {
+        if plan_episode < episode {
+            return false;
+        }
         let verdict = if plan_episode > episode {
             Err(RejectKind::WrongEpisode)
         } else if frame > self.newest_frame_seq {
@@ -143,7 +151,7 @@ impl Observed {
                 self.sim_rejections.reject(kind);
                 false
             }
-            Ok(()) => plan_episode == episode,
+            Ok(()) => true,
         }
     }
 

@@ -19,7 +19,6 @@ mod verdict;
 mod watch;
 
 use crate::cli::SetupArg;
-use clap::ValueEnum;
 use probe::ProcessSample;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -35,9 +34,10 @@ pub struct SoakArgs {
     /// Seeds, comma separated or a range (0..10); each is one episode.
     #[arg(long, default_value = "0..10")]
     pub seeds: String,
-    /// Setup of the episodes (as `pcag episodes --setup`).
-    #[arg(long, value_enum, default_value_t = SetupArg::Clutter)]
-    pub setup: SetupArg,
+    /// Setups of the episodes (as `pcag episodes --setup`), comma separated; with
+    /// `--duration-s` the passes cycle through them.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "clutter")]
+    pub setup: Vec<SetupArg>,
     /// Configuration file (TOML).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -131,29 +131,48 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     .clock
     .mode
         == config::Mode::Lockstep;
-    let reference = match &args.reference {
-        Some(r) => r.clone(),
-        None if lockstep => {
-            let dir = args.out.join("reference");
-            if !seeds
-                .iter()
-                .all(|s| dir.join(format!("result-{s}.json")).exists())
-            {
-                eprintln!(
-                    "pcag soak: the fault-free reference run first ({} episodes)",
-                    seeds.len()
-                );
-                let status = episodes(args, seeds, &dir, None, Stdio::null(), Stdio::inherit())?
-                    .wait()
-                    .map_err(|e| e.to_string())?;
-                if !status.success() {
-                    return Err(format!("the reference run failed ({status})"));
-                }
+    let setups = &args.setup;
+    if setups.is_empty() {
+        return Err("--setup names no setup".into());
+    }
+    if args.reference.is_some() && setups.len() > 1 {
+        return Err("--reference holds one setup's results; give one --setup with it".into());
+    }
+    // One fault-free reference per setup (lockstep only).
+    let mut references = Vec::new();
+    for &setup in setups {
+        let dir = match &args.reference {
+            Some(r) => r.clone(),
+            None if !lockstep => PathBuf::new(),
+            None if setups.len() == 1 => args.out.join("reference"),
+            None => args.out.join(format!("reference-{}", setup_name(setup))),
+        };
+        let missing = !seeds
+            .iter()
+            .all(|s| dir.join(format!("result-{s}.json")).exists());
+        if lockstep && args.reference.is_none() && missing {
+            eprintln!(
+                "pcag soak: the fault-free reference run first ({} episodes, {})",
+                seeds.len(),
+                setup_name(setup)
+            );
+            let status = episodes(
+                args,
+                setup,
+                seeds,
+                &dir,
+                None,
+                Stdio::null(),
+                Stdio::inherit(),
+            )?
+            .wait()
+            .map_err(|e| e.to_string())?;
+            if !status.success() {
+                return Err(format!("the reference run failed ({status})"));
             }
-            dir
         }
-        None => PathBuf::new(),
-    };
+        references.push(dir);
+    }
     let log = std::fs::File::create(args.out.join("soak.log")).map_err(|e| e.to_string())?;
     let prefix = format!("pcagsoak{}_", std::process::id());
     let pass_dir = |k: usize| {
@@ -169,6 +188,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         let errors = log.try_clone().map_err(|e| e.to_string())?;
         episodes(
             args,
+            setups[k % setups.len()],
             seeds,
             &pass_dir(k),
             Some(&prefix),
@@ -313,7 +333,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
         args,
         seeds,
         &passes,
-        lockstep.then_some(reference.as_path()),
+        lockstep.then_some(references.as_slice()),
         &tracks,
         &faults,
         &left,
@@ -361,9 +381,15 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     Ok(i32::from(failed))
 }
 
-/// Starts `pcag episodes` over `seeds` into `out`.
+/// The command-line name of a setup.
+fn setup_name(setup: SetupArg) -> &'static str {
+    wire::Setup::from(setup).name()
+}
+
+/// Starts `pcag episodes` of `setup` over `seeds` into `out`.
 fn episodes(
     args: &SoakArgs,
+    setup: SetupArg,
     seeds: &[u64],
     out: &Path,
     prefix: Option<&str>,
@@ -377,12 +403,7 @@ fn episodes(
         .arg("--seeds")
         .arg(list.join(","))
         .arg("--setup")
-        .arg(
-            args.setup
-                .to_possible_value()
-                .expect("every setup has a name")
-                .get_name(),
-        )
+        .arg(setup_name(setup))
         .arg("--progress")
         .arg("plain")
         .arg("--out")
@@ -449,7 +470,7 @@ fn judge(
     args: &SoakArgs,
     seeds: &[u64],
     passes: &[PathBuf],
-    reference: Option<&Path>,
+    references: Option<&[PathBuf]>,
     tracks: &BTreeMap<u32, Track>,
     faults: &[Fault],
     left: &[String],
@@ -467,6 +488,7 @@ fn judge(
     let mut diverged = Vec::new();
     for (k, dir) in passes.iter().enumerate() {
         for &s in seeds {
+            let reference = references.map(|r| r[k % r.len()].as_path());
             match (result(dir, s), reference) {
                 (None, _) => lost.push(name(k, s)),
                 (Some(soak), Some(r)) if result(r, s).as_ref() != Some(&soak) => {
@@ -531,7 +553,7 @@ fn judge(
         "failed": failed,
         "episodes": seeds.len() * passes.len(),
         "lost": lost,
-        "compared_with_reference": reference.map(|r| r.display().to_string()),
+        "compared_with_reference": references.map(|r| r.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")),
         "diverged": diverged,
         "leaks": leaks,
         "processes_watched": tracks.len(),
