@@ -722,6 +722,38 @@ mod tests {
     }
 
     #[test]
+    fn lockstep_refuses_what_the_integrators_window_of_states_cannot_cover() {
+        // 1 kHz for a 1 Hz policy: a policy period spans 1000 states, more than the window.
+        let e = Config::from_toml_str(
+            "[clock]
+control_rate_hz = 1000.0
+policy_rate_hz = 1.0
+camera_rate_hz = 2.0
+",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "clock.control_rate_hz", "{e}");
+        // Real time keeps no such promise (no resume from re-sent frames).
+        assert!(Config::from_toml_str(
+            "[clock]
+mode = \"realtime\"
+control_rate_hz = 1000.0
+policy_rate_hz = 1.0
+camera_rate_hz = 2.0
+"
+        )
+        .is_ok());
+        // The frame's state must come before the wait for its plans.
+        let e = Config::from_toml_str(
+            "[clock]
+lockstep_policy_budget_s = 0.0
+",
+        )
+        .unwrap_err();
+        assert_eq!(e.key, "clock.lockstep_policy_budget_s", "{e}");
+    }
+
+    #[test]
     fn limits_that_belong_to_the_hand_are_checked_against_it() {
         let over = pcag_core::hand::MAX_OPENING + 0.01;
         let e = Config::from_toml_str(&format!("[grasper]\nmax_opening_m = {over}\n")).unwrap_err();
