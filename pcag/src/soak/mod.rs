@@ -349,6 +349,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
             "recovery_s": f.recovery_s,
         })).collect::<Vec<_>>(),
         "restarts": restarts(&tracks),
+        "processes": processes_json(&tracks),
         "verdict": summary,
     });
     write(
@@ -463,6 +464,39 @@ fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
         *per_stage.entry((t.pass, t.stage.as_str())).or_default() += 1;
     }
     per_stage.values().map(|n| n.saturating_sub(1)).sum()
+}
+
+/// Per process watched: its stage and pass, how long it was watched, its private memory
+/// (first and last sample, and the growth after warm-up the leak verdict judges), fds and
+/// threads at the end.
+fn processes_json(tracks: &BTreeMap<u32, Track>) -> Value {
+    let rows: Vec<Value> = tracks
+        .iter()
+        .map(|(pid, t)| {
+            let anon: Vec<(f64, f64)> = t
+                .samples
+                .iter()
+                .map(|(at, s)| (*at, s.anon_kib as f64))
+                .collect();
+            let first = t.samples.first();
+            let last = t.samples.last();
+            json!({
+                "stage": t.stage,
+                "pass": t.pass,
+                "pid": pid,
+                "watched_s": match (first, last) {
+                    (Some(a), Some(b)) => b.0 - a.0,
+                    _ => 0.0,
+                },
+                "anon_kib_first": first.map(|s| s.1.anon_kib),
+                "anon_kib_last": last.map(|s| s.1.anon_kib),
+                "anon_kib_growth_after_warm_up": verdict::growth(&anon),
+                "fds_last": last.map(|s| s.1.fds),
+                "threads_last": last.map(|s| s.1.threads),
+            })
+        })
+        .collect();
+    Value::Array(rows)
 }
 
 /// The verdict: lost episodes, divergences, leaks.
@@ -584,7 +618,8 @@ fn markdown(report: &Value) -> String {
          ({} processes watched, {} too short to judge: < 30 s) |\n\
          | respawn after a kill, mean / max | {:.2} / {:.2} s |\n\
          | recovery (fault → the stage's output flows again), p50 / p90 / max | {} / {} / {} s ({} faults without) |\n\
-         | shared-memory files of the run left | {} |\n\n\
+         | shared-memory files of the run left | {} |\n\
+         | largest private-memory growth after warm-up, per stage | {} |\n\n\
          ![RSS](rss.png)\n",
         if v["failed"].as_bool().unwrap_or(true) { "FAILED" } else { "passed" },
         v["episodes"],
@@ -613,7 +648,30 @@ fn markdown(report: &Value) -> String {
         seconds(&v["recovery_s_max"]),
         v["faults_without_recovery"],
         v["shm_files_left"].as_array().map_or(0, Vec::len),
+        growth_by_stage(&report["processes"]),
     )
+}
+
+/// The largest private-memory growth after warm-up of each stage's processes, MiB.
+fn growth_by_stage(processes: &Value) -> String {
+    let mut largest: BTreeMap<&str, f64> = BTreeMap::new();
+    for p in processes.as_array().into_iter().flatten() {
+        if let (Some(stage), Some(g)) = (
+            p["stage"].as_str(),
+            p["anon_kib_growth_after_warm_up"].as_f64(),
+        ) {
+            let e = largest.entry(stage).or_insert(f64::MIN);
+            *e = e.max(g / 1024.0);
+        }
+    }
+    if largest.is_empty() {
+        return "– (no process watched for 30 s)".into();
+    }
+    largest
+        .iter()
+        .map(|(stage, g)| format!("{stage} {g:+.1}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn seconds(v: &Value) -> String {
