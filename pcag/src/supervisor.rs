@@ -58,6 +58,29 @@ pub struct Supervisor {
     rejections: wire::Rejections,
 }
 
+/// Whether `status` is one of ours, at `now_ns`: a known stage (`BadCount`), sent no later than
+/// now (`StaleSequence`), from a process in `spawned` for that stage (`WrongEpisode`).
+fn status_verdict(
+    status: &wire::StageStatus,
+    spawned: &[(Stage, u32)],
+    now_ns: u64,
+) -> Result<(), wire::RejectKind> {
+    let Some(stage) = Stage::from_u32(status.stage) else {
+        return Err(wire::RejectKind::BadCount);
+    };
+    if status.header.sent_mono_ns > now_ns {
+        return Err(wire::RejectKind::StaleSequence);
+    }
+    let ours = spawned
+        .iter()
+        .any(|(st, pid)| *st == stage && u64::from(*pid) == status.pid);
+    if ours {
+        Ok(())
+    } else {
+        Err(wire::RejectKind::WrongEpisode)
+    }
+}
+
 /// Describes an exit status.
 pub fn describe_exit(status: &ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
@@ -147,23 +170,7 @@ impl Supervisor {
     /// from a process this run started for that stage (`WrongEpisode`). Rejections are
     /// counted ([`Supervisor::rejections`]).
     pub fn admit(&mut self, status: &wire::StageStatus) -> bool {
-        let verdict = match Stage::from_u32(status.stage) {
-            None => Err(wire::RejectKind::BadCount),
-            Some(_) if status.header.sent_mono_ns > monotonic_ns() => {
-                Err(wire::RejectKind::StaleSequence)
-            }
-            Some(stage) => {
-                let ours = self
-                    .spawned
-                    .iter()
-                    .any(|(st, pid)| *st == stage && u64::from(*pid) == status.pid);
-                if ours {
-                    Ok(())
-                } else {
-                    Err(wire::RejectKind::WrongEpisode)
-                }
-            }
-        };
+        let verdict = status_verdict(status, &self.spawned, monotonic_ns());
         if let Err(kind) = verdict {
             self.rejections.reject(kind);
         }
@@ -284,6 +291,59 @@ impl Drop for Supervisor {
                 let _ = s.child.kill();
                 let _ = s.child.wait();
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod status_tests {
+    use super::*;
+    use wire::{RejectKind, StageStatus};
+
+    fn status(stage: u32, pid: u64, sent_mono_ns: u64) -> StageStatus {
+        let mut s = StageStatus {
+            stage,
+            pid,
+            ..StageStatus::default()
+        };
+        s.header.sent_mono_ns = sent_mono_ns;
+        s
+    }
+
+    #[test]
+    fn only_statuses_of_our_stage_processes_sent_by_now_are_admitted() {
+        let spawned = [
+            (Stage::Sim, 100),
+            (Stage::Planner, 101),
+            (Stage::Planner, 105),
+        ];
+        let now = 1_000_000;
+        assert_eq!(
+            status_verdict(&status(Stage::Sim as u32, 100, now), &spawned, now),
+            Ok(())
+        );
+        // A restarted planner's predecessor is still ours.
+        assert_eq!(
+            status_verdict(&status(Stage::Planner as u32, 101, 5), &spawned, now),
+            Ok(())
+        );
+        let rejected = [
+            (status(99, 100, now), RejectKind::BadCount),
+            (
+                status(Stage::Sim as u32, 100, now + 1),
+                RejectKind::StaleSequence,
+            ),
+            (
+                status(Stage::Sim as u32, 101, now),
+                RejectKind::WrongEpisode,
+            ),
+            (
+                status(Stage::Grasper as u32, 0, now),
+                RejectKind::WrongEpisode,
+            ),
+        ];
+        for (s, kind) in rejected {
+            assert_eq!(status_verdict(&s, &spawned, now), Err(kind), "{s:?}");
         }
     }
 }
