@@ -99,6 +99,7 @@ mod tests {
         );
         o.shiny = shiny.then_some(ShinyFaces {
             axis: Vector3::x(),
+            top: false,
             sigma_m: 0.006,
             dropout: 0.4,
         });

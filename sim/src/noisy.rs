@@ -1,13 +1,13 @@
 //! The *noisy* setup: the paper's point, surfaces whose noise depends on where the camera looks.
 //!
 //! The layout is the clutter setup's (four upright boxes and cylinders placed from the seed, the
-//! target the least visible one from the start view). Every object has one pair of shiny faces,
-//! as a glossy or transparent side looks to a depth camera: σ_m [`SHINY_SIGMA_M`] and a
-//! [`SHINY_DROPOUT`] chance per pixel of no measurement; the rest of its surface is matte
-//! (σ_m 0). The shiny pair is drawn per object: for a box its local ±x or ±y faces, for a
-//! cylinder the side facing its local ±x or ±y (each within 45° of the axis, see
-//! [`crate::scene::ShinyFaces`]). A noise-aware policy can learn where the clean faces are and
-//! look at them; one that counts every voxel alike keeps looking at the shiny ones.
+//! target the least visible one from the start view). Every object has a shiny top and one
+//! pair of shiny sides, as a glossy or transparent finish looks to a depth camera: σ_m
+//! [`SHINY_SIGMA_M`] and a [`SHINY_DROPOUT`] chance per pixel of no measurement; the other pair
+//! of sides is matte (σ_m 0). The shiny pair is drawn per object: for a box its local ±x or ±y
+//! faces, for a cylinder the side facing its local ±x or ±y (each within 45° of the axis, see
+//! [`crate::scene::ShinyFaces`]). Seen from above, every object is noisy; a noise-aware policy
+//! can find the clean sides and look at them.
 //!
 //! The parameters were fixed before any policy ran on this setup.
 
@@ -22,7 +22,7 @@ pub const SHINY_SIGMA_M: f64 = 0.006;
 pub const SHINY_DROPOUT: f64 = 0.4;
 
 /// The objects of the noisy setup: `count` clutter objects in a square of `side`, each with a
-/// shiny pair of faces.
+/// shiny top and a shiny pair of sides.
 pub fn noisy_objects(rng: &mut ChaCha8Rng, count: usize, side: f64) -> Vec<SceneObject> {
     let mut objects = clutter_objects(rng, count, side);
     for o in &mut objects {
@@ -34,6 +34,7 @@ pub fn noisy_objects(rng: &mut ChaCha8Rng, count: usize, side: f64) -> Vec<Scene
         o.surface_noise = 0.0;
         o.shiny = Some(ShinyFaces {
             axis,
+            top: true,
             sigma_m: SHINY_SIGMA_M,
             dropout: SHINY_DROPOUT,
         });
@@ -47,7 +48,7 @@ mod tests {
     use rand::SeedableRng;
 
     #[test]
-    fn every_object_has_a_shiny_pair_of_faces_and_matte_others() {
+    fn every_object_has_a_shiny_top_and_pair_of_sides_and_matte_others() {
         for seed in 0..20 {
             let objects = noisy_objects(&mut ChaCha8Rng::seed_from_u64(seed), 4, 0.3);
             assert!(!objects.is_empty());
@@ -62,7 +63,8 @@ mod tests {
                     (0.0, 0.0),
                     "the other sides are matte"
                 );
-                assert_eq!(o.finish_at(&Vector3::z()), (0.0, 0.0), "the top is matte");
+                let top = o.finish_at(&Vector3::z());
+                assert_eq!(top, (SHINY_SIGMA_M, SHINY_DROPOUT), "the top is shiny");
             }
         }
     }

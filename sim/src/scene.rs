@@ -138,12 +138,14 @@ pub struct SceneObject {
 }
 
 /// The faces of an object that are shiny, as a transparent or glossy finish looks to a depth
-/// camera: the faces whose outward normal lies within 45° of ±`axis` (object frame), with
-/// their own σ_m and an extra dropout probability per pixel.
+/// camera: the faces whose outward normal lies within 45° of ±`axis` (object frame), and the
+/// top if `top`, with their own σ_m and an extra dropout probability per pixel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShinyFaces {
     /// Unit axis in the object frame; both directions are shiny.
     pub axis: Vector3<f64>,
+    /// The top too (outward normal within 45° of the object's +z).
+    pub top: bool,
     /// σ_m of the shiny faces, m.
     pub sigma_m: f64,
     /// Probability that a pixel on a shiny face is missing, on top of the grazing dropout.
@@ -153,16 +155,15 @@ pub struct ShinyFaces {
 impl SceneObject {
     /// σ_m and extra dropout of the surface with outward normal `world_normal` (world).
     pub fn finish_at(&self, world_normal: &Vector3<f64>) -> (f64, f64) {
-        match &self.shiny {
-            Some(f)
-                if (self.pose.rotation.inverse() * world_normal)
-                    .dot(&f.axis)
-                    .abs()
-                    >= std::f64::consts::FRAC_1_SQRT_2 =>
-            {
-                (f.sigma_m, f.dropout)
-            }
-            _ => (self.surface_noise, 0.0),
+        let Some(f) = &self.shiny else {
+            return (self.surface_noise, 0.0);
+        };
+        let n = self.pose.rotation.inverse() * world_normal;
+        let near = |v: f64| v >= std::f64::consts::FRAC_1_SQRT_2;
+        if near(n.dot(&f.axis).abs()) || (f.top && near(n.z)) {
+            (f.sigma_m, f.dropout)
+        } else {
+            (self.surface_noise, 0.0)
         }
     }
 }
