@@ -201,7 +201,8 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     let mut watch: Option<watch::Watch> = None;
     let mut rng = ChaCha8Rng::seed_from_u64(args.fault_seed);
     let start = Instant::now();
-    let mut tracks: BTreeMap<u32, Track> = BTreeMap::new();
+    // By pid and start time: a pid is reused once its process is gone.
+    let mut tracks: BTreeMap<(u32, u64), Track> = BTreeMap::new();
     let mut faults: Vec<Fault> = Vec::new();
     let mut stopped: Vec<(u32, Instant)> = Vec::new();
     let mut next_fault = args.fault_every_s;
@@ -247,7 +248,10 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
             let Some(s) = probe::sample(*pid) else {
                 continue;
             };
-            let track = tracks.entry(*pid).or_default();
+            let Some(started) = probe::start_ticks(*pid) else {
+                continue;
+            };
+            let track = tracks.entry((*pid, started)).or_default();
             track.pass = passes.len() - 1;
             // A zombie has no command line left: keep the name it had.
             if !name.is_empty() {
@@ -359,7 +363,7 @@ pub fn run(args: &SoakArgs, seeds: &[u64]) -> Result<i32, String> {
     write(&args.out.join("soak.md"), &markdown(&report))?;
     let rss: Vec<crate::plots::RssLine> = tracks
         .iter()
-        .map(|(pid, t)| crate::plots::RssLine {
+        .map(|((pid, _), t)| crate::plots::RssLine {
             label: format!("{} {pid}", t.stage),
             colour: wire::services::Stage::ALL
                 .iter()
@@ -458,7 +462,7 @@ fn signal(pid: u32, sig: i32) {
 }
 
 /// Processes beyond the first of each stage in each pass.
-fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
+fn restarts(tracks: &BTreeMap<(u32, u64), Track>) -> usize {
     let mut per_stage: BTreeMap<(usize, &str), usize> = BTreeMap::new();
     for t in tracks.values() {
         *per_stage.entry((t.pass, t.stage.as_str())).or_default() += 1;
@@ -469,10 +473,10 @@ fn restarts(tracks: &BTreeMap<u32, Track>) -> usize {
 /// Per process watched: its stage and pass, how long it was watched, its private memory
 /// (first and last sample, and the growth after warm-up the leak verdict judges), fds and
 /// threads at the end.
-fn processes_json(tracks: &BTreeMap<u32, Track>) -> Value {
+fn processes_json(tracks: &BTreeMap<(u32, u64), Track>) -> Value {
     let rows: Vec<Value> = tracks
         .iter()
-        .map(|(pid, t)| {
+        .map(|((pid, _), t)| {
             let anon: Vec<(f64, f64)> = t
                 .samples
                 .iter()
@@ -505,7 +509,7 @@ fn judge(
     seeds: &[u64],
     passes: &[PathBuf],
     references: Option<&[PathBuf]>,
-    tracks: &BTreeMap<u32, Track>,
+    tracks: &BTreeMap<(u32, u64), Track>,
     faults: &[Fault],
     left: &[String],
 ) -> Value {
@@ -534,7 +538,7 @@ fn judge(
     }
     let mut leaks = Vec::new();
     let mut too_short = 0;
-    for (pid, t) in tracks {
+    for ((pid, _), t) in tracks {
         let series = |f: &dyn Fn(&ProcessSample) -> f64| -> Vec<(f64, f64)> {
             t.samples.iter().map(|(at, s)| (*at, f(s))).collect()
         };
@@ -556,7 +560,7 @@ fn judge(
             leaks.push(format!("{} {pid}: threads grew", t.stage));
         }
     }
-    for (pid, t) in tracks {
+    for ((pid, _), t) in tracks {
         let zombie: Vec<(f64, f64)> = t
             .samples
             .iter()

@@ -52,6 +52,15 @@ fn parent_of(stat: &str) -> Option<u32> {
     rest.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// When process `pid` started, in clock ticks since boot (`/proc/<pid>/stat` field 22): with
+/// the pid it names one process, as a pid is reused once its process is gone.
+pub fn start_ticks(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &stat[stat.rfind(')')? + 1..];
+    // The fields after the command start at the state, field 3.
+    rest.split_whitespace().nth(22 - 3)?.parse().ok()
+}
+
 /// Samples process `pid`, `None` if it is gone.
 pub fn sample(pid: u32) -> Option<ProcessSample> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
@@ -95,5 +104,23 @@ mod tests {
         assert!(s.fds >= 3, "{s:?}");
         assert!(s.threads >= 1, "{s:?}");
         assert!(!s.zombie);
+    }
+
+    #[test]
+    fn a_process_start_time_is_read_and_tells_a_child_from_its_parent() {
+        let me = start_ticks(std::process::id()).expect("this process exists");
+        assert_eq!(start_ticks(std::process::id()), Some(me), "stable");
+        let mut child = std::process::Command::new("sleep")
+            .arg("1")
+            .spawn()
+            .unwrap();
+        let theirs = start_ticks(child.id()).expect("the child exists");
+        assert!(
+            theirs >= me,
+            "a child starts after its parent: {theirs} < {me}"
+        );
+        child.kill().unwrap();
+        child.wait().unwrap();
+        assert_eq!(start_ticks(u32::MAX), None);
     }
 }
