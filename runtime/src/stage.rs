@@ -62,23 +62,22 @@ impl Heartbeat {
         // Count this status before reading the counters, so it reports itself.
         let (mut sent, received) = (ipc.counters().sent(), ipc.counters().received());
         sent[STAGE_STATUS.spec.index] += 1;
-        self.outbox.send_with(|s| {
+        let identify = |s: &mut StageStatus| {
             s.header.seq = seq;
             s.header.sent_mono_ns = now;
             s.stage = stage;
             s.ready = 1;
             s.pid = std::process::id() as u64;
+        };
+        self.outbox.send_with(|s| {
+            identify(s);
             s.sent[..sent.len()].copy_from_slice(&sent);
             s.received[..received.len()].copy_from_slice(&received);
         })?;
         if self.bad_every > 0 && seq.is_multiple_of(self.bad_every) {
             let kind = (seq / self.bad_every) % 3;
             self.outbox.send_with(|s| {
-                s.header.seq = seq;
-                s.header.sent_mono_ns = now;
-                s.stage = stage;
-                s.ready = 1;
-                s.pid = std::process::id() as u64;
+                identify(s);
                 s.sent.fill(u64::MAX);
                 match kind {
                     0 => s.stage = 99,
