@@ -18,7 +18,7 @@ use config::Config;
 use nalgebra::Vector3;
 use wire::{
     ControllerMemory, ControllerPhase, EpisodeStart, GraspPlan, PlannedGrasp, Pose, RejectKind,
-    Rejections, RobotState, ViewPlan,
+    Rejections, RobotState, ViewPlan, POLICY_SEQ_ANY,
 };
 
 /// What the controller takes from a ViewPlan.
@@ -158,6 +158,18 @@ impl Controller {
     pub fn holds_plans_of(&self, seq: u64) -> bool {
         let has = |newest: Option<u64>| newest.is_some_and(|q| q >= seq);
         has(self.views.newest_seq()) && has(self.grasps.newest_seq())
+    }
+
+    /// Lockstep: true when `state` releases plans of a frame (its `policy_seq`) that are not
+    /// here yet. The sim releases a frame only once it has both plans, so a controller that
+    /// has not got them has just been restarted and its subscriptions await the streams'
+    /// history; answering now would follow the older plan.
+    pub fn awaits_released_plans(&self, state: &RobotState) -> bool {
+        let seq = state.policy_seq;
+        state.header.episode == self.episode
+            && seq != POLICY_SEQ_ANY
+            && seq > self.released_seq
+            && !self.holds_plans_of(seq)
     }
 
     /// Everything the controller remembers of the episode (carried in every command).
@@ -498,6 +510,47 @@ mod tests {
         let moving = c.update(&state(2, 2_000_000, 3, [0.0, -0.4, 0.4], [0.0; 6]));
         assert_eq!(moving.phase, ControllerPhase::Explore);
         assert!(Vector3::from(moving.linear).norm() > 0.0);
+    }
+
+    /// A restarted controller whose subscriptions have not yet got the plans that a state
+    /// releases waits for them instead of following the older plan; one that holds them, or a
+    /// state that releases nothing new, does not wait.
+    #[test]
+    fn a_state_that_releases_plans_not_yet_here_waits_for_them() {
+        let mut c = Controller::new(&Config::default());
+        c.start_episode(&start());
+        c.offer_view(&plan(1, 0, 1, [0.3, 0.0, 0.3]));
+        c.offer_grasp(&GraspPlan {
+            header: Header {
+                episode: 1,
+                seq: 1,
+                ..Header::default()
+            },
+            map_frame_seq: 1,
+            ..GraspPlan::default()
+        });
+        let first = state(1, 0, 1, [0.0, -0.4, 0.4], [0.0; 6]);
+        assert!(!c.awaits_released_plans(&first));
+        c.update(&first);
+        // Frame 3 released: its view plan is here, its grasp plan is not.
+        c.offer_view(&plan(3, 200_000_000, 2, [0.0, 0.3, 0.3]));
+        let releasing = state(2, 240_000_000, 3, [0.0, -0.4, 0.4], [0.0; 6]);
+        assert!(c.awaits_released_plans(&releasing));
+        // The same frame still in force, released already: nothing to wait for.
+        assert!(!c.awaits_released_plans(&state(2, 2_000_000, 1, [0.0, -0.4, 0.4], [0.0; 6])));
+        // Real time releases every plan at once and never waits.
+        assert!(!c.awaits_released_plans(&state(2, 2_000_000, POLICY_SEQ_ANY, [0.0; 3], [0.0; 6])));
+        c.offer_grasp(&GraspPlan {
+            header: Header {
+                episode: 1,
+                seq: 3,
+                ..Header::default()
+            },
+            map_frame_seq: 3,
+            ..GraspPlan::default()
+        });
+        assert!(!c.awaits_released_plans(&releasing));
+        assert_eq!(c.update(&releasing).views, 2);
     }
 
     #[test]

@@ -63,15 +63,13 @@ fn open_gripper(ports: &Ports, episode: u32, max_opening: f64) -> Result<(), Box
 }
 
 /// Whether `state` can be answered now, resuming from its memory first if the controller was
-/// restarted. Lockstep (`wait_for_plans`): a state that releases new plans waits until they
-/// are here, as they were for the predecessor.
+/// restarted.
 fn take_up(
     take_up: &mut TakeUp,
     controller: &mut Controller,
     state: &RobotState,
     ports: &Ports,
     max_opening: f64,
-    wait_for_plans: bool,
 ) -> Result<bool, BoxError> {
     if *take_up == TakeUp::Done {
         return Ok(true);
@@ -85,10 +83,6 @@ fn take_up(
         // The episode has just started: nothing to take up, but the gripper opens as usual.
         open_gripper(ports, controller.episode(), max_opening)?;
     } else {
-        let releases = state.policy_seq != POLICY_SEQ_ANY && state.policy_seq > memory.released_seq;
-        if wait_for_plans && releases && !controller.holds_plans_of(state.policy_seq) {
-            return Ok(false);
-        }
         controller.resume(memory);
     }
     *take_up = TakeUp::Done;
@@ -276,14 +270,11 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     }
                     // Plans published before this state are in the queues now.
                     take_inputs(&ports, &mut controller, max_opening, resume)?;
-                    if !take_up(
-                        &mut resume,
-                        &mut controller,
-                        &state,
-                        &ports,
-                        max_opening,
-                        true,
-                    )? {
+                    // A state that releases plans waits until they are here, as they were for
+                    // a predecessor (a restarted controller's history may still be on its way).
+                    if !take_up(&mut resume, &mut controller, &state, &ports, max_opening)?
+                        || controller.awaits_released_plans(&state)
+                    {
                         deferred = Some(state);
                         break;
                     }
@@ -366,14 +357,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                 let ready = match &to_answer {
                     Some(state) => {
                         answered = Some((state.header.episode, state.header.seq));
-                        take_up(
-                            &mut resume,
-                            &mut controller,
-                            state,
-                            &ports,
-                            max_opening,
-                            false,
-                        )?
+                        take_up(&mut resume, &mut controller, state, &ports, max_opening)?
                     }
                     None => false,
                 };
