@@ -14,6 +14,7 @@ pub mod pose_history;
 pub mod process;
 pub mod publish;
 pub mod resume;
+mod row_kernel;
 mod subnormal;
 pub mod volume;
 

@@ -4,6 +4,9 @@ use crate::frame::{
     pixel_cos_incidence, prepare_rows, FrameView, PixelRect, SigmaTable, MIN_COS_INCIDENCE,
 };
 use crate::fusion::{fuse, FusionParams};
+#[cfg(target_arch = "x86_64")]
+use crate::row_kernel::free_space_row_avx2;
+use crate::row_kernel::{free_space_row, RowCamera};
 use config::IntegratorConfig;
 use nalgebra::{Matrix3, Point3, Vector3};
 use wire::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, BLOCK_SIDE, BLOCK_VOXELS};
@@ -436,19 +439,48 @@ struct BlockRange<'a> {
 }
 
 /// Integrates the blocks of `range`; `inputs.pixels` holds (depth, σ_s²) per pixel.
+///
+/// On x86-64 with AVX2 (detected at run time) the same code is compiled for 8-lane registers:
+/// no fused multiply-add is enabled, so the arithmetic and its result are the same bit for
+/// bit as the baseline build's 4-lane code.
 fn integrate_blocks(
     p: &Projection,
     inputs: &FrameInputs,
     blocks_per_side: usize,
     range: BlockRange,
 ) -> IntegrationStats {
-    let FrameInputs {
-        frame,
-        sigma,
-        pixels,
-        tiles,
-        version,
-    } = *inputs;
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { integrate_blocks_avx2(p, inputs, blocks_per_side, range) };
+    }
+    integrate_blocks_with::<false>(p, inputs, blocks_per_side, range)
+}
+
+/// [`integrate_blocks_with`] compiled with AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn integrate_blocks_avx2(
+    p: &Projection,
+    inputs: &FrameInputs,
+    blocks_per_side: usize,
+    range: BlockRange,
+) -> IntegrationStats {
+    integrate_blocks_with::<true>(p, inputs, blocks_per_side, range)
+}
+
+/// The body of [`integrate_blocks`], inlined into each instruction-set variant.
+#[inline(always)]
+fn integrate_blocks_with<const AVX2: bool>(
+    p: &Projection,
+    inputs: &FrameInputs,
+    blocks_per_side: usize,
+    range: BlockRange,
+) -> IntegrationStats {
+    let (tiles, version) = (inputs.tiles, inputs.version);
     let BlockRange {
         first: first_block,
         blocks,
@@ -457,10 +489,17 @@ fn integrate_blocks(
     let mut stats = IntegrationStats::default();
     let f = |v: [f64; 3]| [v[0] as f32, v[1] as f32, v[2] as f32];
     let [sx, sy, sz] = [f(p.steps[0]), f(p.steps[1]), f(p.steps[2])];
-    let trunc = p.params.truncation;
-    let w = p.width as usize;
-    let (wf, hf) = (p.width as f32, p.height as f32);
     let b = blocks_per_side;
+    let camera = RowCamera {
+        fx: p.fx,
+        fy: p.fy,
+        cx: p.cx,
+        cy: p.cy,
+        width: p.width as usize,
+        height: p.height as usize,
+        pixels: inputs.pixels,
+        params: p.params,
+    };
     for (offset, block) in blocks.iter_mut().enumerate() {
         let index = first_block + offset;
         let base = [
@@ -483,51 +522,11 @@ fn integrate_blocks(
                     b0[2] + sy[2] * fy + sz[2] * fz,
                 ];
                 let row_start = (iz * BLOCK_SIDE + iy) * BLOCK_SIDE;
-                // Project the row's eight voxels first, branch-free, so the compiler can do it
-                // in SIMD lanes; a voxel behind the camera gets a NaN pixel position.
-                let mut us = [0.0f32; BLOCK_SIDE];
-                let mut vs = [0.0f32; BLOCK_SIDE];
-                let mut zs = [0.0f32; BLOCK_SIDE];
-                for ix in 0..BLOCK_SIDE {
-                    let fx = ix as f32;
-                    let pz = row[2] + sx[2] * fx;
-                    let inv_z = if pz > 1e-3 { 1.0 / pz } else { f32::NAN };
-                    us[ix] = p.fx * (row[0] + sx[0] * fx) * inv_z + p.cx;
-                    vs[ix] = p.fy * (row[1] + sx[1] * fx) * inv_z + p.cy;
-                    zs[ix] = pz;
-                }
-                for ix in 0..BLOCK_SIDE {
-                    let (u, v, pz) = (us[ix], vs[ix], zs[ix]);
-                    // Inside the image (NaN fails too); the casts below then truncate exactly
-                    // like floor.
-                    if !(u >= 0.0 && v >= 0.0 && u < wf && v < hf) {
-                        continue;
-                    }
-                    let pixel = v as usize * w + u as usize;
-                    let [d, frontal_sigma2] = pixels[pixel];
-                    // No measurement is NaN here (see `frame::prepare_rows`).
-                    if d.is_nan() || d <= 0.0 {
-                        continue;
-                    }
-                    let x = d - pz;
-                    if x < -trunc {
-                        continue;
-                    }
-                    // Free space takes the frontal σ_s² (the angle term matters only near
-                    // grazing incidence); the surface band and behind it take the pixel's
-                    // incidence angle, and a grazing pixel is no measurement there.
-                    let sigma2 = if x >= trunc {
-                        frontal_sigma2
-                    } else {
-                        let c = pixel_cos_incidence(frame, u as usize, v as usize);
-                        if c < MIN_COS_INCIDENCE {
-                            continue;
-                        }
-                        sigma.sigma2(d, c)
-                    };
-                    fuse(&mut block.voxels[row_start + ix], x, sigma2, &p.params);
-                    stats.voxels_updated += 1;
-                }
+                let voxels: &mut [Voxel; BLOCK_SIDE] = (&mut block.voxels
+                    [row_start..row_start + BLOCK_SIDE])
+                    .try_into()
+                    .expect("a block row has BLOCK_SIDE voxels");
+                stats.voxels_updated += fuse_row::<AVX2>(&camera, inputs, row, sx, voxels);
             }
         }
         if stats.voxels_updated > updated_before {
@@ -536,6 +535,46 @@ fn integrate_blocks(
         }
     }
     stats
+}
+
+/// Fuses one frame into the eight voxels of a block row along grid x, whose first voxel centre
+/// is at camera coordinates `row` (`sx`: one voxel along x); returns how many were updated.
+/// The free-space voxels go through the row kernel (AVX2 when `AVX2`); the few in the surface
+/// band and behind it need the pixel's incidence angle and go through [`fuse`] one by one.
+#[inline(always)]
+fn fuse_row<const AVX2: bool>(
+    cam: &RowCamera,
+    inputs: &FrameInputs,
+    row: [f32; 3],
+    sx: [f32; 3],
+    voxels: &mut [Voxel; BLOCK_SIDE],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `AVX2` only where the CPU has it (see `integrate_blocks`).
+    let lanes = if AVX2 {
+        unsafe { free_space_row_avx2(cam, row, sx, voxels) }
+    } else {
+        free_space_row(cam, row, sx, voxels)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let lanes = free_space_row(cam, row, sx, voxels);
+    let trunc = cam.params.truncation;
+    let mut updated = lanes.free;
+    for (ix, voxel) in voxels.iter_mut().enumerate() {
+        let (d, x) = (lanes.depth[ix], lanes.x[ix]);
+        if !(d > 0.0 && x >= -trunc && x < trunc) {
+            continue;
+        }
+        // A grazing pixel is no measurement in the band.
+        let (u, v) = (lanes.pixel_u[ix] as usize, lanes.pixel_v[ix] as usize);
+        let c = pixel_cos_incidence(inputs.frame, u, v);
+        if c < MIN_COS_INCIDENCE {
+            continue;
+        }
+        fuse(voxel, x, inputs.sigma.sigma2(d, c), &cam.params);
+        updated += 1;
+    }
+    updated
 }
 
 /// Voxels in a block (re-exported for benchmarks and tests).
