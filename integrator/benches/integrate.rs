@@ -48,18 +48,15 @@ fn bench(c: &mut Criterion) {
     }
     for (w, h) in [(640, 480), (320, 240)] {
         let (_, view, _, _) = frame(w, h);
-        let mut rows = vec![[0.0f32; 2]; (w * h) as usize];
+        let mut rows = vec![0.0f32; (w * h) as usize];
         let rect = integrator::frame::PixelRect::full(w as usize, h as usize);
-        c.bench_function(
-            &format!("prepare pixels {w}x{h} (edges, frontal sigma), 1 thread"),
-            |b| {
-                // As inside `integrate`: subnormals flushed (see integrator::subnormal).
-                b.iter(|| {
-                    let _flush = integrator::flush_subnormals();
-                    integrator::frame::prepare_rows(&view, &sigma, rect, 0, &mut rows)
-                });
-            },
-        );
+        c.bench_function(&format!("prepare pixels {w}x{h} (edges), 1 thread"), |b| {
+            // As inside `integrate`: subnormals flushed (see integrator::subnormal).
+            b.iter(|| {
+                let _flush = integrator::flush_subnormals();
+                integrator::frame::prepare_rows(&view, rect, 0, &mut rows)
+            });
+        });
     }
     let volume = TsdfVolume::new(&config.integrator, [0.0; 3], [0.1; 3]);
     let mut target = vec![wire::grid::VoxelBlock::default(); volume.blocks().len()];

@@ -217,11 +217,18 @@ impl SigmaTable {
     /// σ_s² at depth `z` at normal incidence (cos θ = 1), linear in depth.
     #[inline]
     pub fn frontal_sigma2(&self, z: f32) -> f32 {
-        let fz = ((z - self.z0) * self.inv_dz).clamp(0.0, (self.nz - 2) as f32);
-        let iz = fz as usize;
-        let row = (TABLE_COS_NODES - 1) * self.nz + iz;
-        let (a, b) = (self.values[row], self.values[row + 1]);
-        a + (b - a) * (fz - iz as f32)
+        self.frontal().sigma2(z)
+    }
+
+    /// The normal-incidence row of the table, for the voxel loop's own lookups.
+    pub(crate) fn frontal(&self) -> FrontalSigma<'_> {
+        let row = (TABLE_COS_NODES - 1) * self.nz;
+        FrontalSigma {
+            z0: self.z0,
+            inv_dz: self.inv_dz,
+            last: (self.nz - 2) as f32,
+            values: &self.values[row..row + self.nz],
+        }
     }
 
     /// σ_s² at depth `z` and incidence cos θ = `c` (≥ [`MIN_COS_INCIDENCE`]), bilinear.
@@ -242,22 +249,40 @@ impl SigmaTable {
     }
 }
 
+/// σ_s² at normal incidence over depth: `values[i]` at depth `z0 + i / inv_dz`, linear
+/// between, clamped to the nodes `0..=last + 1`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FrontalSigma<'a> {
+    pub z0: f32,
+    pub inv_dz: f32,
+    /// The last node at which an interval starts, as f32.
+    pub last: f32,
+    pub values: &'a [f32],
+}
+
+impl FrontalSigma<'_> {
+    /// σ_s² at depth `z` (an out-of-range or NaN depth gives a value of no meaning, without
+    /// reading outside the table).
+    #[inline(always)]
+    pub fn sigma2(&self, z: f32) -> f32 {
+        let fz = ((z - self.z0) * self.inv_dz).clamp(0.0, self.last);
+        let iz = fz as usize;
+        let (a, b) = (self.values[iz], self.values[iz + 1]);
+        a + (b - a) * (fz - iz as f32)
+    }
+}
+
 /// Fills `rows` (one entry per pixel, row-major, starting at image row `first_row`) inside
-/// `rect` with (depth, σ_s² at normal incidence): the depth is NaN when it is no measurement,
-/// and a pixel is no measurement when its depth is not a positive finite value or when a
-/// 4-neighbour inside the image is missing or on another surface (relative step over
-/// [`DEPTH_JUMP`]): its ray may pass a silhouette by less than a pixel and would carve the limb
-/// of the nearer object. The incidence angle is left to [`pixel_cos_incidence`], which the voxel
-/// loop calls only for voxels in the surface band (2–3 % of them), not for every pixel. The two
-/// values of a pixel sit side by side, so the voxel loop touches one cache line per pixel.
-/// Pixels outside `rect` are left untouched: callers read only pixels that voxels project to.
-pub fn prepare_rows(
-    frame: &FrameView,
-    sigma: &SigmaTable,
-    rect: PixelRect,
-    first_row: usize,
-    rows: &mut [[f32; 2]],
-) {
+/// `rect` with the depth of each pixel that is a measurement, NaN otherwise: a pixel is no
+/// measurement when its depth is not a positive finite value or when a 4-neighbour inside the
+/// image is missing or on another surface (relative step over [`DEPTH_JUMP`]): its ray may pass
+/// a silhouette by less than a pixel and would carve the limb of the nearer object. The voxel
+/// loop looks up σ_s² from the depth itself (only for the voxels it updates) and leaves the
+/// incidence angle to [`pixel_cos_incidence`], which it calls only for voxels in the surface
+/// band (2–3 % of them); so a pixel is 4 bytes, and the image stays in the core's cache while
+/// the voxels stream past. Pixels outside `rect` are left untouched: callers read only pixels
+/// that voxels project to.
+pub fn prepare_rows(frame: &FrameView, rect: PixelRect, first_row: usize, rows: &mut [f32]) {
     let (w, h) = (frame.width, frame.height);
     let depth = frame.depth;
     let last_row = first_row + rows.len() / w.max(1);
@@ -276,11 +301,7 @@ pub fn prepare_rows(
                 && (u == 0 || same(i - 1))
                 && (v + 1 >= h || same(i + w))
                 && (v == 0 || same(i - w));
-            rows[i - first_row * w] = if valid {
-                [d, sigma.frontal_sigma2(d)]
-            } else {
-                [f32::NAN; 2]
-            };
+            rows[i - first_row * w] = if valid { d } else { f32::NAN };
         }
     }
 }

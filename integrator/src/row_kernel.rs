@@ -11,6 +11,7 @@
 //! it need the pixel's incidence angle and are left to the caller, which gets the lanes'
 //! measurements in [`RowLanes`].
 
+use crate::frame::FrontalSigma;
 use crate::fusion::FusionParams;
 use wire::grid::{Voxel, BLOCK_SIDE};
 
@@ -23,9 +24,10 @@ pub(crate) struct RowCamera<'a> {
     pub cy: f32,
     pub width: usize,
     pub height: usize,
-    /// (depth, frontal σ_s²) per pixel, NaN depth for no measurement; at least
-    /// `width × height` entries.
-    pub pixels: &'a [[f32; 2]],
+    /// The depth per pixel, NaN for no measurement; at least `width × height` entries.
+    pub pixels: &'a [f32],
+    /// σ_s² at normal incidence, which free space takes.
+    pub frontal: FrontalSigma<'a>,
     pub params: FusionParams,
 }
 
@@ -86,9 +88,12 @@ pub(crate) fn free_space_row(
     let mut frontal = [0.0f32; BLOCK_SIDE];
     for ix in 0..BLOCK_SIDE {
         let pixel = lanes.pixel_v[ix] as usize * cam.width + lanes.pixel_u[ix] as usize;
-        let [d, s2] = cam.pixels[pixel];
-        lanes.depth[ix] = if inside[ix] { d } else { f32::NAN };
-        frontal[ix] = s2;
+        lanes.depth[ix] = if inside[ix] {
+            cam.pixels[pixel]
+        } else {
+            f32::NAN
+        };
+        frontal[ix] = cam.frontal.sigma2(lanes.depth[ix]);
         lanes.x[ix] = lanes.depth[ix] - pz[ix];
     }
     for ix in 0..BLOCK_SIDE {
@@ -167,19 +172,37 @@ pub(crate) unsafe fn free_space_row_avx2(
         _mm256_mullo_epi32(pv, _mm256_set1_epi32(cam.width as i32)),
         pu,
     );
-    // Two floats per pixel.
-    let offset = _mm256_slli_epi32::<1>(pixel);
-    debug_assert!(cam.pixels.len() >= cam.width * cam.height);
-    let base = cam.pixels.as_ptr() as *const f32;
+    assert!(cam.pixels.len() >= cam.width * cam.height);
     // SAFETY: every pixel index is inside the image, within `pixels`.
-    let (d, s2) = unsafe {
-        (
-            _mm256_i32gather_ps::<4>(base, offset),
-            _mm256_i32gather_ps::<4>(base.add(1), offset),
-        )
-    };
+    let d = unsafe { _mm256_i32gather_ps::<4>(cam.pixels.as_ptr(), pixel) };
     let depth = _mm256_blendv_ps(nan, d, inside);
     let x = _mm256_sub_ps(depth, pz);
+    // σ_s² at normal incidence, as `FrontalSigma::sigma2`. The clamp as min then max: a NaN
+    // depth (a lane without a measurement, discarded below) becomes the last node, in range.
+    let table = &cam.frontal;
+    let fz = _mm256_max_ps(
+        _mm256_min_ps(
+            _mm256_mul_ps(_mm256_sub_ps(depth, set(table.z0)), set(table.inv_dz)),
+            set(table.last),
+        ),
+        zero,
+    );
+    let iz = _mm256_cvttps_epi32(fz);
+    assert!(table.values.len() >= table.last as usize + 2);
+    // SAFETY: 0 ≤ iz ≤ last, and the table has last + 2 values.
+    let (a, b) = unsafe {
+        (
+            _mm256_i32gather_ps::<4>(table.values.as_ptr(), iz),
+            _mm256_i32gather_ps::<4>(table.values.as_ptr().add(1), iz),
+        )
+    };
+    let s2 = _mm256_add_ps(
+        a,
+        _mm256_mul_ps(
+            _mm256_sub_ps(b, a),
+            _mm256_sub_ps(fz, _mm256_cvtepi32_ps(iz)),
+        ),
+    );
     let free = _mm256_and_ps(
         _mm256_cmp_ps::<_CMP_GT_OQ>(depth, zero),
         _mm256_cmp_ps::<_CMP_GE_OQ>(x, trunc),
@@ -240,6 +263,7 @@ pub(crate) unsafe fn free_space_row_avx2(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frame::SigmaTable;
     use crate::fusion::fuse;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -261,13 +285,13 @@ mod tests {
     /// A depth image with holes (NaN) around 0.5 m, and random rows of voxels, some behind the
     /// camera or outside the image, with states from unobserved to well observed.
     struct Case {
-        pixels: Vec<[f32; 2]>,
+        pixels: Vec<f32>,
         row: [f32; 3],
         sx: [f32; 3],
         voxels: [Voxel; BLOCK_SIDE],
     }
 
-    fn case(rng: &mut ChaCha8Rng, pixels: Vec<[f32; 2]>) -> Case {
+    fn case(rng: &mut ChaCha8Rng, pixels: Vec<f32>) -> Case {
         let p = params();
         let voxels = core::array::from_fn(|_| {
             if rng.random_bool(0.3) {
@@ -297,19 +321,24 @@ mod tests {
         }
     }
 
-    fn image(rng: &mut ChaCha8Rng) -> Vec<[f32; 2]> {
+    /// Depths around 0.5 m with holes (NaN), some nearer than the σ table begins.
+    fn image(rng: &mut ChaCha8Rng) -> Vec<f32> {
         (0..W * H)
             .map(|_| {
                 if rng.random_bool(0.1) {
-                    [f32::NAN; 2]
+                    f32::NAN
                 } else {
-                    [rng.random_range(0.05..0.7), rng.random_range(1e-7..4e-6)]
+                    rng.random_range(0.01..0.7)
                 }
             })
             .collect()
     }
 
-    fn camera(pixels: &[[f32; 2]]) -> RowCamera<'_> {
+    fn table() -> SigmaTable {
+        SigmaTable::for_sensor(&pcag_core::sensor::Nguyen)
+    }
+
+    fn camera<'a>(pixels: &'a [f32], table: &'a SigmaTable) -> RowCamera<'a> {
         RowCamera {
             fx: 60.0,
             fy: 60.0,
@@ -318,6 +347,7 @@ mod tests {
             width: W,
             height: H,
             pixels,
+            frontal: table.frontal(),
             params: params(),
         }
     }
@@ -330,12 +360,13 @@ mod tests {
     /// and every case of the row (free space, band, behind, outside, no measurement) occurs.
     #[test]
     fn free_space_row_matches_fuse() {
+        let table = table();
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let (mut free, mut other) = (0, 0);
         for _ in 0..2000 {
             let pixels = image(&mut rng);
             let c = case(&mut rng, pixels);
-            let cam = camera(&c.pixels);
+            let cam = camera(&c.pixels, &table);
             let mut voxels = c.voxels;
             let lanes = free_space_row(&cam, c.row, c.sx, &mut voxels);
             let mut counted = 0;
@@ -344,7 +375,8 @@ mod tests {
                 let mut expected = c.voxels[ix];
                 if d > 0.0 && x >= cam.params.truncation {
                     let pixel = lanes.pixel_v[ix] as usize * W + lanes.pixel_u[ix] as usize;
-                    fuse(&mut expected, x, c.pixels[pixel][1], &cam.params);
+                    let s2 = table.frontal_sigma2(c.pixels[pixel]);
+                    fuse(&mut expected, x, s2, &cam.params);
                     counted += 1;
                     free += 1;
                 } else {
@@ -365,11 +397,12 @@ mod tests {
             eprintln!("this CPU has no AVX2: the integrator runs the portable kernel only");
             return;
         }
+        let table = table();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         for _ in 0..5000 {
             let pixels = image(&mut rng);
             let c = case(&mut rng, pixels);
-            let cam = camera(&c.pixels);
+            let cam = camera(&c.pixels, &table);
             let (mut a, mut b) = (c.voxels, c.voxels);
             let portable = free_space_row(&cam, c.row, c.sx, &mut a);
             // SAFETY: AVX2 was detected above.

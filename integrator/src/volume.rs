@@ -39,7 +39,7 @@ pub struct TsdfVolume {
     version: u64,
     /// Unique among the volumes of this process, so that versions of two volumes never mix.
     id: u64,
-    pixels: Vec<[f32; 2]>,
+    pixels: Vec<f32>,
     /// Fuse each frame in two halves on two threads (`[integrator] threads` > 1).
     two_threads: bool,
     tiles: DepthTiles,
@@ -59,7 +59,7 @@ impl TsdfVolume {
             block_versions: vec![0; layout.block_count()],
             version: 0,
             id: NEXT_VOLUME_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
-            pixels: vec![[f32::NAN; 2]; DEPTH_MAX_PIXELS],
+            pixels: vec![f32::NAN; DEPTH_MAX_PIXELS],
             two_threads: config.threads > 1,
             tiles: DepthTiles::new(),
         };
@@ -177,11 +177,11 @@ impl TsdfVolume {
             let mid_row = (rect.v0 + rect.v1) / 2;
             let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
             join(
-                || prepare_rows(frame, sigma, rect, mid_row, bottom),
-                || prepare_rows(frame, sigma, rect, 0, top),
+                || prepare_rows(frame, rect, mid_row, bottom),
+                || prepare_rows(frame, rect, 0, top),
             );
         } else {
-            prepare_rows(frame, sigma, rect, 0, &mut self.pixels[..n]);
+            prepare_rows(frame, rect, 0, &mut self.pixels[..n]);
         }
         self.tiles
             .fill(&self.pixels[..n], frame.width, frame.height, rect);
@@ -387,14 +387,14 @@ impl DepthTiles {
     }
 
     /// Recomputes the tiles over `rect` of the prepared pixels (NaN = no measurement).
-    fn fill(&mut self, pixels: &[[f32; 2]], width: usize, height: usize, rect: PixelRect) {
+    fn fill(&mut self, pixels: &[f32], width: usize, height: usize, rect: PixelRect) {
         self.tiles_w = width.div_ceil(TILE);
         self.tiles_h = height.div_ceil(TILE);
         self.max[..self.tiles_w * self.tiles_h].fill(f32::NEG_INFINITY);
         for v in rect.v0..rect.v1.min(height) {
             let row = &mut self.max[(v / TILE) * self.tiles_w..(v / TILE + 1) * self.tiles_w];
             for u in rect.u0..rect.u1.min(width) {
-                let d = pixels[v * width + u][0];
+                let d = pixels[v * width + u];
                 // NaN compares false and leaves the tile as it is.
                 if d > row[u / TILE] {
                     row[u / TILE] = d;
@@ -423,8 +423,8 @@ impl DepthTiles {
 struct FrameInputs<'a> {
     frame: &'a FrameView<'a>,
     sigma: &'a SigmaTable,
-    /// (depth, frontal σ_s²) per pixel.
-    pixels: &'a [[f32; 2]],
+    /// The depth of each pixel that is a measurement, NaN otherwise.
+    pixels: &'a [f32],
     tiles: &'a DepthTiles,
     /// The version a block that this frame changes gets.
     version: u64,
@@ -438,7 +438,7 @@ struct BlockRange<'a> {
     versions: &'a mut [u64],
 }
 
-/// Integrates the blocks of `range`; `inputs.pixels` holds (depth, σ_s²) per pixel.
+/// Integrates the blocks of `range`; `inputs.pixels` holds the measured depth per pixel.
 ///
 /// On x86-64 with AVX2 (detected at run time) the same code is compiled for 8-lane registers:
 /// no fused multiply-add is enabled, so the arithmetic and its result are the same bit for
@@ -498,6 +498,7 @@ fn integrate_blocks_with<const AVX2: bool>(
         width: p.width as usize,
         height: p.height as usize,
         pixels: inputs.pixels,
+        frontal: inputs.sigma.frontal(),
         params: p.params,
     };
     for (offset, block) in blocks.iter_mut().enumerate() {
