@@ -283,25 +283,83 @@ impl FrontalSigma<'_> {
 /// the voxels stream past. Pixels outside `rect` are left untouched: callers read only pixels
 /// that voxels project to.
 pub fn prepare_rows(frame: &FrameView, rect: PixelRect, first_row: usize, rows: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { prepare_rows_avx2(frame, rect, first_row, rows) };
+    }
+    prepare_rows_with(frame, rect, first_row, rows)
+}
+
+/// [`prepare_rows_with`] compiled for AVX2 (8 pixels a step; the same result).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn prepare_rows_avx2(
+    frame: &FrameView,
+    rect: PixelRect,
+    first_row: usize,
+    rows: &mut [f32],
+) {
+    prepare_rows_with(frame, rect, first_row, rows)
+}
+
+/// The body of [`prepare_rows`]: the pixels inside the image's border without a branch (so the
+/// compiler does them in SIMD lanes), the border pixels, which lack neighbours, one by one.
+#[inline(always)]
+fn prepare_rows_with(frame: &FrameView, rect: PixelRect, first_row: usize, rows: &mut [f32]) {
     let (w, h) = (frame.width, frame.height);
     let depth = frame.depth;
     let last_row = first_row + rows.len() / w.max(1);
+    let measured = |d: f32| d.is_finite() & (d > 0.0);
+    // The neighbour `n` of depth `d` is on the same surface.
+    let same = |d: f32, n: f32| measured(n) & ((n - d).abs() < DEPTH_JUMP * d);
+    let (u0, u1) = (rect.u0, rect.u1.min(w));
     for v in rect.v0.max(first_row)..rect.v1.min(h).min(last_row) {
-        for u in rect.u0..rect.u1.min(w) {
-            let i = v * w + u;
+        let i0 = v * w;
+        let out = &mut rows[i0 - first_row * w..i0 - first_row * w + w];
+        let one_by_one = |u: usize| {
+            let i = i0 + u;
             let d = depth[i];
-            let jump = DEPTH_JUMP * d;
-            let same = |j: usize| {
-                let dn = depth[j];
-                dn.is_finite() && dn > 0.0 && (dn - d).abs() < jump
-            };
-            let valid = d.is_finite()
-                && d > 0.0
-                && (u + 1 >= w || same(i + 1))
-                && (u == 0 || same(i - 1))
-                && (v + 1 >= h || same(i + w))
-                && (v == 0 || same(i - w));
-            rows[i - first_row * w] = if valid { d } else { f32::NAN };
+            let valid = measured(d)
+                && (u + 1 >= w || same(d, depth[i + 1]))
+                && (u == 0 || same(d, depth[i - 1]))
+                && (v + 1 >= h || same(d, depth[i + w]))
+                && (v == 0 || same(d, depth[i - w]));
+            if valid {
+                d
+            } else {
+                f32::NAN
+            }
+        };
+        if v == 0 || v + 1 >= h || w < 3 {
+            for (u, o) in out.iter_mut().enumerate().take(u1).skip(u0) {
+                *o = one_by_one(u);
+            }
+            continue;
+        }
+        // Columns 1..w-1 have all four neighbours.
+        let (a, b) = (u0.max(1), u1.min(w - 1));
+        if a < b {
+            let row = &depth[i0..i0 + w];
+            let up = &depth[i0 - w..i0];
+            let down = &depth[i0 + w..i0 + 2 * w];
+            for u in a..b {
+                let d = row[u];
+                let valid = measured(d)
+                    & same(d, row[u + 1])
+                    & same(d, row[u - 1])
+                    & same(d, down[u])
+                    & same(d, up[u]);
+                out[u] = if valid { d } else { f32::NAN };
+            }
+        }
+        for u in [0, w - 1] {
+            if (u0..u1).contains(&u) {
+                out[u] = one_by_one(u);
+            }
         }
     }
 }
@@ -369,6 +427,86 @@ mod tests {
                     ((got - exact) / exact).abs() < 0.005,
                     "z {z} c {c}: {got} vs {exact}"
                 );
+            }
+        }
+    }
+
+    /// The rule of [`prepare_rows`] for one pixel, written out plainly.
+    fn reference(depth: &[f32], w: usize, h: usize, u: usize, v: usize) -> f32 {
+        let i = v * w + u;
+        let d = depth[i];
+        let same = |j: usize| {
+            let n = depth[j];
+            n.is_finite() && n > 0.0 && (n - d).abs() < DEPTH_JUMP * d
+        };
+        let valid = d.is_finite()
+            && d > 0.0
+            && (u + 1 >= w || same(i + 1))
+            && (u == 0 || same(i - 1))
+            && (v + 1 >= h || same(i + w))
+            && (v == 0 || same(i - w));
+        if valid {
+            d
+        } else {
+            f32::NAN
+        }
+    }
+
+    /// The branch-free interior and the border pixels give the plain rule's result for every
+    /// pixel inside the rectangle (holes, infinities, jumps, negative depths, every border),
+    /// in one call and split in two halves of rows, and leave the pixels outside it alone.
+    #[test]
+    fn prepared_pixels_follow_the_plain_rule_everywhere() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (w, h) in [(37, 23), (2, 5), (64, 1), (1, 1)] {
+            let depth: Vec<f32> = (0..w * h)
+                .map(|_| match rng.random_range(0..10) {
+                    0 => f32::NAN,
+                    1 => f32::INFINITY,
+                    2 => -0.3,
+                    3 => 0.0,
+                    4 => 0.9,
+                    _ => 0.5 + rng.random_range(-0.01..0.01),
+                })
+                .collect();
+            let frame = FrameView {
+                width: w,
+                height: h,
+                intrinsics: Intrinsics::default(),
+                camera_to_world: Isometry3::identity(),
+                depth: &depth,
+            };
+            for rect in [
+                PixelRect::full(w, h),
+                PixelRect {
+                    u0: 1.min(w),
+                    u1: w.saturating_sub(1),
+                    v0: h / 3,
+                    v1: h,
+                },
+            ] {
+                let mut whole = vec![-7.0f32; w * h];
+                prepare_rows(&frame, rect, 0, &mut whole);
+                let mid = h / 2;
+                let mut halves = vec![-7.0f32; w * h];
+                let (top, bottom) = halves.split_at_mut(mid * w);
+                prepare_rows(&frame, rect, 0, top);
+                prepare_rows(&frame, rect, mid, bottom);
+                for v in 0..h {
+                    for u in 0..w {
+                        let inside =
+                            (rect.u0..rect.u1).contains(&u) && (rect.v0..rect.v1).contains(&v);
+                        let expected = if inside {
+                            reference(&depth, w, h, u, v)
+                        } else {
+                            -7.0
+                        };
+                        for got in [whole[v * w + u], halves[v * w + u]] {
+                            assert_eq!(got.to_bits(), expected.to_bits(), "{w}x{h} ({u}, {v})");
+                        }
+                    }
+                }
             }
         }
     }
