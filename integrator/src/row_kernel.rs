@@ -44,6 +44,9 @@ pub(crate) struct RowLanes {
     pub pixel_v: [i32; BLOCK_SIDE],
     /// Free-space voxels updated.
     pub free: usize,
+    /// Bit `ix` set: voxel `ix` has a measurement with −truncation ≤ x < truncation (the
+    /// surface band and behind it, left to the caller).
+    pub band: u32,
 }
 
 /// Projects the row whose first voxel centre is at camera coordinates `row` (`sx`: one voxel
@@ -66,6 +69,7 @@ pub(crate) fn free_space_row(
         pixel_u: [0; BLOCK_SIDE],
         pixel_v: [0; BLOCK_SIDE],
         free: 0,
+        band: 0,
     };
     for ix in 0..BLOCK_SIDE {
         let fx = ix as f32;
@@ -98,8 +102,10 @@ pub(crate) fn free_space_row(
     }
     for ix in 0..BLOCK_SIDE {
         // NaN depths fail.
-        let free = lanes.depth[ix] > 0.0 && lanes.x[ix] >= trunc;
+        let (measured, x) = (lanes.depth[ix] > 0.0, lanes.x[ix]);
+        let free = measured & (x >= trunc);
         lanes.free += free as usize;
+        lanes.band |= ((measured & (x >= -trunc) & (x < trunc)) as u32) << ix;
         let voxel = &mut voxels[ix];
         let (mu, weight) = (voxel.mu, voxel.weight);
         let s =
@@ -241,6 +247,13 @@ pub(crate) unsafe fn free_space_row_avx2(
         pixel_u: [0; BLOCK_SIDE],
         pixel_v: [0; BLOCK_SIDE],
         free: (_mm256_movemask_ps(free) as u32).count_ones() as usize,
+        band: _mm256_movemask_ps(_mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(depth, zero),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GE_OQ>(x, _mm256_sub_ps(zero, trunc)),
+                _mm256_cmp_ps::<_CMP_LT_OQ>(x, trunc),
+            ),
+        )) as u32,
     };
     // SAFETY: every store writes one 32-byte array.
     unsafe {
@@ -373,7 +386,10 @@ mod tests {
             for (ix, voxel) in voxels.iter().enumerate() {
                 let (d, x) = (lanes.depth[ix], lanes.x[ix]);
                 let mut expected = c.voxels[ix];
-                if d > 0.0 && x >= cam.params.truncation {
+                let trunc = cam.params.truncation;
+                let band = d > 0.0 && x >= -trunc && x < trunc;
+                assert_eq!(lanes.band >> ix & 1 == 1, band, "lane {ix}");
+                if d > 0.0 && x >= trunc {
                     let pixel = lanes.pixel_v[ix] as usize * W + lanes.pixel_u[ix] as usize;
                     let s2 = table.frontal_sigma2(c.pixels[pixel]);
                     fuse(&mut expected, x, s2, &cam.params);
@@ -414,6 +430,7 @@ mod tests {
                     l.pixel_u,
                     l.pixel_v,
                     l.free,
+                    l.band,
                 )
             };
             assert_eq!(lane_bits(&avx2), lane_bits(&portable));

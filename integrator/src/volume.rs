@@ -559,20 +559,20 @@ fn fuse_row<const AVX2: bool>(
     };
     #[cfg(not(target_arch = "x86_64"))]
     let lanes = free_space_row(cam, row, sx, voxels);
-    let trunc = cam.params.truncation;
     let mut updated = lanes.free;
-    for (ix, voxel) in voxels.iter_mut().enumerate() {
-        let (d, x) = (lanes.depth[ix], lanes.x[ix]);
-        if !(d > 0.0 && x >= -trunc && x < trunc) {
-            continue;
-        }
+    // Most rows have no voxel in the band: one predictable test.
+    let mut band = lanes.band;
+    while band != 0 {
+        let ix = band.trailing_zeros() as usize;
+        band &= band - 1;
         // A grazing pixel is no measurement in the band.
         let (u, v) = (lanes.pixel_u[ix] as usize, lanes.pixel_v[ix] as usize);
         let c = pixel_cos_incidence(inputs.frame, u, v);
         if c < MIN_COS_INCIDENCE {
             continue;
         }
-        fuse(voxel, x, inputs.sigma.sigma2(d, c), &cam.params);
+        let (d, x) = (lanes.depth[ix], lanes.x[ix]);
+        fuse(&mut voxels[ix], x, inputs.sigma.sigma2(d, c), &cam.params);
         updated += 1;
     }
     updated
