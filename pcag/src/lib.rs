@@ -9,6 +9,7 @@ pub mod cli;
 pub mod episodes;
 pub mod map_export;
 pub mod plots;
+pub mod policy_breakdown;
 pub mod progress;
 pub mod report;
 pub mod restart_budget;

@@ -257,6 +257,16 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
             );
         }
         md.push('\n');
+        if let Some(table) = crate::policy_breakdown::table(&histograms) {
+            let _ = writeln!(
+                md,
+                "### The policy update, step by step\n\n\
+                 In the order the data flows, in ms. Each step's percentiles are its own (they do \
+                 not add up); the means roughly do, with each camera frame integrated (two per \
+                 update at the default 10 Hz) and the planner and the grasper in parallel.\n"
+            );
+            let _ = writeln!(md, "{table}");
+        }
     }
 
     let _ = writeln!(md, "## Episode plots\n");

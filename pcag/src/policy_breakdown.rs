@@ -1,0 +1,79 @@
+//! The policy update taken apart: from the frame the sim sends to the two plans it gets back,
+//! what each stage on the way took, in the order the data flows.
+//!
+//! The pieces come from the stages' own histograms, so their percentiles do not add up (a p99
+//! of one step and of another are rarely in the same update); their means do, roughly: the
+//! integration runs once per camera frame, the planner and the grasper in parallel.
+
+use crate::report::Histograms;
+use std::fmt::Write;
+
+/// The steps of one policy update: a label and the histogram that measures it.
+pub const STEPS: [(&str, &str); 9] = [
+    ("frame: sim → integrator", "integrator.frame_latency"),
+    ("integration of one frame", "integrator.integrate"),
+    ("publish: the map into shared memory", "integrator.publish"),
+    ("map: integrator → planner", "planner.map_latency"),
+    ("view planning", "planner.plan"),
+    ("map: integrator → grasper", "grasper.map_latency"),
+    ("grasp evaluation", "grasper.evaluate"),
+    ("the sim waiting for both plans", "sim.policy_wait"),
+    (
+        "policy update: frame sent → both plans back",
+        "sim.policy_update",
+    ),
+];
+
+/// A Markdown table of [`STEPS`] (count, mean, p50, p99, max in ms) over the steps whose
+/// histogram `histograms` holds; `None` when it holds none of them.
+pub fn table(histograms: &Histograms) -> Option<String> {
+    let ms = |us: f64| format!("{:.2}", us / 1000.0);
+    let mut md = String::from(
+        "| step | metric | count | mean | p50 | p99 | max |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mut rows = 0;
+    for (label, metric) in STEPS {
+        let Some(h) = histograms.get(metric) else {
+            continue;
+        };
+        rows += 1;
+        let _ = writeln!(
+            md,
+            "| {label} | `{metric}` | {} | {} | {} | {} | {} |",
+            h.len(),
+            ms(h.mean()),
+            ms(h.value_at_quantile(0.5) as f64),
+            ms(h.value_at_quantile(0.99) as f64),
+            ms(h.max() as f64),
+        );
+    }
+    (rows > 0).then_some(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_follows_the_dataflow_and_skips_what_was_not_measured() {
+        let mut histograms = Histograms::new();
+        for (metric, us) in [
+            ("sim.policy_update", 9_000u64),
+            ("integrator.integrate", 3_000),
+            ("sim.render", 5_000),
+        ] {
+            let mut h = runtime::latency::new_histogram();
+            h.record(us).unwrap();
+            histograms.insert(metric.to_string(), h);
+        }
+        let md = table(&histograms).unwrap();
+        let lines: Vec<&str> = md.lines().collect();
+        // Header, rule, then integration before the whole update; nothing else.
+        assert_eq!(lines.len(), 4, "{md}");
+        assert!(lines[2].starts_with("| integration of one frame |"), "{md}");
+        assert!(lines[2].contains("| 1 | 3.00 |"), "{md}");
+        assert!(lines[3].starts_with("| policy update"), "{md}");
+        assert!(!md.contains("sim.render"));
+        assert!(table(&Histograms::new()).is_none());
+    }
+}
