@@ -8,7 +8,7 @@ use crate::collision::{
 };
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
-use crate::surface::{extract_surface, SurfacePoint};
+use crate::surface::{SurfacePoint, SurfaceScan};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
 use pcag_core::arm::reach::ArmReach;
@@ -80,6 +80,7 @@ pub struct GraspEvaluator {
     probability: ConeProbability,
     hand: Option<HandModel>,
     points: Vec<SurfacePoint>,
+    scan: SurfaceScan,
     starts: Vec<usize>,
     index: PointIndex,
     scored: Vec<(Pair, f64)>,
@@ -97,6 +98,7 @@ impl GraspEvaluator {
             probability: ConeProbability::new(alpha, QUADRATURE_NODES.0, QUADRATURE_NODES.1),
             hand: None,
             points: Vec::new(),
+            scan: SurfaceScan::default(),
             starts: Vec::new(),
             index: PointIndex::default(),
             scored: Vec::new(),
@@ -294,7 +296,7 @@ impl GraspEvaluator {
             lo: target.lo.map(|v| v.saturating_sub(margin)),
             hi: target.hi.map(|v| (v + margin).min(n)),
         };
-        extract_surface(map, &wide, &mut self.points);
+        self.scan.extract(map, &wide, &mut self.points);
         self.index.rebuild(map, &self.points);
         let g = map.geometry();
         let inside =

@@ -48,46 +48,96 @@ pub fn voxel_gradient(
     Some((mean, var))
 }
 
-/// The surface points whose first voxel (the lower one along the axis) lies in `range`.
+/// The surface points whose first voxel (the lower one along the axis) lies in `range`
+/// (allocates its scratch; [`SurfaceScan`] keeps it between calls).
 pub fn extract_surface(map: &MapView, range: &VoxelRange, out: &mut Vec<SurfacePoint>) {
-    out.clear();
-    let n = map.side();
-    for z in range.lo[2]..range.hi[2] {
-        for y in range.lo[1]..range.hi[1] {
-            for x in range.lo[0]..range.hi[0] {
-                let a = map.voxel(x, y, z);
-                if !a.is_observed() {
-                    continue;
+    SurfaceScan::default().extract(map, range, out);
+}
+
+/// Finds surface points, keeping its scratch memory between calls.
+///
+/// The scan first writes one byte per voxel of the range (observed with μ̂ > 0, observed with
+/// μ̂ < 0, or neither) into a dense grid in memory order, then looks for sign changes there:
+/// most voxels are free space or unobserved, and this way each costs a byte compare instead of
+/// three scattered voxel loads behind unpredictable branches. A candidate is then checked on
+/// the voxels themselves exactly as before, so the points and their order are the same.
+#[derive(Debug, Default)]
+pub struct SurfaceScan {
+    signs: Vec<u8>,
+}
+
+/// Sign codes: a crossing needs one of each (`POSITIVE | NEGATIVE`).
+const POSITIVE: u8 = 1;
+const NEGATIVE: u8 = 2;
+
+impl SurfaceScan {
+    /// The surface points whose first voxel (the lower one along the axis) lies in `range`.
+    pub fn extract(&mut self, map: &MapView, range: &VoxelRange, out: &mut Vec<SurfacePoint>) {
+        out.clear();
+        let n = map.side();
+        let (lo, hi) = (range.lo, range.hi);
+        if (0..3).any(|a| hi[a] <= lo[a]) {
+            return;
+        }
+        // The range and the neighbours one voxel up each axis, within the map.
+        let ext: [usize; 3] = core::array::from_fn(|a| (hi[a] + 1).min(n) - lo[a]);
+        let stride = [1, ext[0], ext[0] * ext[1]];
+        self.signs.clear();
+        self.signs.resize(ext[0] * ext[1] * ext[2], 0);
+        for dz in 0..ext[2] {
+            for dy in 0..ext[1] {
+                let row = dz * stride[2] + dy * stride[1];
+                for dx in 0..ext[0] {
+                    let v = map.voxel(lo[0] + dx, lo[1] + dy, lo[2] + dz);
+                    let observed = v.is_observed();
+                    let positive = (observed & (v.mu > 0.0)) as u8 * POSITIVE;
+                    let negative = (observed & (v.mu < 0.0)) as u8 * NEGATIVE;
+                    self.signs[row + dx] = positive | negative;
                 }
-                let mut grad_a = None;
-                for axis in 0..3 {
-                    let mut b_idx = [x, y, z];
-                    b_idx[axis] += 1;
-                    if b_idx[axis] >= n {
+            }
+        }
+        for z in lo[2]..hi[2] {
+            for y in lo[1]..hi[1] {
+                let row = (z - lo[2]) * stride[2] + (y - lo[1]) * stride[1];
+                for x in lo[0]..hi[0] {
+                    let i = row + x - lo[0];
+                    let sign_a = self.signs[i];
+                    if sign_a == 0 {
                         continue;
                     }
-                    let b = map.voxel(b_idx[0], b_idx[1], b_idx[2]);
-                    if !(b.is_observed() && a.mu * b.mu < 0.0) {
-                        continue;
+                    let a = map.voxel(x, y, z);
+                    let mut grad_a = None;
+                    for axis in 0..3 {
+                        let mut b_idx = [x, y, z];
+                        b_idx[axis] += 1;
+                        if b_idx[axis] >= n
+                            || (sign_a | self.signs[i + stride[axis]]) != (POSITIVE | NEGATIVE)
+                        {
+                            continue;
+                        }
+                        let b = map.voxel(b_idx[0], b_idx[1], b_idx[2]);
+                        if !(b.is_observed() && a.mu * b.mu < 0.0) {
+                            continue;
+                        }
+                        if grad_a.is_none() {
+                            grad_a = Some(voxel_gradient(map, x, y, z));
+                        }
+                        let (Some((ma, va)), Some((mb, vb))) = (
+                            grad_a.flatten(),
+                            voxel_gradient(map, b_idx[0], b_idx[1], b_idx[2]),
+                        ) else {
+                            continue;
+                        };
+                        // Zero of the linear interpolation, as a fraction t from a towards b.
+                        let t = a.mu as f64 / (a.mu as f64 - b.mu as f64);
+                        let mut g = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
+                        g[axis] += t;
+                        out.push(SurfacePoint {
+                            position: Vector3::from(map.to_world(g)),
+                            mean: ma * (1.0 - t) + mb * t,
+                            var: va * (1.0 - t) + vb * t,
+                        });
                     }
-                    if grad_a.is_none() {
-                        grad_a = Some(voxel_gradient(map, x, y, z));
-                    }
-                    let (Some((ma, va)), Some((mb, vb))) = (
-                        grad_a.flatten(),
-                        voxel_gradient(map, b_idx[0], b_idx[1], b_idx[2]),
-                    ) else {
-                        continue;
-                    };
-                    // Zero of the linear interpolation, as a fraction t from a towards b.
-                    let t = a.mu as f64 / (a.mu as f64 - b.mu as f64);
-                    let mut g = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
-                    g[axis] += t;
-                    out.push(SurfacePoint {
-                        position: Vector3::from(map.to_world(g)),
-                        mean: ma * (1.0 - t) + mb * t,
-                        var: va * (1.0 - t) + vb * t,
-                    });
                 }
             }
         }

@@ -151,7 +151,7 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
             // A new episode empties the map: every block changes.
             volume.reset(&config.integrator, tmin, tmax);
         }
-        world.arm.camera_pose = pose;
+        world.place_camera(pose);
         world.render_depth(&mut depth);
         volume.integrate(
             &FrameView {

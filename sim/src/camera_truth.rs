@@ -46,6 +46,13 @@ impl CameraTruth {
         self.past.push_back(nominal);
     }
 
+    /// The camera is at the nominal pose `pose` and always was (the latency's history starts
+    /// over there).
+    pub fn restart(&mut self, pose: Isometry3<f64>) {
+        self.past.clear();
+        self.past.push_back(pose);
+    }
+
     /// Where the camera really is for an image stamped now: the nominal pose the latency ago
     /// (the start pose, where the robot stood before the episode, if that is earlier), moved by
     /// the mount error.

@@ -250,6 +250,15 @@ impl World {
         Some(outcome)
     }
 
+    /// Puts the free-flying camera at `pose` at once, as if it had always stood there: the
+    /// next image is rendered from it (through the configured mount error). For tests and
+    /// benchmarks that render chosen views; writing `arm.camera_pose` alone moves only the
+    /// reported pose, not the camera that renders.
+    pub fn place_camera(&mut self, pose: Isometry3<f64>) {
+        self.arm.camera_pose = pose;
+        self.truth.restart(pose);
+    }
+
     /// Lets one control period pass with the arm holding still (before its motion starts).
     pub fn hold(&mut self, dt_ns: u64) {
         self.time_ns += dt_ns;
@@ -296,6 +305,40 @@ impl World {
 mod tests {
     use super::*;
     use crate::render::render;
+
+    /// A placed camera renders from where it was placed (a test or bench that writes only the
+    /// reported pose would fuse every frame as seen from the start).
+    #[test]
+    fn a_placed_camera_renders_from_its_new_pose() {
+        let mut c = Config::default();
+        c.camera.noise = config::NoiseModel::None;
+        let mut w = World::new(&c, Setup::Clutter, 3, 1).unwrap();
+        let n = (c.camera.width * c.camera.height) as usize;
+        let (mut start, mut placed, mut back) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0; n]);
+        let first = w.arm.camera_pose;
+        w.render_depth(&mut start);
+        let (tmin, tmax) = w.scene.target_box();
+        let centre = Vector3::from(core::array::from_fn::<f64, 3, _>(|i| {
+            0.5 * (tmin[i] + tmax[i])
+        }));
+        w.place_camera(pcag_core::geometry::look_at(
+            &(centre + Vector3::new(0.0, 0.0, 0.4)),
+            &centre,
+        ));
+        w.render_depth(&mut placed);
+        let differing = start
+            .iter()
+            .zip(&placed)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert!(differing > n / 4, "{differing} of {n} pixels changed");
+        w.place_camera(first);
+        w.render_depth(&mut back);
+        assert!(start
+            .iter()
+            .zip(&back)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
 
     #[test]
     fn the_start_pose_is_outside_every_possible_view_sphere() {

@@ -61,7 +61,7 @@ pub fn fused_map_and_camera(
     let mut depth = vec![0.0f32; w * h];
     let last = *poses.last().expect("the start view at least");
     for pose in poses {
-        world.arm.camera_pose = pose;
+        world.place_camera(pose);
         world.render_depth(&mut depth);
         let frame = FrameView {
             width: w,
