@@ -155,6 +155,9 @@ config_section! {
 config_section! {
     /// `[integrator]`: the TSDF volume.
     IntegratorConfig "integrator" (i) {
+        /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
+        /// CPU is not there
+        cpu: i32 = -1, [-1.0, 1023.0];
         /// side of the cubic TSDF volume [m] (paper: 0.3)
         volume_side_m: f64 = 0.3, [0.05, 2.0];
         /// voxels per side, a multiple of 8, ≤ 80 (paper: 80)
@@ -186,6 +189,9 @@ config_section! {
 config_section! {
     /// `[planner]`: view candidates and utility.
     PlannerConfig "planner" (p) {
+        /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
+        /// CPU is not there
+        cpu: i32 = -1, [-1.0, 1023.0];
         /// fault injection: a malformed ViewPlan after every N maps (NaN pose, chosen index out
         /// of range, a future episode, a future frame, in turn; 0 = off)
         inject_bad_plan_every: u32 = 0;
@@ -222,6 +228,9 @@ config_section! {
 config_section! {
     /// `[grasper]`: grasp evaluation.
     GrasperConfig "grasper" (g) {
+        /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
+        /// CPU is not there
+        cpu: i32 = -1, [-1.0, 1023.0];
         /// fault injection: a malformed GraspPlan after every N maps (probability out of range,
         /// NaN pose, a future episode, a future frame, in turn; 0 = off)
         inject_bad_plan_every: u32 = 0;

@@ -89,6 +89,10 @@ impl MapConsumer for Grasper {
 
 /// Runs the grasper until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
+    runtime::realtime::apply(
+        "grasper",
+        &runtime::realtime::RealtimeOptions::pinned(ctx.config.grasper.cpu),
+    );
     let mut grasper = Grasper {
         evaluator: GraspEvaluator::new(&ctx.config.grasper).with_reach(ctx.config.robot.reach()),
     };

@@ -193,6 +193,11 @@ impl PoseWait {
 /// Runs the integrator until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
+    // Before any thread is started, so that the integration's helper threads follow.
+    runtime::realtime::apply(
+        "integrator",
+        &runtime::realtime::RealtimeOptions::pinned(cfg.integrator.cpu),
+    );
     let ipc = Ipc::open(&ctx.prefix, "integrator")?;
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;
     let frames = ipc.inbox::<DepthFrame>(&DEPTH_FRAME)?;

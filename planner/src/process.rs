@@ -96,6 +96,10 @@ impl MapConsumer for Planner {
 
 /// Runs the planner until SIGINT/SIGTERM.
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
+    runtime::realtime::apply(
+        "planner",
+        &runtime::realtime::RealtimeOptions::pinned(ctx.config.planner.cpu),
+    );
     let mut planner = Planner {
         nbv: NextBestView::new(&ctx.config),
         policy: ctx.config.planner.policy as u32,

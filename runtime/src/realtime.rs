@@ -43,6 +43,13 @@ impl From<&config::SimConfig> for RealtimeOptions {
     }
 }
 
+impl RealtimeOptions {
+    /// Only a pin to `cpu` (-1: none), for a stage with no other real-time option.
+    pub fn pinned(cpu: i32) -> Self {
+        Self { cpu, ..Self::NONE }
+    }
+}
+
 /// Applies `config` to the calling thread (and, for the memory lock, the process); what was
 /// applied and what was refused, one line each, printed with `who` in front.
 pub fn apply(who: &str, config: &RealtimeOptions) -> Vec<String> {
