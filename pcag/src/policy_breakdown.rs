@@ -50,6 +50,18 @@ pub fn table(histograms: &Histograms) -> Option<String> {
     (rows > 0).then_some(md)
 }
 
+/// How many policy updates took longer than a policy period of `period_us` (the plans came
+/// after the next frame was due), as a sentence; `None` without the update's histogram.
+pub fn overruns(histograms: &Histograms, period_us: u64) -> Option<String> {
+    let h = histograms.get("sim.policy_update")?;
+    let over = h.count_between(period_us + 1, h.max().max(period_us + 1));
+    Some(format!(
+        "Policy updates longer than the policy period ({:.0} ms): {over} of {}.",
+        period_us as f64 / 1000.0,
+        h.len()
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -75,5 +87,20 @@ mod tests {
         assert!(lines[3].starts_with("| policy update"), "{md}");
         assert!(!md.contains("sim.render"));
         assert!(table(&Histograms::new()).is_none());
+    }
+
+    #[test]
+    fn updates_longer_than_a_period_are_counted() {
+        let mut h = runtime::latency::new_histogram();
+        for us in [9_000u64, 150_000, 250_000, 400_000] {
+            h.record(us).unwrap();
+        }
+        let mut histograms = Histograms::new();
+        histograms.insert("sim.policy_update".into(), h);
+        assert_eq!(
+            overruns(&histograms, 200_000).unwrap(),
+            "Policy updates longer than the policy period (200 ms): 2 of 4."
+        );
+        assert!(overruns(&Histograms::new(), 200_000).is_none());
     }
 }

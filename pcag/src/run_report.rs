@@ -266,6 +266,14 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
                  update at the default 10 Hz) and the planner and the grasper in parallel.\n"
             );
             let _ = writeln!(md, "{table}");
+            let period = config::Config::from_file(&dir.join("config.toml"))
+                .map(|c| c.policy_period_ns() / 1000);
+            if let Some(line) = period
+                .ok()
+                .and_then(|p| crate::policy_breakdown::overruns(&histograms, p))
+            {
+                let _ = writeln!(md, "{line}\n");
+            }
         }
     }
 
