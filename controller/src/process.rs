@@ -89,6 +89,19 @@ fn take_up(
     Ok(true)
 }
 
+/// Lockstep: the state to answer, of one put aside (waiting for its plans) and the newest
+/// queued. Only the newest state the sim sent is unanswered. An older one in the queue was
+/// answered by a predecessor: a restarted controller's subscription can get it as history, when
+/// the sim's next state connects it. Answering that one would count its older
+/// `newest_frame_seq` against plans that are already here.
+fn state_to_answer(deferred: Option<RobotState>, newest: Option<RobotState>) -> Option<RobotState> {
+    let key = |s: &RobotState| (s.header.episode, s.header.seq);
+    match (deferred, newest) {
+        (Some(d), Some(n)) if key(&n) < key(&d) => Some(d),
+        (d, n) => n.or(d),
+    }
+}
+
 /// Takes a new episode, if one started, and every plan that arrived. Plans wait in their queues
 /// until an episode is known (a restarted controller can get them before its episode start).
 fn take_inputs(
@@ -253,16 +266,16 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
                     break;
                 }
                 take_inputs(&ports, &mut controller, max_opening, resume)?;
-                // A state put aside by a restarted controller comes first.
-                let mut queue = deferred.take();
                 loop {
-                    let state = match queue.take() {
-                        Some(s) => s,
-                        None => match ports.states.receive()? {
-                            Some(s) => *s,
-                            None => break,
-                        },
+                    let newest = ports.states.receive_newest()?.map(|s| *s);
+                    let Some(state) = state_to_answer(deferred.take(), newest) else {
+                        break;
                     };
+                    let key = (state.header.episode, state.header.seq);
+                    if last_reply.is_some_and(|(answered, _)| key < answered) {
+                        // Older than one answered already: the sim has moved on.
+                        continue;
+                    }
                     let start = monotonic_ns();
                     let state_latency_ns = Some(start.saturating_sub(state.header.sent_mono_ns));
                     if state.header.episode > controller.episode() {
@@ -402,4 +415,49 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
         ctx.write_histograms(&latency);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(episode: u32, seq: u64) -> RobotState {
+        let mut s = RobotState::default();
+        s.header.episode = episode;
+        s.header.seq = seq;
+        s
+    }
+
+    #[test]
+    fn the_newest_state_is_answered_and_an_older_one_is_skipped() {
+        let key = |s: Option<RobotState>| s.map(|s| (s.header.episode, s.header.seq));
+        // A restarted controller's history state and the sim's next one: the next.
+        assert_eq!(
+            key(state_to_answer(None, Some(state(3, 41)))),
+            Some((3, 41))
+        );
+        // A state put aside comes back when nothing newer is queued, or its copy re-sent.
+        assert_eq!(
+            key(state_to_answer(Some(state(3, 41)), None)),
+            Some((3, 41))
+        );
+        assert_eq!(
+            key(state_to_answer(Some(state(3, 41)), Some(state(3, 41)))),
+            Some((3, 41))
+        );
+        // A newer state (or a new episode's) supersedes the one put aside; an older never does.
+        assert_eq!(
+            key(state_to_answer(Some(state(3, 41)), Some(state(3, 42)))),
+            Some((3, 42))
+        );
+        assert_eq!(
+            key(state_to_answer(Some(state(3, 41)), Some(state(4, 1)))),
+            Some((4, 1))
+        );
+        assert_eq!(
+            key(state_to_answer(Some(state(3, 41)), Some(state(3, 40)))),
+            Some((3, 41))
+        );
+        assert_eq!(key(state_to_answer(None, None)), None);
+    }
 }
