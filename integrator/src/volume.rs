@@ -440,9 +440,9 @@ struct BlockRange<'a> {
 
 /// Integrates the blocks of `range`; `inputs.pixels` holds the measured depth per pixel.
 ///
-/// On x86-64 with AVX2 (detected at run time) the same code is compiled for 8-lane registers:
-/// no fused multiply-add is enabled, so the arithmetic and its result are the same bit for
-/// bit as the baseline build's 4-lane code.
+/// On x86-64 with AVX2 (detected at run time) the loop is compiled for AVX2 and runs the row
+/// kernel's AVX2 version; elsewhere the portable one. Both give the same map bit for bit (see
+/// `row_kernel`).
 fn integrate_blocks(
     p: &Projection,
     inputs: &FrameInputs,
