@@ -120,10 +120,11 @@ pub fn fuse(voxel: &mut Voxel, x: f32, sigma2: f32, p: &FusionParams) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn params() -> FusionParams {
+    /// Parameters of these tests: 80³ voxels of 3.75 mm, plain free-space update.
+    pub(crate) fn params() -> FusionParams {
         FusionParams {
             truncation: 0.015,
             tau2_prior: 0.9e-3f32.powi(2),

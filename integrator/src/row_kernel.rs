@@ -284,14 +284,11 @@ mod tests {
     const W: usize = 64;
     const H: usize = 48;
 
+    /// The fusion tests' parameters, with free space weighted down as by default.
     fn params() -> FusionParams {
         FusionParams {
-            truncation: 0.015,
-            tau2_prior: 0.9e-3f32.powi(2),
-            v_prior: 0.0375e-12,
-            min_sigma2: 1e-10,
-            dropoff_start: 0.00375,
             free_space_variance_factor: 10.0,
+            ..crate::fusion::tests::params()
         }
     }
 
