@@ -10,9 +10,9 @@
 //! `--duration-s` the seeds are run again and again, each pass into `soak/pass-K` and compared
 //! with the same reference, until that much wall time has passed. It exits
 //! with 1 on a lost episode, a divergence from the reference, or a leak (private memory growing
-//! after warm-up, fds or threads above their settled count, shared memory of the run left, a zombie
-//! left unreaped;
-//! a process watched for less than 30 s is not judged for growth).
+//! after warm-up, fds or threads above their earlier high-water mark all through the last
+//! quarter, shared memory of the run left, a zombie left unreaped; a process watched for less
+//! than 30 s is not judged for growth). `soak.json` keeps every process's samples.
 
 mod probe;
 mod verdict;
@@ -497,10 +497,26 @@ fn processes_json(tracks: &BTreeMap<(u32, u64), Track>) -> Value {
                 "anon_kib_growth_after_warm_up": verdict::growth(&anon),
                 "fds_last": last.map(|s| s.1.fds),
                 "threads_last": last.map(|s| s.1.threads),
+                "series": series_json(&t.samples),
             })
         })
         .collect();
     Value::Array(rows)
+}
+
+/// A process's samples, once a second, as columns: seconds since the soak began, resident and
+/// private memory (KiB), open fds, threads.
+fn series_json(samples: &[(f64, ProcessSample)]) -> Value {
+    let column = |f: &dyn Fn(&(f64, ProcessSample)) -> Value| -> Vec<Value> {
+        samples.iter().map(f).collect()
+    };
+    json!({
+        "at_s": column(&|(at, _)| json!((at * 10.0).round() / 10.0)),
+        "rss_kib": column(&|(_, s)| json!(s.rss_kib)),
+        "anon_kib": column(&|(_, s)| json!(s.anon_kib)),
+        "fds": column(&|(_, s)| json!(s.fds)),
+        "threads": column(&|(_, s)| json!(s.threads)),
+    })
 }
 
 /// The verdict: lost episodes, divergences, leaks.

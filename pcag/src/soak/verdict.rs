@@ -30,19 +30,26 @@ pub fn rss_leak(series: &Series, tolerance_kib: f64, tolerance_fraction: f64) ->
     g > tolerance_kib && g > tolerance_fraction * base
 }
 
-/// Whether a count (open fds, threads) is higher at the end than it ever was in the second
-/// quarter: a resource opened per episode and never closed.
+/// Whether a count (open fds, threads) stayed, all through the last quarter, above the highest
+/// it had been before: a resource opened per episode or per restart and never closed.
+///
+/// The mark is the maximum over the first three quarters, not over a settled second quarter
+/// only: a process's fds follow its peers' connections (each stage it is connected to holds a
+/// few of its fds: data segments, connection and event segments, a socket), and a process that
+/// started while a peer was down may hold fewer for many seconds, until that connection is
+/// made. Such a step up is bounded by what one connection holds and happens once; a leak keeps
+/// rising.
 pub fn count_leak(series: &Series) -> bool {
     let n = series.len();
     if n < MIN_SAMPLES {
         return false;
     }
-    let settled = series[n / 4..n / 2].iter().map(|p| p.1).fold(0.0, f64::max);
+    let mark = series[..n - n / 4].iter().map(|p| p.1).fold(0.0, f64::max);
     let end = series[n - n / 4..]
         .iter()
         .map(|p| p.1)
         .fold(f64::MAX, f64::min);
-    end > settled
+    end > mark
 }
 
 /// Seconds a process may stay a zombie: a killed stage is one until the launcher's next poll
@@ -96,6 +103,18 @@ mod tests {
     fn a_count_above_its_settled_maximum_at_the_end_is_a_leak() {
         assert!(!count_leak(&series(|i| 20.0 + (i % 2) as f64)));
         assert!(count_leak(&series(|i| 20.0 + (i / 10) as f64)));
+    }
+
+    #[test]
+    fn a_connection_made_late_is_no_leak() {
+        // Three fds short for the first half (started while a peer was down), then complete.
+        assert!(!count_leak(&series(|i| if i < 20 { 177.0 } else { 180.0 })));
+        // A peer's restart drops its fds for a second now and then.
+        assert!(!count_leak(&series(|i| if i % 7 == 3 {
+            176.0
+        } else {
+            180.0
+        })));
     }
 
     #[test]
