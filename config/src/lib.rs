@@ -244,6 +244,9 @@ config_section! {
         /// start points of antipodal pairs per map at most; beyond it every k-th surface point
         /// (deterministic)
         max_start_points: u32 = 600, [1.0, 1e6];
+        /// threads that score the start points' pairs (eq. 20), this stage's among them; the
+        /// result is the same for any number; with `cpu` set they share that CPU
+        threads: u32 = 2, [1.0, 64.0];
         /// passing pairs checked for collision per map at most, most probable first, until one is
         /// collision-free
         max_collision_checks: u32 = 64, [1.0, 1e4];

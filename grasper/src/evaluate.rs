@@ -1,13 +1,14 @@
 //! One grasp step on a map: surface points in the target box, antipodal pairs, the
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
-use crate::antipodal::{march, Pair, PointIndex};
+use crate::antipodal::{Pair, PointIndex};
 use crate::collision::{
     approach_directions, grasp_pose, pose_nearest, pose_score, Clearance, FreeSpace, HandPoints,
     FREE_SPACE,
 };
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
-use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
+use crate::pair_scoring::{PairScoring, SideProbability};
+use crate::probability::mean_in_cone;
 use crate::surface::{SurfacePoint, SurfaceScan};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
@@ -75,9 +76,7 @@ struct HandModel {
 /// The grasp evaluator, with buffers reused between maps.
 pub struct GraspEvaluator {
     config: GrasperConfig,
-    alpha: f64,
-    cos_alpha: f64,
-    probability: ConeProbability,
+    sides: SideProbability,
     hand: Option<HandModel>,
     points: Vec<SurfacePoint>,
     scan: SurfaceScan,
@@ -90,12 +89,13 @@ pub struct GraspEvaluator {
 impl GraspEvaluator {
     /// An evaluator with the grasper's configuration.
     pub fn new(config: &GrasperConfig) -> Self {
-        let alpha = config.friction_cone_deg.to_radians();
         Self {
             config: config.clone(),
-            alpha,
-            cos_alpha: alpha.cos(),
-            probability: ConeProbability::new(alpha, QUADRATURE_NODES.0, QUADRATURE_NODES.1),
+            sides: SideProbability::new(
+                config.friction_cone_deg.to_radians(),
+                config.probability_threshold,
+                QUADRATURE_NODES,
+            ),
             hand: None,
             points: Vec::new(),
             scan: SurfaceScan::default(),
@@ -110,38 +110,6 @@ impl GraspEvaluator {
     pub fn with_reach(mut self, reach: Option<ArmReach>) -> Self {
         self.reach = reach;
         self
-    }
-
-    /// P₁·P₂ of a pair, or 0 as soon as a factor rules it out.
-    fn pair_probability(&self, pair: &Pair) -> f64 {
-        let (s1, s2) = (&self.points[pair.first], &self.points[pair.second]);
-        let (a1, a2) = (-pair.axis, pair.axis);
-        if !(mean_in_cone(&s1.mean, &a1, self.cos_alpha)
-            && mean_in_cone(&s2.mean, &a2, self.cos_alpha))
-        {
-            return 0.0;
-        }
-        let p1 = self.side_probability(s1, &a1);
-        if p1 < self.config.probability_threshold {
-            // P₂ ≤ 1 cannot lift it over the threshold; P₂ ≤ ½ is not known, so report P₁·½.
-            return p1 * 0.5;
-        }
-        p1 * self.side_probability(s2, &a2)
-    }
-
-    /// P of one side: the cheap ball bound when it is within 1e-4 of 1; the strip upper bound
-    /// when that is below P_thr (it rules the side out as the quadrature would, at a thirtieth
-    /// of the cost); else the quadrature.
-    fn side_probability(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
-        let lower = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
-        if lower > 1.0 - 1e-4 {
-            return lower;
-        }
-        let upper = self.probability.upper_bound(&s.mean, &s.var, axis);
-        if upper < self.config.probability_threshold {
-            return upper;
-        }
-        self.probability.probability(&s.mean, &s.var, axis)
     }
 
     /// P₁·P₂ at the contacts the fingers of the hand at `pose` will make: each finger closes
@@ -176,10 +144,10 @@ impl GraspEvaluator {
             };
             let s = &self.points[i];
             let towards_finger = y * side;
-            if !mean_in_cone(&s.mean, &towards_finger, self.cos_alpha) {
+            if !mean_in_cone(&s.mean, &towards_finger, self.sides.cos_alpha) {
                 return 0.0;
             }
-            probability *= self.side_probability(s, &towards_finger);
+            probability *= self.sides.side(s, &towards_finger);
             if probability < self.config.probability_threshold {
                 return probability;
             }
@@ -309,19 +277,23 @@ impl GraspEvaluator {
         // Deterministic subsampling to the budget: every k-th start point.
         let budget = self.config.max_start_points.max(1) as usize;
         let stride = self.starts.len().div_ceil(budget).max(1);
-        self.scored.clear();
-        for &i in self.starts.iter().step_by(stride) {
-            let Some(pair) = march(map, &self.points, &self.index, i, self.config.max_opening_m)
-            else {
-                continue;
-            };
-            step.pairs += 1;
-            let p = self.pair_probability(&pair);
-            step.highest_probability = step.highest_probability.max(p);
-            if p >= self.config.probability_threshold {
-                self.scored.push((pair, p));
-            }
+        let mut k = 0;
+        self.starts.retain(|_| {
+            k += 1;
+            (k - 1) % stride == 0
+        });
+        let scored = PairScoring {
+            map,
+            points: &self.points,
+            index: &self.index,
+            sides: &self.sides,
+            max_opening: self.config.max_opening_m,
+            threshold: self.config.probability_threshold,
         }
+        .score(&self.starts, self.config.threads as usize);
+        step.pairs = scored.pairs;
+        step.highest_probability = scored.highest;
+        self.scored = scored.passing;
         step.passing = self.scored.len() as u32;
         self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
         let checks = self.config.max_collision_checks as usize;

@@ -3,6 +3,7 @@
 //! - [`surface`]: surface points and their gradient distributions (eqs. 11–13).
 //! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
 //! - [`antipodal`]: antipodal pairs by marching into the object.
+//! - [`pair_scoring`]: eq. 20 for the pairs of many start points, split over threads.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
 //! - [`sample`]: μ̂ interpolated between voxel centres.
@@ -13,6 +14,7 @@ pub mod antipodal;
 pub mod collision;
 pub mod contact;
 pub mod evaluate;
+pub mod pair_scoring;
 pub mod probability;
 pub mod process;
 pub mod sample;

@@ -1,0 +1,32 @@
+//! The grasp step is the same, bit for bit, whatever the number of threads that score the
+//! pairs: on fused clutter maps where several threads share the start points.
+
+use config::{Config, NoiseModel};
+use grasper::evaluate::GraspEvaluator;
+use pcag_core::map_view::MapView;
+use wire::Setup;
+
+#[test]
+fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
+    let mut config = Config::default();
+    config.camera.noise = NoiseModel::Nguyen;
+    for (seed, views) in [(1, 12), (3, 12)] {
+        let (volume, camera) =
+            pcag_tests::fixtures::fused_map_and_camera(&config, Setup::Clutter, seed, views);
+        let hand = pcag_core::hand::hand_of_camera(&camera);
+        let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
+        let step_with = |threads: u32| {
+            let mut grasper = config.grasper.clone();
+            grasper.threads = threads;
+            GraspEvaluator::new(&grasper).evaluate_from(&map, Some(&hand), None)
+        };
+        let one = step_with(1);
+        // Enough start points for three threads of at least 32 each, and pairs passing eq. 20,
+        // so that the split and the probabilities are both compared.
+        assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
+        assert!(one.passing > 0, "seed {seed}: {one:?}");
+        for threads in [2, 3] {
+            assert_eq!(step_with(threads), one, "seed {seed}, {threads} threads");
+        }
+    }
+}
