@@ -2,13 +2,10 @@
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
 use crate::antipodal::{Pair, PointIndex};
-use crate::collision::{
-    approach_directions, grasp_pose, pose_nearest, pose_score, Clearance, FreeSpace, HandPoints,
-    FREE_SPACE,
-};
-use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
+use crate::approach_check::{ApproachCheck, Approaches};
+use crate::collision::{pose_nearest, Clearance, FreeSpace, HandPoints, FREE_SPACE};
+use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
-use crate::probability::mean_in_cone;
 use crate::surface::{SurfacePoint, SurfaceScan};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
@@ -110,49 +107,6 @@ impl GraspEvaluator {
     pub fn with_reach(mut self, reach: Option<ArmReach>) -> Self {
         self.reach = reach;
         self
-    }
-
-    /// P₁·P₂ at the contacts the fingers of the hand at `pose` will make: each finger closes
-    /// to its first touch, and the surface point nearest to it must have its gradient in the
-    /// cone about the direction from the object towards that finger. 0 when a finger touches
-    /// unknown space, nothing, or no surface point of the target.
-    fn contact_probability(&self, map: &MapView, pose: &Isometry3<f64>, pair: &Pair) -> f64 {
-        let size = map.geometry().voxel_size;
-        let pad = &self.hand.as_ref().expect("built by evaluate").pad;
-        let y = pose.rotation * Vector3::y();
-        let mut probability = 1.0;
-        for side in [1.0, -1.0] {
-            let touch = first_touch(map, pose, pad, side, self.config.max_opening_m, 0.5 * size);
-            let Touch::At { point, offset } = touch else {
-                return 0.0;
-            };
-            let centre = pose.translation.vector;
-            let on_this_side = |i: usize| (self.points[i].position - centre).dot(&y) * side > 0.0;
-            let own = if on_this_side(pair.first) {
-                pair.first
-            } else {
-                pair.second
-            };
-            let reaches_own = offset <= 0.5 * pair.width + SAME_CONTACT_VOXELS * size;
-            let contact = if reaches_own {
-                Some(own)
-            } else {
-                self.index.nearest(map, &self.points, &point, 1.5 * size)
-            };
-            let Some(i) = contact else {
-                return 0.0;
-            };
-            let s = &self.points[i];
-            let towards_finger = y * side;
-            if !mean_in_cone(&s.mean, &towards_finger, self.sides.cos_alpha) {
-                return 0.0;
-            }
-            probability *= self.sides.side(s, &towards_finger);
-            if probability < self.config.probability_threshold {
-                return probability;
-            }
-        }
-        probability
     }
 
     /// True when the hand's transfer from `start` into the pre-grasp pose of `grasp` (the path
@@ -297,8 +251,8 @@ impl GraspEvaluator {
         step.passing = self.scored.len() as u32;
         self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
         let checks = self.config.max_collision_checks as usize;
-        let hand = &self.hand.as_ref().expect("built above").swept;
-        let mut free: Vec<(Isometry3<f64>, f64, f64)> = Vec::new();
+        let candidates = &self.scored[..self.scored.len().min(checks)];
+        let hand_model = self.hand.as_ref().expect("built above");
         let mut transfer_checks = 0;
         let mut space: Option<FreeSpace> = None;
         let clearance = Clearance {
@@ -306,37 +260,41 @@ impl GraspEvaluator {
             sigmas: self.config.clearance_sigmas,
             free_above_z: f64::INFINITY,
         };
-        for (pair, p) in self.scored.iter().take(checks) {
+        let approaches = ApproachCheck {
+            map,
+            points: &self.points,
+            index: &self.index,
+            sides: &self.sides,
+            pad: &hand_model.pad,
+            swept: &hand_model.swept,
+            config: &self.config,
+            clearance,
+        };
+        let threads = self.config.threads as usize;
+        // The first pair's approaches alone, then batches of twice as many pairs as checked so
+        // far (see `approach_check`).
+        let mut checked: Vec<Approaches> = Vec::new();
+        for (k, (pair, _)) in candidates.iter().enumerate() {
             if hand_start.is_some() && transfer_checks >= self.config.max_transfer_checks {
                 // No pose can be chosen without a transfer check: the rest would be wasted.
                 break;
             }
-            let centre =
-                (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+            if k == checked.len() {
+                let batch = &candidates[k..(3 * k).clamp(k + 1, candidates.len())];
+                checked.extend(approaches.of(batch, threads));
+            }
             // Of the approaches whose fingers touch where the grasp still holds, the
             // collision-free one with the best score (eq. 21) whose transfer is clear; the
             // first pair that has one is the most probable, so stop there.
-            free.clear();
-            for approach in approach_directions(&pair.axis) {
-                let pose = grasp_pose(&centre, &pair.axis, &approach);
-                let probability = if self.config.predict_finger_contacts {
-                    self.contact_probability(map, &pose, pair)
-                } else {
-                    *p
-                };
-                if probability < self.config.probability_threshold {
-                    step.contact_rejected += 1;
-                    continue;
-                }
-                if let Some(score) = pose_score(map, hand, &pose, &clearance) {
-                    free.push((pose, score, probability));
-                }
-            }
-            free.sort_by(|a, b| b.1.total_cmp(&a.1));
+            let Approaches {
+                free,
+                contact_rejected,
+            } = &checked[k];
+            step.contact_rejected += contact_rejected;
             // With an arm, a pose as the arm takes it best (or not at all), checked lazily.
             let reach = self.reach.as_ref().zip(arm);
             let mut chosen = None;
-            for &(pose, _, probability) in &free {
+            for &(pose, _, probability) in free {
                 let pose = match reach {
                     Some((reach, q)) => match reach.best_grasp(q, &pose) {
                         Some(best) => best,
@@ -379,7 +337,8 @@ impl GraspEvaluator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collision::Clearance;
+    use crate::collision::{grasp_pose, pose_score, Clearance};
+    use crate::contact::{first_touch, Touch};
     use crate::surface::tests::{analytic_map, box_sdf};
     use nalgebra::Point3;
     use pcag_core::hand::transfer_samples;

@@ -4,6 +4,9 @@
 //! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
 //! - [`antipodal`]: antipodal pairs by marching into the object.
 //! - [`pair_scoring`]: eq. 20 for the pairs of many start points, split over threads.
+//! - [`approach_check`]: the approaches of passing pairs (contacts, collision), split over
+//!   threads.
+//! - [`parallel`]: work over a slice in contiguous runs, one per thread.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
 //! - [`sample`]: μ̂ interpolated between voxel centres.
@@ -11,10 +14,12 @@
 //! - [`process`]: the grasper process.
 
 pub mod antipodal;
+pub mod approach_check;
 pub mod collision;
 pub mod contact;
 pub mod evaluate;
 pub mod pair_scoring;
+pub mod parallel;
 pub mod probability;
 pub mod process;
 pub mod sample;

@@ -6,6 +6,7 @@
 //! number of threads.
 
 use crate::antipodal::{march, Pair, PointIndex};
+use crate::parallel::in_runs;
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
@@ -103,27 +104,10 @@ impl PairScoring<'_> {
     /// The pair of every start point (indices into `points`) and its P, on up to `threads`
     /// threads (this one among them).
     pub fn score(&self, starts: &[usize], threads: usize) -> Scored {
-        let threads = threads.min(starts.len() / MIN_STARTS_PER_THREAD).max(1);
-        if threads == 1 {
-            return self.score_run(starts);
-        }
-        let run = starts.len().div_ceil(threads);
-        let mut runs = starts.chunks(run);
-        let own = runs.next().unwrap_or_default();
-        let parts: Vec<Scored> = std::thread::scope(|scope| {
-            let others: Vec<_> = runs
-                .map(|r| scope.spawn(move || self.score_run(r)))
-                .collect();
-            let mut parts = vec![self.score_run(own)];
-            parts.extend(
-                others
-                    .into_iter()
-                    .map(|h| h.join().expect("a pair-scoring thread panicked")),
-            );
-            parts
-        });
         let mut all = Scored::default();
-        for part in parts {
+        for part in in_runs(starts, threads, MIN_STARTS_PER_THREAD, |r| {
+            self.score_run(r)
+        }) {
             all.pairs += part.pairs;
             all.highest = all.highest.max(part.highest);
             all.passing.extend(part.passing);

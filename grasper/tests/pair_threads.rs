@@ -1,5 +1,7 @@
 //! The grasp step is the same, bit for bit, whatever the number of threads that score the
-//! pairs: on fused clutter maps where several threads share the start points.
+//! pairs and check their approaches: on fused clutter maps where several threads share the
+//! start points, and where the first passing pairs are not chosen, so that later pairs are
+//! checked in batches split over the threads.
 
 use config::{Config, NoiseModel};
 use grasper::evaluate::GraspEvaluator;
@@ -10,7 +12,7 @@ use wire::Setup;
 fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
     let mut config = Config::default();
     config.camera.noise = NoiseModel::Nguyen;
-    for (seed, views) in [(1, 12), (3, 12)] {
+    for (seed, views) in [(3, 12), (4, 12)] {
         let (volume, camera) =
             pcag_tests::fixtures::fused_map_and_camera(&config, Setup::Clutter, seed, views);
         let hand = pcag_core::hand::hand_of_camera(&camera);
@@ -21,10 +23,15 @@ fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
             GraspEvaluator::new(&grasper).evaluate_from(&map, Some(&hand), None)
         };
         let one = step_with(1);
-        // Enough start points for three threads of at least 32 each, and pairs passing eq. 20,
-        // so that the split and the probabilities are both compared.
+        // Enough start points for three threads of at least 32 each, and at least four pairs
+        // passing eq. 20 whose approaches were checked with none chosen before the fourth, so
+        // that the batches after the first pair are split.
         assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
-        assert!(one.passing > 0, "seed {seed}: {one:?}");
+        assert!(one.passing >= 4, "seed {seed}: {one:?}");
+        assert!(
+            one.contact_rejected + one.transfer_rejected >= 3 * 19,
+            "seed {seed}: {one:?}"
+        );
         for threads in [2, 3] {
             assert_eq!(step_with(threads), one, "seed {seed}, {threads} threads");
         }

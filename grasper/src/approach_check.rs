@@ -1,0 +1,136 @@
+//! The approaches of passing pairs (eq. 21 with the finger contacts): which poses about each
+//! pair touch where the grasp still holds and are collision-free, pairs split over threads.
+//!
+//! A pair's approaches depend on the map and the surface points only. The grasp step takes the
+//! pairs most probable first and stops at the first whose pose is chosen, which is often the
+//! first pair: so the first pair is checked alone, and only if none of its poses is chosen are
+//! the next ones checked, each batch twice as many pairs as were checked before it (1, 2, 6,
+//! 18, …), split over the threads. The step reads the results in pair order, so it is the same
+//! bit for bit whatever the number of threads; the pairs checked in vain are at most about
+//! twice those the step needed.
+
+use crate::antipodal::{Pair, PointIndex};
+use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};
+use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
+use crate::pair_scoring::SideProbability;
+use crate::parallel::in_runs;
+use crate::probability::mean_in_cone;
+use crate::surface::SurfacePoint;
+use config::GrasperConfig;
+use nalgebra::{Isometry3, Vector3};
+use pcag_core::map_view::MapView;
+
+/// What the approaches of one pair gave.
+#[derive(Debug, Clone, Default)]
+pub struct Approaches {
+    /// The collision-free poses whose finger contacts pass: (pose, score of eq. 21, P at the
+    /// contacts), best score first.
+    pub free: Vec<(Isometry3<f64>, f64, f64)>,
+    /// Poses whose predicted finger contacts failed P ≥ P_thr (not checked for collision).
+    pub contact_rejected: u32,
+}
+
+/// What the approach check reads, shared by its threads.
+pub struct ApproachCheck<'a> {
+    /// The map.
+    pub map: &'a MapView<'a>,
+    /// Its surface points.
+    pub points: &'a [SurfacePoint],
+    /// Their index.
+    pub index: &'a PointIndex,
+    /// The probabilities.
+    pub sides: &'a SideProbability,
+    /// The finger pad.
+    pub pad: &'a Pad,
+    /// What the hand sweeps on its approach.
+    pub swept: &'a HandPoints,
+    /// The grasper's configuration.
+    pub config: &'a GrasperConfig,
+    /// The clearance the swept hand needs.
+    pub clearance: Clearance,
+}
+
+impl ApproachCheck<'_> {
+    /// The approaches of `pairs` (with their P), in order, on up to `threads` threads.
+    pub fn of(&self, pairs: &[(Pair, f64)], threads: usize) -> Vec<Approaches> {
+        in_runs(pairs, threads, 1, |run| {
+            run.iter()
+                .map(|(pair, p)| self.of_pair(pair, *p))
+                .collect::<Vec<_>>()
+        })
+        .concat()
+    }
+
+    /// The approaches of one pair with P `p`.
+    pub fn of_pair(&self, pair: &Pair, p: f64) -> Approaches {
+        let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+        let mut out = Approaches::default();
+        for approach in approach_directions(&pair.axis) {
+            let pose = grasp_pose(&centre, &pair.axis, &approach);
+            let probability = if self.config.predict_finger_contacts {
+                self.contact_probability(&pose, pair)
+            } else {
+                p
+            };
+            if probability < self.config.probability_threshold {
+                out.contact_rejected += 1;
+                continue;
+            }
+            if let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance) {
+                out.free.push((pose, score, probability));
+            }
+        }
+        out.free.sort_by(|a, b| b.1.total_cmp(&a.1));
+        out
+    }
+
+    /// P₁·P₂ at the contacts the fingers of the hand at `pose` will make: each finger closes
+    /// to its first touch, and the surface point nearest to it must have its gradient in the
+    /// cone about the direction from the object towards that finger. 0 when a finger touches
+    /// unknown space, nothing, or no surface point of the target.
+    fn contact_probability(&self, pose: &Isometry3<f64>, pair: &Pair) -> f64 {
+        let map = self.map;
+        let size = map.geometry().voxel_size;
+        let y = pose.rotation * Vector3::y();
+        let mut probability = 1.0;
+        for side in [1.0, -1.0] {
+            let touch = first_touch(
+                map,
+                pose,
+                self.pad,
+                side,
+                self.config.max_opening_m,
+                0.5 * size,
+            );
+            let Touch::At { point, offset } = touch else {
+                return 0.0;
+            };
+            let centre = pose.translation.vector;
+            let on_this_side = |i: usize| (self.points[i].position - centre).dot(&y) * side > 0.0;
+            let own = if on_this_side(pair.first) {
+                pair.first
+            } else {
+                pair.second
+            };
+            let reaches_own = offset <= 0.5 * pair.width + SAME_CONTACT_VOXELS * size;
+            let contact = if reaches_own {
+                Some(own)
+            } else {
+                self.index.nearest(map, self.points, &point, 1.5 * size)
+            };
+            let Some(i) = contact else {
+                return 0.0;
+            };
+            let s = &self.points[i];
+            let towards_finger = y * side;
+            if !mean_in_cone(&s.mean, &towards_finger, self.sides.cos_alpha) {
+                return 0.0;
+            }
+            probability *= self.sides.side(s, &towards_finger);
+            if probability < self.config.probability_threshold {
+                return probability;
+            }
+        }
+        probability
+    }
+}
