@@ -77,8 +77,7 @@ config_section! {
         camera_rate_hz: f64 = 10.0, [c.policy_rate_hz, 90.0];
         /// policy updates (map, view plan, grasp plan) per second [Hz] (paper: 5)
         policy_rate_hz: f64 = 5.0, [0.5, 30.0];
-        /// lockstep: world time after a policy frame at which its plans are released (the sim
-        /// waits for them as soon as it sends the frame) [s]
+        /// lockstep: world time after a policy frame at which the sim waits for its plans [s]
         lockstep_policy_budget_s: f64 = 0.04, [0.0, 1.0 / c.policy_rate_hz];
         /// lockstep: a wait (for a reply or a policy frame's plans) longer than this is a stall:
         /// counted and reported, a state re-sent, and the wait goes on [s]

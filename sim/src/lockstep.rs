@@ -4,12 +4,10 @@
 //! unit-tested below.
 //!
 //! - **Policy frames.** At every policy frame the sim records it ([`Lockstep::frame_sent`]);
-//!   from then on it may not step until the view plan and the grasp plan of exactly that frame
-//!   (or a later one) have arrived ([`Lockstep::before_step`]). It then steps on, and at
-//!   `budget` of world time after the frame, the frame is *released*: the controller may use
-//!   plans up to it. The world sees the plans at that world time whenever they arrived; waiting
-//!   for them at once, before the budget's steps, leaves the cores to the stages while they
-//!   compute (the simulated robot and the controller's replies do not compete with them).
+//!   from `budget` of world time after it, the sim may not step until the view plan and the
+//!   grasp plan of exactly that frame (or a later one) have arrived
+//!   ([`Lockstep::before_step`]). Then the frame is *released*: the controller may use plans up
+//!   to it.
 //! - **Replies.** Every robot state waits for the controller's reply to it
 //!   ([`Lockstep::await_reply`]); a state is re-sent once per liveness period without reply.
 //! - **Never a skip.** A wait that lasts longer than the liveness period is a *stall*: it is
@@ -129,22 +127,12 @@ impl Patience {
     }
 }
 
-/// A policy frame sent and not yet released.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Pending {
-    frame: u64,
-    /// World time of the frame.
-    sent_ns: u64,
-    /// World time its plans are released at.
-    due_ns: u64,
-}
-
 /// The lockstep protocol state of one episode.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Lockstep {
     timing: Timing,
-    /// The policy frame whose plans are awaited.
-    pending: Option<Pending>,
+    /// The policy frame whose plans are awaited, and the world time they are due.
+    pending: Option<(u64, u64)>,
     released: u64,
     plan_wait: Option<Patience>,
     reply_wait: Option<(u64, Patience)>,
@@ -174,51 +162,36 @@ impl Lockstep {
         self.stalls
     }
 
-    /// Records a sent frame at world time `t_ns`; a policy frame's plans are awaited from now
-    /// and released at `t + budget`. A policy frame cannot be sent while an earlier one is unreleased (the
+    /// Records a sent frame at world time `t_ns`; a policy frame's plans become due at
+    /// `t + budget`. A policy frame cannot be sent while an earlier one is unreleased (the
     /// budget is shorter than a policy period, and the sim steps no further without them).
     pub fn frame_sent(&mut self, seq: u64, t_ns: u64, policy: bool) {
         if policy {
             debug_assert!(self.pending.is_none(), "a policy frame was never released");
-            self.pending = Some(Pending {
-                frame: seq,
-                sent_ns: t_ns,
-                due_ns: t_ns + self.timing.budget_ns,
-            });
+            self.pending = Some((seq, t_ns + self.timing.budget_ns));
         }
     }
 
     /// Whether the sim may step at world time `t_ns`, given the plans seen, at wall time
     /// `now_ns`.
     pub fn before_step(&mut self, t_ns: u64, seen: PlansSeen, now_ns: u64) -> Gate {
-        let Some(Pending {
-            frame,
-            sent_ns,
-            due_ns,
-        }) = self.pending
-        else {
+        let Some((frame, due)) = self.pending else {
             return Gate::Step { release: None };
         };
+        if t_ns < due {
+            return Gate::Step { release: None };
+        }
         let missing = Missing {
             view: seen.view < frame,
             grasp: seen.grasp < frame,
         };
-        // The step at the frame's own time is taken: its robot state is what the integrator
-        // needs to place the frame.
-        let here = !missing.view && !missing.grasp;
-        if here {
-            self.plan_wait = None;
-            if t_ns < due_ns {
-                return Gate::Step { release: None };
-            }
+        if !missing.view && !missing.grasp {
             self.pending = None;
+            self.plan_wait = None;
             self.released = frame;
             return Gate::Step {
                 release: Some(frame),
             };
-        }
-        if t_ns <= sent_ns && t_ns < due_ns {
-            return Gate::Step { release: None };
         }
         let patience = self.plan_wait.get_or_insert(Patience::start(now_ns));
         match patience.check(now_ns, &self.timing) {
@@ -370,52 +343,21 @@ mod tests {
     }
 
     #[test]
-    fn waits_for_the_plans_at_once_and_releases_them_when_the_budget_is_spent() {
+    fn steps_freely_until_the_budget_of_a_policy_frame_is_spent() {
         let mut l = Lockstep::new(timing());
         assert_eq!(
             l.before_step(0, seen(0, 0), 0),
             Gate::Step { release: None }
         );
-        l.frame_sent(1, 10 * MS, true);
-        // The step at the frame's time sends the state that places the frame; then the wait.
+        l.frame_sent(1, 0, true);
         assert_eq!(
-            l.before_step(10 * MS, seen(0, 0), 0),
+            l.before_step(39 * MS, seen(0, 0), 0),
             Gate::Step { release: None }
         );
         assert!(matches!(
-            l.before_step(11 * MS, seen(0, 0), 0),
+            l.before_step(40 * MS, seen(0, 0), 0),
             Gate::Wait { frame: 1, .. }
         ));
-        // The plans are here: the sim steps on, holding them until the budget is spent.
-        for t in [11 * MS, 49 * MS] {
-            assert_eq!(
-                l.before_step(t, seen(1, 1), 1),
-                Gate::Step { release: None }
-            );
-            assert_eq!(l.released(), 0);
-        }
-        assert_eq!(
-            l.before_step(50 * MS, seen(1, 1), 2),
-            Gate::Step { release: Some(1) }
-        );
-        assert_eq!(l.released(), 1);
-    }
-
-    #[test]
-    fn without_a_budget_nothing_is_released_before_the_plans() {
-        let mut l = Lockstep::new(Timing {
-            budget_ns: 0,
-            ..timing()
-        });
-        l.frame_sent(1, 10 * MS, true);
-        assert!(matches!(
-            l.before_step(10 * MS, seen(0, 0), 0),
-            Gate::Wait { frame: 1, .. }
-        ));
-        assert_eq!(
-            l.before_step(10 * MS, seen(1, 1), 1),
-            Gate::Step { release: Some(1) }
-        );
     }
 
     #[test]

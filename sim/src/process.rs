@@ -2,11 +2,10 @@
 //!
 //! Per control step it publishes a RobotState and applies the controller's TwistCmd; every
 //! `control_rate / camera_rate` steps it renders and publishes a DepthFrame. In **lockstep** it
-//! follows [`crate::lockstep`]: it waits for the controller's reply to every state, and after
-//! each policy frame it waits until the view plan and the grasp plan of that frame have
-//! arrived, steps on to `clock.lockstep_policy_budget_s` of world time after the frame, then
-//! tells the controller (via `RobotState::policy_seq`) that plans up to that frame may be
-//! used. It never steps without
+//! follows [`crate::lockstep`]: it waits for the controller's reply to every state, and at
+//! `clock.lockstep_policy_budget_s` of world time after each policy frame it waits until the
+//! view plan and the grasp plan of that frame have arrived, then tells the controller (via
+//! `RobotState::policy_seq`) that plans up to that frame may be used. It never steps without
 //! them: a wait longer than `clock.lockstep_reply_timeout_s` is counted as a stall (and a state
 //! re-sent), and only `clock.stall_limit_s` without progress ends the episode. It also keeps
 //! what a restarted integrator needs to resume ([`crate::restore`]). An episode is then a pure
@@ -315,11 +314,10 @@ fn run_episode(
             protocol.frame_sent(seq, t, false);
         }
 
-        // Lockstep: wait for the plans of the pending policy frame, release them once its
-        // budget is spent; never step without them (see `lockstep`).
+        // Lockstep: wait for the plans of the pending policy frame once its budget is spent;
+        // never step without them (see `lockstep`).
         if lockstep {
             let start = monotonic_ns();
-            let mut waited = false;
             let released = loop {
                 serve_restore(ports, &mut restore, episode, &world.camera)?;
                 let seen = PlansSeen {
@@ -328,9 +326,8 @@ fn run_episode(
                 };
                 match protocol.before_step(world.time_ns, seen, monotonic_ns()) {
                     Gate::Step { release } => break release,
-                    Gate::Wait { .. } => waited = true,
+                    Gate::Wait { .. } => {}
                     Gate::Stall { frame, missing } => {
-                        waited = true;
                         obs.sim_rejections.timeouts = protocol.stalls();
                         eprintln!(
                             "sim: still waiting for the plans of frame {frame} (view plan {}, \
@@ -350,10 +347,8 @@ fn run_episode(
                 obs.drain_plans(ports, episode)?;
                 record_policy_update(&obs, &mut timing_policy, latency);
             };
-            if waited {
-                latency.record_since(POLICY_WAIT, start);
-            }
             if let Some(seq) = released {
+                latency.record_since(POLICY_WAIT, start);
                 policy_seq = seq;
                 obs.release(seq);
                 if let Some(r) = &ports.resume {
