@@ -535,7 +535,11 @@ fn serve_restore(
     };
     // Its wake-ups are drained by the plan wait (every step reads the queue, no syscall).
     while let Some(request) = r.requests.receive()? {
-        // The integrator's window of states comes first: the frames sent again need it.
+        // The episode start and the integrator's window of states come first: the frames
+        // sent again need them. Before the episode's first release the held map is empty and
+        // the restarted integrator builds the map from the EpisodeStart, which it gets as
+        // history only on a refresh.
+        ports.starts.refresh();
         ports.states.refresh();
         let from = restore.held_frame();
         if restore.answer(request.nonce, &r.restores, &ports.frames, episode, camera)? {

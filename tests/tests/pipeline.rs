@@ -244,6 +244,46 @@ fn a_stopped_stage_is_waited_for_or_restarted_and_the_result_is_unchanged() {
     );
 }
 
+/// An integrator killed before the episode's first policy frame is released resumes from the
+/// episode start: the sim holds no map yet, so the restarted integrator must get the
+/// EpisodeStart before the frames sent again (it is stopped as soon as the stages are ready, so
+/// that it integrates nothing, then killed). The result is byte-identical to the fault-free
+/// run. A try where the first release came before the stop does not test that case and is
+/// repeated; three such tries fail the test.
+#[test]
+fn an_integrator_killed_before_the_first_release_resumes_from_the_episode_start() {
+    let reference = fault_free_result();
+    for _ in 0..3 {
+        let mut run = Launch::start(&["demo", "--seed", "3"], &small_config(20, ""));
+        let ready = run
+            .wait_for_line(EPISODE_TIMEOUT, |l| l.starts_with("stages ready"))
+            .expect("the stages get ready");
+        let integrator: i32 = ready
+            .split("integrator=")
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|pid| pid.parse().ok())
+            .unwrap_or_else(|| panic!("no integrator pid in {ready:?}"));
+        // SAFETY: signals to a process this test's launcher started.
+        assert_eq!(unsafe { libc::kill(integrator, libc::SIGSTOP) }, 0);
+        std::thread::sleep(Duration::from_millis(300));
+        assert_eq!(unsafe { libc::kill(integrator, libc::SIGKILL) }, 0);
+        let status = run.finish(EPISODE_TIMEOUT);
+        assert!(status.success(), "{status}: {}", run.stdout.join("\n"));
+        let result = std::fs::read(run.out.path().join("result.json")).unwrap();
+        assert!(
+            result == reference,
+            "result.json after killing the integrator at the episode's start differs from the \
+             fault-free run"
+        );
+        let sim_log = std::fs::read_to_string(run.out.path().join("logs/sim.log")).unwrap();
+        if sim_log.contains("resumes from frame 0 of episode 1") {
+            return;
+        }
+    }
+    panic!("in three tries the first policy frame was released before the integrator stopped");
+}
+
 #[test]
 fn a_killed_integrator_resumes_and_the_result_is_unchanged() {
     a_killed_stage_leaves_the_result_unchanged("integrator");
