@@ -3,11 +3,11 @@
 //!
 //! A pair's approaches depend on the map and the surface points only. The grasp step takes the
 //! pairs most probable first and stops at the first whose pose is chosen, which is often the
-//! first pair: so the first pair is checked alone, and only if none of its poses is chosen are
-//! the next ones checked, each batch twice as many pairs as were checked before it (1, 2, 6,
-//! 18, …), split over the threads. The step reads the results in pair order, so it is the same
-//! bit for bit whatever the number of threads; the pairs checked in vain are at most about
-//! twice those the step needed.
+//! first pair. One thread checks pair by pair, never one in vain. Several check the first pair
+//! alone, and only if none of its poses is chosen the next ones, each batch twice as many pairs
+//! as were checked before it (1, 2, 6, 18, …), split over the threads; the pairs checked in
+//! vain are then at most about twice those the step needed. The step reads the results in
+//! pair order, so it is the same bit for bit whatever the number of threads.
 
 use crate::antipodal::{Pair, PointIndex};
 use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};

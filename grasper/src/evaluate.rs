@@ -271,8 +271,8 @@ impl GraspEvaluator {
             clearance,
         };
         let threads = self.config.threads as usize;
-        // The first pair's approaches alone, then batches of twice as many pairs as checked so
-        // far (see `approach_check`).
+        // One thread checks pair by pair; several check the first pair alone, then batches of
+        // twice as many pairs as checked so far (see `approach_check`).
         let mut checked: Vec<Approaches> = Vec::new();
         for (k, (pair, _)) in candidates.iter().enumerate() {
             if hand_start.is_some() && transfer_checks >= self.config.max_transfer_checks {
@@ -280,7 +280,8 @@ impl GraspEvaluator {
                 break;
             }
             if k == checked.len() {
-                let batch = &candidates[k..(3 * k).clamp(k + 1, candidates.len())];
+                let end = if threads > 1 { 3 * k } else { k + 1 };
+                let batch = &candidates[k..end.clamp(k + 1, candidates.len())];
                 checked.extend(approaches.of(batch, threads));
             }
             // Of the approaches whose fingers touch where the grasp still holds, the
