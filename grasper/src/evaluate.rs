@@ -1,7 +1,7 @@
 //! One grasp step on a map: surface points in the target box, antipodal pairs, the
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
-use crate::antipodal::{Pair, PointIndex};
+use crate::antipodal::PointIndex;
 use crate::approach_check::{ApproachCheck, Approaches};
 use crate::collision::{pose_nearest, Clearance, FreeSpace, HandPoints, FREE_SPACE};
 use crate::contact::Pad;
@@ -79,7 +79,6 @@ pub struct GraspEvaluator {
     scan: SurfaceScan,
     starts: Vec<usize>,
     index: PointIndex,
-    scored: Vec<(Pair, f64)>,
     reach: Option<ArmReach>,
 }
 
@@ -98,7 +97,6 @@ impl GraspEvaluator {
             scan: SurfaceScan::default(),
             starts: Vec::new(),
             index: PointIndex::default(),
-            scored: Vec::new(),
             reach: None,
         }
     }
@@ -242,16 +240,15 @@ impl GraspEvaluator {
             index: &self.index,
             sides: &self.sides,
             max_opening: self.config.max_opening_m,
-            threshold: self.config.probability_threshold,
         }
         .score(&self.starts, self.config.threads as usize);
         step.pairs = scored.pairs;
         step.highest_probability = scored.highest;
-        self.scored = scored.passing;
-        step.passing = self.scored.len() as u32;
-        self.scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let mut passing = scored.passing;
+        step.passing = passing.len() as u32;
+        passing.sort_by(|a, b| b.1.total_cmp(&a.1));
         let checks = self.config.max_collision_checks as usize;
-        let candidates = &self.scored[..self.scored.len().min(checks)];
+        let candidates = &passing[..passing.len().min(checks)];
         let hand_model = self.hand.as_ref().expect("built above");
         let mut transfer_checks = 0;
         let mut space: Option<FreeSpace> = None;

@@ -40,6 +40,11 @@ impl SideProbability {
         }
     }
 
+    /// P_thr.
+    pub fn threshold(&self) -> f64 {
+        self.threshold
+    }
+
     /// P of one side: the cheap ball bound when it is within 1e-4 of 1; the strip upper bound
     /// when that is below P_thr (it rules the side out as the quadrature would, at a thirtieth
     /// of the cost); else the quadrature.
@@ -96,8 +101,6 @@ pub struct PairScoring<'a> {
     pub sides: &'a SideProbability,
     /// Largest finger opening, m.
     pub max_opening: f64,
-    /// P_thr.
-    pub threshold: f64,
 }
 
 impl PairScoring<'_> {
@@ -124,7 +127,7 @@ impl PairScoring<'_> {
             out.pairs += 1;
             let p = self.sides.pair(self.points, &pair);
             out.highest = out.highest.max(p);
-            if p >= self.threshold {
+            if p >= self.sides.threshold() {
                 out.passing.push((pair, p));
             }
         }
