@@ -95,11 +95,7 @@ impl<'a> MapView<'a> {
     #[inline]
     pub fn voxel_at(&self, world: [f64; 3]) -> Option<&'a Voxel> {
         let g = self.to_grid(world);
-        self.voxel_checked(
-            g[0].floor() as isize,
-            g[1].floor() as isize,
-            g[2].floor() as isize,
-        )
+        self.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2]))
     }
 
     /// Continuous grid coordinates of a world point: voxel `i` spans `[i, i + 1)` on each axis.
@@ -131,9 +127,48 @@ impl<'a> MapView<'a> {
     }
 }
 
+/// ⌊x⌋ as an integer: the same as `x.floor() as isize` for every f64 (NaN gives 0, values
+/// beyond the range saturate), without the libm call that `floor` is on the baseline x86-64
+/// target (it has no `roundsd`); every point lookup in the map takes three.
+#[inline]
+pub fn floor_index(x: f64) -> isize {
+    let t = x as isize;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_index_is_floor_for_every_kind_of_value() {
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            9.3e18,
+            -9.3e18,
+            4503599627370497.0,
+            -4503599627370497.0,
+        ];
+        for i in -4000..4000 {
+            let x = i as f64 / 64.0;
+            xs.extend([x, x + 1e-12, x - 1e-12, f64::from_bits(x.to_bits() + 1)]);
+        }
+        for x in xs {
+            assert_eq!(floor_index(x), x.floor() as isize, "⌊{x}⌋");
+        }
+    }
 
     fn geometry() -> MapGeometry {
         MapGeometry {

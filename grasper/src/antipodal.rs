@@ -9,7 +9,7 @@
 use crate::sample::{read, Reading};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
-use pcag_core::map_view::MapView;
+use pcag_core::map_view::{floor_index, MapView};
 use std::collections::HashMap;
 
 /// A pair of surface points across the object.
@@ -74,11 +74,8 @@ impl PointIndex {
 
 fn cell(map: &MapView, x: &Vector3<f64>) -> [i32; 3] {
     let g = map.to_grid([x.x, x.y, x.z]);
-    [
-        g[0].floor() as i32,
-        g[1].floor() as i32,
-        g[2].floor() as i32,
-    ]
+    // Through isize, saturating as `floor() as i32` does.
+    g.map(|c| floor_index(c).clamp(i32::MIN as isize, i32::MAX as isize) as i32)
 }
 
 /// The pair starting at point `first`, if the march finds one within `max_opening`.

@@ -49,18 +49,31 @@ impl SideProbability {
     /// when that is below P_thr (it rules the side out as the quadrature would, at a thirtieth
     /// of the cost); else the quadrature.
     pub fn side(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
-        let lower = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
-        if lower > 1.0 - 1e-4 {
-            return lower;
-        }
-        let upper = self.cone.upper_bound(&s.mean, &s.var, axis);
-        if upper < self.threshold {
-            return upper;
-        }
-        self.cone.probability(&s.mean, &s.var, axis)
+        let bound = self.bound(s, axis);
+        self.value(bound, s, axis)
     }
 
-    /// P₁·P₂ of a pair of `points`, or 0 as soon as a factor rules it out.
+    /// What the cheap bounds say about one side.
+    fn bound(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> SideBound {
+        let lower = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
+        if lower > 1.0 - 1e-4 {
+            return SideBound::Known(lower);
+        }
+        SideBound::AtMost(self.cone.upper_bound(&s.mean, &s.var, axis))
+    }
+
+    /// The side's P as [`Self::side`] gives it, from its bound.
+    fn value(&self, bound: SideBound, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
+        match bound {
+            SideBound::Known(p) => p,
+            SideBound::AtMost(upper) if upper < self.threshold => upper,
+            SideBound::AtMost(_) => self.cone.probability(&s.mean, &s.var, axis),
+        }
+    }
+
+    /// P₁·P₂ of a pair of `points`, or a bound below P_thr as soon as the bounds rule it out:
+    /// both sides' bounds come first, so that a side's quadrature runs only when the other's
+    /// bound cannot rule the pair out.
     pub fn pair(&self, points: &[SurfacePoint], pair: &Pair) -> f64 {
         let (s1, s2) = (&points[pair.first], &points[pair.second]);
         let (a1, a2) = (-pair.axis, pair.axis);
@@ -69,12 +82,35 @@ impl SideProbability {
         {
             return 0.0;
         }
-        let p1 = self.side(s1, &a1);
-        if p1 < self.threshold {
-            // P₂ ≤ 1 cannot lift it over the threshold; P₂ ≤ ½ is not known, so report P₁·½.
-            return p1 * 0.5;
+        let (b1, b2) = (self.bound(s1, &a1), self.bound(s2, &a2));
+        let most = b1.most() * b2.most();
+        if most < self.threshold {
+            return most;
         }
-        p1 * self.side(s2, &a2)
+        let p1 = self.value(b1, s1, &a1);
+        let most = p1 * b2.most();
+        if most < self.threshold {
+            return most;
+        }
+        p1 * self.value(b2, s2, &a2)
+    }
+}
+
+/// One side's P as the cheap bounds give it.
+#[derive(Debug, Clone, Copy)]
+enum SideBound {
+    /// The ball lower bound, within 1e-4 of 1: it stands for P.
+    Known(f64),
+    /// The strip upper bound: P lies at or below it.
+    AtMost(f64),
+}
+
+impl SideBound {
+    /// The most P can be.
+    fn most(self) -> f64 {
+        match self {
+            SideBound::Known(p) | SideBound::AtMost(p) => p,
+        }
     }
 }
 
@@ -83,7 +119,7 @@ impl SideProbability {
 pub struct Scored {
     /// Pairs formed.
     pub pairs: u32,
-    /// Highest P of any pair.
+    /// Highest P of any pair (a pair ruled out by its bounds reports a bound below P_thr).
     pub highest: f64,
     /// The pairs with P ≥ P_thr and their P, in the order of their start points.
     pub passing: Vec<(Pair, f64)>,
@@ -132,5 +168,62 @@ impl PairScoring<'_> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A surface point whose gradient points along `normal` with random length, tilt and
+    /// variances of a few tenths of its length down to well-observed.
+    fn point(rng: &mut ChaCha8Rng, normal: Vector3<f64>) -> SurfacePoint {
+        let tilt = Vector3::from_fn(|_, _| rng.random_range(-0.45..0.45));
+        let length = rng.random_range(0.5..1.5);
+        SurfacePoint {
+            position: Vector3::zeros(),
+            mean: (normal + tilt) * length,
+            var: Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.5..-1.0))),
+        }
+    }
+
+    #[test]
+    fn the_bounds_first_keep_every_pair_that_passes_and_its_p_bit_for_bit() {
+        let sides = SideProbability::new(20f64.to_radians(), 0.6, (32, 24));
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (mut passing, mut ruled_out) = (0, 0);
+        for _ in 0..3000 {
+            let axis = Vector3::new(1.0, rng.random_range(-0.2..0.2), 0.0).normalize();
+            let points = [point(&mut rng, -axis), point(&mut rng, axis)];
+            let pair = Pair {
+                first: 0,
+                second: 1,
+                axis,
+                width: 0.05,
+            };
+            // Each side in full, then the product, as eq. 20 reads.
+            let both = mean_in_cone(&points[0].mean, &-axis, sides.cos_alpha)
+                && mean_in_cone(&points[1].mean, &axis, sides.cos_alpha);
+            let full = if both {
+                sides.side(&points[0], &-axis) * sides.side(&points[1], &axis)
+            } else {
+                0.0
+            };
+            let p = sides.pair(&points, &pair);
+            if full >= sides.threshold() {
+                assert_eq!(p.to_bits(), full.to_bits(), "{points:?}");
+                passing += 1;
+            } else {
+                assert!(p < sides.threshold(), "{p} for {full}: {points:?}");
+                ruled_out += 1;
+            }
+        }
+        // Both outcomes are common among these cases.
+        assert!(
+            passing > 300 && ruled_out > 300,
+            "{passing} pass, {ruled_out} do not"
+        );
     }
 }

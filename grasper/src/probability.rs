@@ -9,9 +9,32 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// From this argument up, Φ is 1.0 in f64 and Φ of its negative lies below half an ulp of
+/// 1.0 (erfc(6) ≈ 2e-17): there the quadratures need no erfc, which costs two exp.
+const PHI_SATURATED: f64 = 8.5;
+
 /// Standard normal CDF.
 pub fn phi(x: f64) -> f64 {
+    if x >= PHI_SATURATED {
+        // erfc(−x/√2) is 2 − erfc(x/√2) < 2 by less than half an ulp: exactly 2.
+        return 1.0;
+    }
     0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// Φ(b) − Φ(a) for a ≤ b, bit for bit as the two calls give it, without them where both ends
+/// are saturated.
+fn phi_between(a: f64, b: f64) -> f64 {
+    if b >= PHI_SATURATED {
+        if a <= -PHI_SATURATED {
+            // 1.0 − Φ(a) rounds to 1.0.
+            return 1.0;
+        }
+        if a >= PHI_SATURATED {
+            return 0.0;
+        }
+    }
+    phi(b) - phi(a)
 }
 
 /// Standard normal density.
@@ -118,7 +141,7 @@ impl ConeProbability {
                 let half_chord = radius * cos;
                 let p1 = density((t1 - m1) / q.s1) / q.s1;
                 let centre = m2 + q.c21 * (t1 - m1);
-                let p2 = phi((half_chord - centre) / q.s2) - phi((-half_chord - centre) / q.s2);
+                let p2 = phi_between((-half_chord - centre) / q.s2, (half_chord - centre) / q.s2);
                 // dt₁ = r·cos θ dθ.
                 disk += wt * p1 * p2 * half_chord * half_th;
             }
@@ -142,8 +165,8 @@ impl ConeProbability {
             let radius = u * self.tan_alpha;
             let m1 = q.m.x + q.k1 * (u - q.mu);
             let m2 = q.m.y + q.k2 * (u - q.mu);
-            first += pu * (phi((radius - m1) / q.s1) - phi((-radius - m1) / q.s1));
-            second += pu * (phi((radius - m2) / q.s2u) - phi((-radius - m2) / q.s2u));
+            first += pu * phi_between((-radius - m1) / q.s1, (radius - m1) / q.s1);
+            second += pu * phi_between((-radius - m2) / q.s2u, (radius - m2) / q.s2u);
         }
         (first.min(second) * half_u).clamp(0.0, 1.0)
     }
@@ -253,6 +276,40 @@ mod tests {
 
     fn alpha() -> f64 {
         20f64.to_radians()
+    }
+
+    /// Φ as the plain erfc gives it.
+    fn phi_plain(x: f64) -> f64 {
+        0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+    }
+
+    #[test]
+    fn the_saturated_shortcuts_give_the_plain_values_bit_for_bit() {
+        let mut xs: Vec<f64> = (0..200_000)
+            .map(|i| -40.0 + 80.0 * i as f64 / 2e5)
+            .collect();
+        xs.extend([
+            PHI_SATURATED,
+            -PHI_SATURATED,
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ]);
+        for &x in &xs {
+            assert_eq!(phi(x).to_bits(), phi_plain(x).to_bits(), "Φ({x})");
+        }
+        for &a in xs.iter().step_by(397) {
+            for &b in xs.iter().step_by(389).filter(|&&b| b >= a) {
+                let plain = phi_plain(b) - phi_plain(a);
+                assert_eq!(
+                    phi_between(a, b).to_bits(),
+                    plain.to_bits(),
+                    "Φ({b}) − Φ({a})"
+                );
+            }
+        }
+        assert!(phi(f64::NAN).is_nan() && phi_between(0.0, f64::NAN).is_nan());
     }
 
     #[test]

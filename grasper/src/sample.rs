@@ -1,7 +1,7 @@
 //! Reading μ̂ at a point between voxel centres.
 
 use nalgebra::Vector3;
-use pcag_core::map_view::MapView;
+use pcag_core::map_view::{floor_index, MapView};
 use wire::grid::Voxel;
 
 /// What the map says at a point.
@@ -43,7 +43,7 @@ pub fn refine(map: &MapView, x: &Vector3<f64>, voxel: &Voxel, interpolate_below:
 fn trilinear(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
     let g = map.to_grid([x.x, x.y, x.z]);
     // Voxel i's value lives at its centre, i + 0.5.
-    let base = g.map(|c| (c - 0.5).floor());
+    let base = g.map(|c| floor_index(c - 0.5) as f64);
     let frac: [f64; 3] = core::array::from_fn(|a| g[a] - 0.5 - base[a]);
     let (mut sum, mut weight) = (0.0, 0.0);
     for corner in 0..8 {
