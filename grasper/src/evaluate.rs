@@ -1,11 +1,12 @@
 //! One grasp step on a map: surface points in the target box, antipodal pairs, the
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
-use crate::antipodal::PointIndex;
+use crate::antipodal::{Pair, PointIndex};
 use crate::approach_check::{ApproachCheck, Approaches};
 use crate::collision::{pose_nearest, Clearance, FreeSpace, HandPoints, FREE_SPACE};
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
+use crate::ranking::Ranking;
 use crate::surface::{SurfacePoint, SurfaceScan};
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Translation3, Vector3};
@@ -41,7 +42,8 @@ pub struct GraspStep {
     pub surface_points: u32,
     /// Pairs formed (from the subsampled start points).
     pub pairs: u32,
-    /// Pairs with P ≥ P_thr.
+    /// Pairs whose bounds leave P ≥ P_thr open (P is computed only for as many of them, most
+    /// probable first, as the step takes; see [`crate::ranking`]).
     pub passing: u32,
     /// Passing pairs found with a collision-free pose whose finger contacts pass (checked
     /// best first, stopping at the first: 0 or 1).
@@ -53,7 +55,8 @@ pub struct GraspStep {
     pub transfer_rejected: u32,
     /// Collision-free poses the arm cannot take the hand through (pre-grasp, grasp, lift).
     pub unreachable: u32,
-    /// Highest P of any pair (collision not checked; a pair ruled out by a bound reports it).
+    /// P of the most probable pair passing eq. 20 (collision not checked), or, when none
+    /// passes, the highest bound of a pair ruled out.
     pub highest_probability: f64,
 }
 
@@ -243,12 +246,12 @@ impl GraspEvaluator {
         }
         .score(&self.starts, self.config.threads as usize);
         step.pairs = scored.pairs;
-        step.highest_probability = scored.highest;
-        let mut passing = scored.passing;
-        step.passing = passing.len() as u32;
-        passing.sort_by(|a, b| b.1.total_cmp(&a.1));
+        step.passing = scored.open.len() as u32;
+        step.highest_probability = scored.highest_ruled_out;
         let checks = self.config.max_collision_checks as usize;
-        let candidates = &passing[..passing.len().min(checks)];
+        let mut ranking = Ranking::new(&self.sides, &self.points, scored.open);
+        // The pairs taken from the ranking so far, most probable first.
+        let mut candidates: Vec<(Pair, f64)> = Vec::new();
         let hand_model = self.hand.as_ref().expect("built above");
         let mut transfer_checks = 0;
         let mut space: Option<FreeSpace> = None;
@@ -271,15 +274,23 @@ impl GraspEvaluator {
         // One thread checks pair by pair; several check the first pair alone, then batches of
         // twice as many pairs as checked so far (see `approach_check`).
         let mut checked: Vec<Approaches> = Vec::new();
-        for (k, (pair, _)) in candidates.iter().enumerate() {
+        for k in 0..checks {
             if hand_start.is_some() && transfer_checks >= self.config.max_transfer_checks {
                 // No pose can be chosen without a transfer check: the rest would be wasted.
                 break;
             }
             if k == checked.len() {
                 let end = if threads > 1 { 3 * k } else { k + 1 };
-                let batch = &candidates[k..end.clamp(k + 1, candidates.len())];
-                checked.extend(approaches.of(batch, threads));
+                let end = end.clamp(k + 1, checks);
+                candidates.extend(ranking.by_ref().take(end - candidates.len()));
+                if candidates.len() == k {
+                    break;
+                }
+                checked.extend(approaches.of(&candidates[k..], threads));
+            }
+            let (pair, p) = &candidates[k];
+            if k == 0 {
+                step.highest_probability = *p;
             }
             // Of the approaches whose fingers touch where the grasp still holds, the
             // collision-free one with the best score (eq. 21) whose transfer is clear; the

@@ -3,7 +3,8 @@
 //! - [`surface`]: surface points and their gradient distributions (eqs. 11–13).
 //! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
 //! - [`antipodal`]: antipodal pairs by marching into the object.
-//! - [`pair_scoring`]: eq. 20 for the pairs of many start points, split over threads.
+//! - [`pair_scoring`]: the pairs of many start points and the bounds of eq. 20, split over threads.
+//! - [`ranking`]: the pairs that may pass in order of P, each P computed when the order needs it.
 //! - [`approach_check`]: the approaches of passing pairs (contacts, collision), split over
 //!   threads.
 //! - [`parallel`]: work over a slice in contiguous runs, one per thread.
@@ -22,5 +23,6 @@ pub mod pair_scoring;
 pub mod parallel;
 pub mod probability;
 pub mod process;
+pub mod ranking;
 pub mod sample;
 pub mod surface;

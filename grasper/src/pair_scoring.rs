@@ -71,28 +71,69 @@ impl SideProbability {
         }
     }
 
-    /// P₁·P₂ of a pair of `points`, or a bound below P_thr as soon as the bounds rule it out:
-    /// both sides' bounds come first, so that a side's quadrature runs only when the other's
-    /// bound cannot rule the pair out.
-    pub fn pair(&self, points: &[SurfacePoint], pair: &Pair) -> f64 {
+    /// The bounds of a pair of `points`, `None` when they rule out P ≥ P_thr (with the bound
+    /// that did, or 0 when a mean lies outside its cone).
+    pub fn bounds(&self, points: &[SurfacePoint], pair: &Pair) -> Result<PairBounds, f64> {
         let (s1, s2) = (&points[pair.first], &points[pair.second]);
         let (a1, a2) = (-pair.axis, pair.axis);
         if !(mean_in_cone(&s1.mean, &a1, self.cos_alpha)
             && mean_in_cone(&s2.mean, &a2, self.cos_alpha))
         {
-            return 0.0;
+            return Err(0.0);
         }
-        let (b1, b2) = (self.bound(s1, &a1), self.bound(s2, &a2));
-        let most = b1.most() * b2.most();
+        let bounds = PairBounds {
+            first: self.bound(s1, &a1),
+            second: self.bound(s2, &a2),
+        };
+        let most = bounds.most();
+        if most < self.threshold {
+            return Err(most);
+        }
+        Ok(bounds)
+    }
+
+    /// P₁·P₂ of a pair whose `bounds` left it open, or a bound below P_thr as soon as one
+    /// side's P and the other's bound rule it out: the first side's quadrature runs before the
+    /// second's, which runs only when the first has not ruled the pair out.
+    pub fn finish(&self, points: &[SurfacePoint], pair: &Pair, bounds: &PairBounds) -> f64 {
+        let (s1, s2) = (&points[pair.first], &points[pair.second]);
+        let p1 = self.value(bounds.first, s1, &-pair.axis);
+        let most = p1 * bounds.second.most();
         if most < self.threshold {
             return most;
         }
-        let p1 = self.value(b1, s1, &a1);
-        let most = p1 * b2.most();
-        if most < self.threshold {
-            return most;
+        p1 * self.value(bounds.second, s2, &pair.axis)
+    }
+
+    /// P₁·P₂ of a pair of `points`, or a bound below P_thr as soon as the bounds rule it out
+    /// ([`Self::bounds`], then [`Self::finish`]).
+    pub fn pair(&self, points: &[SurfacePoint], pair: &Pair) -> f64 {
+        match self.bounds(points, pair) {
+            Ok(bounds) => self.finish(points, pair, &bounds),
+            Err(most) => most,
         }
-        p1 * self.value(b2, s2, &a2)
+    }
+}
+
+/// What the cheap bounds say about the two sides of a pair.
+#[derive(Debug, Clone, Copy)]
+pub struct PairBounds {
+    first: SideBound,
+    second: SideBound,
+}
+
+impl PairBounds {
+    /// The most P₁·P₂ can be.
+    pub fn most(&self) -> f64 {
+        self.first.most() * self.second.most()
+    }
+
+    /// True when the bounds are P itself (both sides' ball bounds within 1e-4 of 1).
+    pub fn is_exact(&self) -> bool {
+        matches!(
+            (self.first, self.second),
+            (SideBound::Known(_), SideBound::Known(_))
+        )
     }
 }
 
@@ -119,10 +160,11 @@ impl SideBound {
 pub struct Scored {
     /// Pairs formed.
     pub pairs: u32,
-    /// Highest P of any pair (a pair ruled out by its bounds reports a bound below P_thr).
-    pub highest: f64,
-    /// The pairs with P ≥ P_thr and their P, in the order of their start points.
-    pub passing: Vec<(Pair, f64)>,
+    /// The highest bound of a pair the bounds ruled out (0 when none was).
+    pub highest_ruled_out: f64,
+    /// The pairs whose bounds leave P ≥ P_thr open, with their bounds, in the order of their
+    /// start points.
+    pub open: Vec<(Pair, PairBounds)>,
 }
 
 /// What the pair scoring reads, shared by its threads.
@@ -140,16 +182,16 @@ pub struct PairScoring<'a> {
 }
 
 impl PairScoring<'_> {
-    /// The pair of every start point (indices into `points`) and its P, on up to `threads`
-    /// threads (this one among them).
+    /// The pair of every start point (indices into `points`) and its bounds, on up to
+    /// `threads` threads (this one among them).
     pub fn score(&self, starts: &[usize], threads: usize) -> Scored {
         let mut all = Scored::default();
         for part in in_runs(starts, threads, MIN_STARTS_PER_THREAD, |r| {
             self.score_run(r)
         }) {
             all.pairs += part.pairs;
-            all.highest = all.highest.max(part.highest);
-            all.passing.extend(part.passing);
+            all.highest_ruled_out = all.highest_ruled_out.max(part.highest_ruled_out);
+            all.open.extend(part.open);
         }
         all
     }
@@ -161,10 +203,9 @@ impl PairScoring<'_> {
                 continue;
             };
             out.pairs += 1;
-            let p = self.sides.pair(self.points, &pair);
-            out.highest = out.highest.max(p);
-            if p >= self.sides.threshold() {
-                out.passing.push((pair, p));
+            match self.sides.bounds(self.points, &pair) {
+                Ok(bounds) => out.open.push((pair, bounds)),
+                Err(most) => out.highest_ruled_out = out.highest_ruled_out.max(most),
             }
         }
         out
@@ -172,14 +213,14 @@ impl PairScoring<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     /// A surface point whose gradient points along `normal` with random length, tilt and
     /// variances of a few tenths of its length down to well-observed.
-    fn point(rng: &mut ChaCha8Rng, normal: Vector3<f64>) -> SurfacePoint {
+    pub(crate) fn random_point(rng: &mut ChaCha8Rng, normal: Vector3<f64>) -> SurfacePoint {
         let tilt = Vector3::from_fn(|_, _| rng.random_range(-0.45..0.45));
         let length = rng.random_range(0.5..1.5);
         SurfacePoint {
@@ -196,7 +237,7 @@ mod tests {
         let (mut passing, mut ruled_out) = (0, 0);
         for _ in 0..3000 {
             let axis = Vector3::new(1.0, rng.random_range(-0.2..0.2), 0.0).normalize();
-            let points = [point(&mut rng, -axis), point(&mut rng, axis)];
+            let points = [random_point(&mut rng, -axis), random_point(&mut rng, axis)];
             let pair = Pair {
                 first: 0,
                 second: 1,

@@ -23,9 +23,9 @@ fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
             GraspEvaluator::new(&grasper).evaluate_from(&map, Some(&hand), None)
         };
         let one = step_with(1);
-        // Enough start points for three threads of at least 32 each, and at least four pairs
-        // passing eq. 20 whose approaches were checked with none chosen before the fourth, so
-        // that the batches after the first pair are split.
+        // Enough start points for three threads of at least 32 each, at least four pairs open
+        // to eq. 20, and none chosen before the fourth, so that the batches after the first
+        // pair are split.
         assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
         assert!(one.passing >= 4, "seed {seed}: {one:?}");
         assert!(
