@@ -26,8 +26,19 @@ pub struct Approaches {
     /// The collision-free poses whose finger contacts pass: (pose, score of eq. 21, P at the
     /// contacts), best score first.
     pub free: Vec<(Isometry3<f64>, f64, f64)>,
-    /// Poses whose predicted finger contacts failed P ≥ P_thr (not checked for collision).
+    /// Poses whose predicted finger contacts failed P ≥ P_thr: before the collision check where
+    /// the contacts' bounds tell, else after it (a colliding pose is then not counted).
     pub contact_rejected: u32,
+}
+
+/// One finger contact's side of P.
+#[derive(Debug, Clone, Copy)]
+enum Contact {
+    /// Known from its bounds.
+    Known(f64),
+    /// Its bounds leave it open (a quadrature gives it): the contact point and the direction
+    /// towards the finger.
+    Open(usize, Vector3<f64>),
 }
 
 /// What the approach check reads, shared by its threads.
@@ -61,39 +72,56 @@ impl ApproachCheck<'_> {
         .concat()
     }
 
-    /// The approaches of one pair with P `p`.
+    /// The approaches of one pair with P `p`. The finger contacts' quadratures, where their
+    /// bounds leave P open, wait until the pose is known to be collision-free: a colliding pose
+    /// needs none, and the free poses' P is the same bit for bit.
     pub fn of_pair(&self, pair: &Pair, p: f64) -> Approaches {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+        let threshold = self.config.probability_threshold;
         let mut out = Approaches::default();
         for approach in approach_directions(&pair.axis) {
             let pose = grasp_pose(&centre, &pair.axis, &approach);
-            let probability = if self.config.predict_finger_contacts {
-                self.contact_probability(&pose, pair)
+            let contacts = if self.config.predict_finger_contacts {
+                let Some(contacts) = self.contacts(&pose, pair) else {
+                    out.contact_rejected += 1;
+                    continue;
+                };
+                Some(contacts)
             } else {
-                p
+                None
             };
-            if probability < self.config.probability_threshold {
+            let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance) else {
+                continue;
+            };
+            let probability = match contacts {
+                Some(contacts) => self.contact_probability(&contacts),
+                None => p,
+            };
+            if probability < threshold {
                 out.contact_rejected += 1;
                 continue;
             }
-            if let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance) {
-                out.free.push((pose, score, probability));
-            }
+            out.free.push((pose, score, probability));
         }
         out.free.sort_by(|a, b| b.1.total_cmp(&a.1));
         out
     }
 
-    /// P₁·P₂ at the contacts the fingers of the hand at `pose` will make: each finger closes
-    /// to its first touch, and the surface point nearest to it must have its gradient in the
-    /// cone about the direction from the object towards that finger. 0 when a finger touches
-    /// unknown space, nothing, or no surface point of the target.
-    fn contact_probability(&self, pose: &Isometry3<f64>, pair: &Pair) -> f64 {
+    /// The contacts the fingers of the hand at `pose` will make, `None` when they rule the
+    /// grasp out already: each finger closes to its first touch, and the surface point nearest
+    /// to it must have its gradient in the cone about the direction from the object towards
+    /// that finger. Ruled out when a finger touches unknown space, nothing, or no surface point
+    /// of the target, or when the sides' P known from their bounds multiply to below P_thr
+    /// (the others are at most 1).
+    fn contacts(&self, pose: &Isometry3<f64>, pair: &Pair) -> Option<[Contact; 2]> {
         let map = self.map;
         let size = map.geometry().voxel_size;
         let y = pose.rotation * Vector3::y();
-        let mut probability = 1.0;
-        for side in [1.0, -1.0] {
+        let threshold = self.config.probability_threshold;
+        let mut known = 1.0;
+        // Filled in side order below (or the grasp is ruled out).
+        let mut contacts = [Contact::Known(1.0); 2];
+        for (k, side) in [1.0, -1.0].into_iter().enumerate() {
             let touch = first_touch(
                 map,
                 pose,
@@ -103,7 +131,7 @@ impl ApproachCheck<'_> {
                 0.5 * size,
             );
             let Touch::At { point, offset } = touch else {
-                return 0.0;
+                return None;
             };
             let centre = pose.translation.vector;
             let on_this_side = |i: usize| (self.points[i].position - centre).dot(&y) * side > 0.0;
@@ -118,15 +146,37 @@ impl ApproachCheck<'_> {
             } else {
                 self.index.nearest(map, self.points, &point, 1.5 * size)
             };
-            let Some(i) = contact else {
-                return 0.0;
-            };
+            let i = contact?;
             let s = &self.points[i];
             let towards_finger = y * side;
             if !mean_in_cone(&s.mean, &towards_finger, self.sides.cos_alpha) {
-                return 0.0;
+                return None;
             }
-            probability *= self.sides.side(s, &towards_finger);
+            contacts[k] = match self.sides.known_side(s, &towards_finger) {
+                Some(value) => {
+                    known *= value;
+                    if known < threshold {
+                        return None;
+                    }
+                    Contact::Known(value)
+                }
+                None => Contact::Open(i, towards_finger),
+            };
+        }
+        Some(contacts)
+    }
+
+    /// P₁·P₂ at `contacts`, the quadratures of open sides computed here, the first before the
+    /// second (which is skipped when the first rules the grasp out).
+    fn contact_probability(&self, contacts: &[Contact; 2]) -> f64 {
+        let mut probability = 1.0;
+        for contact in contacts {
+            probability *= match *contact {
+                Contact::Known(value) => value,
+                Contact::Open(i, towards_finger) => {
+                    self.sides.quadrature(&self.points[i], &towards_finger)
+                }
+            };
             if probability < self.config.probability_threshold {
                 return probability;
             }

@@ -48,7 +48,8 @@ pub struct GraspStep {
     /// Passing pairs found with a collision-free pose whose finger contacts pass (checked
     /// best first, stopping at the first: 0 or 1).
     pub collision_free: u32,
-    /// Poses whose predicted finger contacts failed P ≥ P_thr (not checked for collision).
+    /// Poses whose predicted finger contacts failed P ≥ P_thr: before the collision check where
+    /// the contacts' bounds tell, else after it (a colliding pose is then not counted).
     pub contact_rejected: u32,
     /// Collision-free poses whose transfer from the hand's pose into the pre-grasp pose would
     /// collide or cross unknown space.

@@ -53,6 +53,21 @@ impl SideProbability {
         self.value(bound, s, axis)
     }
 
+    /// P of one side where its bounds give it as [`Self::side`] does, `None` where that takes
+    /// the quadrature ([`Self::quadrature`]).
+    pub fn known_side(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> Option<f64> {
+        match self.bound(s, axis) {
+            SideBound::Known(p) => Some(p),
+            SideBound::AtMost(upper) if upper < self.threshold => Some(upper),
+            SideBound::AtMost(_) => None,
+        }
+    }
+
+    /// P of one side by the quadrature: [`Self::side`] where [`Self::known_side`] is `None`.
+    pub fn quadrature(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
+        self.cone.probability(&s.mean, &s.var, axis)
+    }
+
     /// What the cheap bounds say about one side.
     fn bound(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> SideBound {
         let lower = ball_lower_bound(&s.mean, &s.var, axis, self.alpha);
