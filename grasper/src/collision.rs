@@ -14,9 +14,9 @@
 //! part plus a multiple of the surface's standard deviation where the point lies, so that a
 //! gap seen with high variance is too narrow and the same gap seen clean is not.
 
-use crate::sample::refine;
-use nalgebra::{Isometry3, Point3, Vector3};
-use pcag_core::map_view::MapView;
+use crate::sample::{refine_at_grid, GridPose};
+use nalgebra::{Isometry3, Vector3};
+use pcag_core::map_view::{floor_index, MapView};
 use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
@@ -182,10 +182,9 @@ impl FreeSpace {
         Self { top, free }
     }
 
-    /// True when world point `w` lies in a block that is free space as a whole, or outside
-    /// the grid (which the check counts as free).
-    fn is_free(&self, map: &MapView, w: &Point3<f64>) -> bool {
-        let g = map.to_grid([w.x, w.y, w.z]);
+    /// True when the point at grid coordinates `g` lies in a block that is free space as a
+    /// whole, or outside the grid (which the check counts as free).
+    fn is_free_at_grid(&self, map: &MapView, g: [f64; 3]) -> bool {
         let n = map.side() as f64;
         if g.iter().any(|&c| !(0.0..n).contains(&c)) {
             return true;
@@ -208,11 +207,12 @@ pub fn pose_nearest(
     space: &FreeSpace,
 ) -> Option<f64> {
     let truncation = map.geometry().truncation;
+    let to_grid = GridPose::new(map, pose);
     let mut nearest = truncation;
     for p in hand.points() {
-        let w = pose * Point3::from(*p);
-        if !space.is_free(map, &w) {
-            nearest = nearest.min(point_mu(map, &w, clearance)?);
+        let g = to_grid.apply(p);
+        if !space.is_free_at_grid(map, g) {
+            nearest = nearest.min(point_mu(map, g, to_grid.world_z(p), clearance)?);
         }
     }
     Some(nearest)
@@ -231,28 +231,30 @@ pub fn pose_score(
     pose: &Isometry3<f64>,
     clearance: &Clearance,
 ) -> Option<f64> {
+    let to_grid = GridPose::new(map, pose);
     let mut sum = 0.0;
     for p in hand.points() {
-        sum += point_mu(map, &(pose * Point3::from(*p)), clearance)?;
+        sum += point_mu(map, to_grid.apply(p), to_grid.world_z(p), clearance)?;
     }
     Some(sum)
 }
 
-/// μ̂ at hand point `w` for eq. 21's sum (the truncation outside the grid), `None` when the
-/// point collides or lies in unknown space.
-fn point_mu(map: &MapView, w: &Point3<f64>, clearance: &Clearance) -> Option<f64> {
-    let g = map.geometry();
-    let Some(voxel) = map.voxel_at([w.x, w.y, w.z]) else {
-        return Some(g.truncation);
+/// μ̂ at the hand point at grid coordinates `g` and world height `z` for eq. 21's sum (the
+/// truncation outside the grid), `None` when the point collides or lies in unknown space.
+fn point_mu(map: &MapView, g: [f64; 3], z: f64, clearance: &Clearance) -> Option<f64> {
+    let geometry = map.geometry();
+    let voxel = map.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2]));
+    let Some(voxel) = voxel else {
+        return Some(geometry.truncation);
     };
     if !voxel.is_observed() {
-        return (w.z > clearance.free_above_z).then_some(g.truncation);
+        return (z > clearance.free_above_z).then_some(geometry.truncation);
     }
-    if voxel.mu as f64 >= FREE_SPACE * g.truncation {
+    if voxel.mu as f64 >= FREE_SPACE * geometry.truncation {
         return Some(voxel.mu as f64);
     }
     let needed = clearance.at(voxel);
-    let mu = refine(map, &w.coords, voxel, needed + g.voxel_size);
+    let mu = refine_at_grid(map, g, voxel, needed + geometry.voxel_size);
     (mu >= needed).then_some(mu)
 }
 

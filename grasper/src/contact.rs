@@ -13,7 +13,7 @@
 /// the pair's point.
 pub const SAME_CONTACT_VOXELS: f64 = 0.25;
 
-use crate::sample::{read, Reading};
+use crate::sample::{read_at_grid, GridPose, Reading};
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::hand::{FINGER_BASE_FROM_FLANGE, FINGER_SIZE, TCP_FROM_FLANGE};
 use pcag_core::map_view::MapView;
@@ -78,14 +78,15 @@ pub fn first_touch(
 ) -> Touch {
     let size = map.geometry().voxel_size;
     let world = |x: f64, y: f64, z: f64| (pose * Point3::new(x, side * y, z)).coords;
+    let to_grid = GridPose::new(map, pose);
     let mut best: Option<(f64, Vector3<f64>)> = None;
     for &(x, z) in &pad.points {
         let mut y = 0.5 * opening;
         // The last sample of this pad point: offset and μ̂.
         let mut previous: Option<(f64, f64)> = None;
         while y >= 0.0 && best.is_none_or(|(b, _)| y > b) {
-            let at = world(x, y, z);
-            let mu = match read(map, &at, size) {
+            let at = to_grid.apply(&Vector3::new(x, side * y, z));
+            let mu = match read_at_grid(map, at, size) {
                 Reading::Outside => {
                     previous = None;
                     y -= step;

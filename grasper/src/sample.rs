@@ -1,8 +1,48 @@
 //! Reading μ̂ at a point between voxel centres.
 
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Matrix3, Vector3};
 use pcag_core::map_view::{floor_index, MapView};
 use wire::grid::Voxel;
+
+/// A pose as a map from the hand frame straight to the map's continuous grid coordinates: one
+/// matrix product per hand point instead of a quaternion rotation, a translation and three
+/// divisions.
+pub struct GridPose {
+    /// Rotation over the voxel size.
+    scaled: Matrix3<f64>,
+    /// The pose's origin in grid coordinates.
+    origin: Vector3<f64>,
+    /// The rotation's last row and the translation's z: world height of a hand point.
+    z_row: Vector3<f64>,
+    z: f64,
+}
+
+impl GridPose {
+    /// `pose` (hand frame → world) for `map`.
+    pub fn new(map: &MapView, pose: &Isometry3<f64>) -> Self {
+        let g = map.geometry();
+        let rotation = pose.rotation.to_rotation_matrix().into_inner();
+        let t = pose.translation.vector;
+        Self {
+            scaled: rotation / g.voxel_size,
+            origin: Vector3::from(map.to_grid([t.x, t.y, t.z])),
+            z_row: rotation.row(2).transpose(),
+            z: t.z,
+        }
+    }
+
+    /// Grid coordinates of hand point `p`.
+    #[inline]
+    pub fn apply(&self, p: &Vector3<f64>) -> [f64; 3] {
+        (self.scaled * p + self.origin).into()
+    }
+
+    /// World height of hand point `p`, m.
+    #[inline]
+    pub fn world_z(&self, p: &Vector3<f64>) -> f64 {
+        self.z_row.dot(p) + self.z
+    }
+}
 
 /// What the map says at a point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,6 +66,15 @@ pub fn read(map: &MapView, x: &Vector3<f64>, interpolate_below: f64) -> Reading 
     }
 }
 
+/// [`read`] at continuous grid coordinates `g` (see [`MapView::to_grid`]).
+pub fn read_at_grid(map: &MapView, g: [f64; 3], interpolate_below: f64) -> Reading {
+    match map.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2])) {
+        None => Reading::Outside,
+        Some(v) if !v.is_observed() => Reading::Unobserved,
+        Some(v) => Reading::Mu(refine_at_grid(map, g, v, interpolate_below)),
+    }
+}
+
 /// μ̂ at `x` from `voxel`, the observed voxel containing it: its value, or, where that is below
 /// `interpolate_below`, μ̂ interpolated at `x` itself (the second half of [`read`], for a caller
 /// that has the voxel already).
@@ -38,10 +87,24 @@ pub fn refine(map: &MapView, x: &Vector3<f64>, voxel: &Voxel, interpolate_below:
     }
 }
 
+/// [`refine`] at continuous grid coordinates `g` (see [`MapView::to_grid`]).
+pub fn refine_at_grid(map: &MapView, g: [f64; 3], voxel: &Voxel, interpolate_below: f64) -> f64 {
+    let mu = voxel.mu as f64;
+    if mu >= interpolate_below {
+        mu
+    } else {
+        trilinear_at_grid(map, g).unwrap_or(mu)
+    }
+}
+
 /// μ̂ at `x` interpolated trilinearly between the centres of the eight voxels around it
 /// (observed ones only, their weights renormalised); `None` when none of them is observed.
 fn trilinear(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
-    let g = map.to_grid([x.x, x.y, x.z]);
+    trilinear_at_grid(map, map.to_grid([x.x, x.y, x.z]))
+}
+
+/// [`trilinear`] at continuous grid coordinates `g`.
+fn trilinear_at_grid(map: &MapView, g: [f64; 3]) -> Option<f64> {
     // Voxel i's value lives at its centre, i + 0.5.
     let base = g.map(|c| floor_index(c - 0.5) as f64);
     let frac: [f64; 3] = core::array::from_fn(|a| g[a] - 0.5 - base[a]);
@@ -71,6 +134,32 @@ fn trilinear(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
 mod tests {
     use super::*;
     use crate::surface::tests::analytic_map;
+
+    #[test]
+    fn a_grid_pose_puts_hand_points_where_the_world_pose_does() {
+        use crate::collision::HandPoints;
+        use nalgebra::{Point3, UnitQuaternion};
+        let (g, v) = analytic_map(16, 0.004, [-0.03, 0.01, 0.02], 0.016, 1e6, |p| p.z - 0.05);
+        let map = MapView::new(&g, &v).unwrap();
+        let hand = HandPoints::swept(0.08, 0.004, 0.05);
+        for (k, axis) in [Vector3::x(), Vector3::new(0.3, -1.0, 0.4), Vector3::z()]
+            .into_iter()
+            .enumerate()
+        {
+            let rotation = UnitQuaternion::from_scaled_axis(axis * (0.7 + k as f64));
+            let pose = Isometry3::from_parts(Vector3::new(0.01, 0.04, 0.09).into(), rotation);
+            let to_grid = GridPose::new(&map, &pose);
+            for p in hand.points() {
+                let w = pose * Point3::from(*p);
+                let direct = map.to_grid([w.x, w.y, w.z]);
+                let g = to_grid.apply(p);
+                for a in 0..3 {
+                    assert!((g[a] - direct[a]).abs() < 1e-9, "{g:?} vs {direct:?}");
+                }
+                assert!((to_grid.world_z(p) - w.z).abs() < 1e-12);
+            }
+        }
+    }
 
     #[test]
     fn a_plane_is_read_exactly_between_voxel_centres() {
