@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
         let mut evaluator = GraspEvaluator::new(&config.grasper);
         let step = evaluator.evaluate_from(&map, Some(&hand), None);
         eprintln!(
-        "seed {seed}, {} views: {} surface points, {} pairs, {} passing, {} poses rejected at the finger contacts, {} at the transfer, {} collision-free, best P {:.3}, highest P {:.3}",
+        "seed {seed}, {} views: {} surface points, {} pairs, {} open to eq. 20, {} poses rejected at the finger contacts, {} at the transfer, {} collision-free, best P {:.3}, highest P {:.3}",
         views + 1,
         step.surface_points,
         step.pairs,

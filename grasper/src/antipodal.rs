@@ -10,7 +10,6 @@ use crate::sample::{read, Reading};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
 use pcag_core::map_view::{floor_index, MapView};
-use std::collections::HashMap;
 
 /// A pair of surface points across the object.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,21 +24,79 @@ pub struct Pair {
     pub width: f64,
 }
 
-/// Surface points bucketed by voxel, for the nearest-point lookup.
+/// Surface points bucketed by voxel, for the nearest-point lookup: a dense box of cells over
+/// the points' voxels, each cell's points in index order (counted, then filled).
 #[derive(Debug, Default)]
 pub struct PointIndex {
-    cells: HashMap<[i32; 3], Vec<u32>>,
+    /// The box's lowest cell and its size in cells.
+    lo: [i32; 3],
+    dims: [i32; 3],
+    /// Where each cell's points start in `order` (one more entry than cells).
+    starts: Vec<u32>,
+    /// Point indices, cell by cell.
+    order: Vec<u32>,
+    /// Each point's cell, kept between maps for its capacity.
+    cells: Vec<[i32; 3]>,
 }
 
 impl PointIndex {
     /// Rebuilds the index over `points`.
     pub fn rebuild(&mut self, map: &MapView, points: &[SurfacePoint]) {
-        self.cells.values_mut().for_each(Vec::clear);
-        for (i, p) in points.iter().enumerate() {
-            self.cells
-                .entry(cell(map, &p.position))
-                .or_default()
-                .push(i as u32);
+        self.cells.clear();
+        self.cells
+            .extend(points.iter().map(|p| cell(map, &p.position)));
+        let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+        for c in &self.cells {
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        self.lo = lo;
+        self.dims = if self.cells.is_empty() {
+            [0; 3]
+        } else {
+            core::array::from_fn(|a| hi[a] - lo[a] + 1)
+        };
+        let count = self.dims.iter().map(|&d| d as usize).product::<usize>();
+        self.starts.clear();
+        self.starts.resize(count + 1, 0);
+        for c in &self.cells {
+            let k = self.slot(c).expect("inside the box it spans");
+            self.starts[k + 1] += 1;
+        }
+        for k in 0..count {
+            self.starts[k + 1] += self.starts[k];
+        }
+        // Fill in point order, so that each cell lists its points by index.
+        let mut next = self.starts.clone();
+        self.order.clear();
+        self.order.resize(points.len(), 0);
+        for (i, c) in self.cells.iter().enumerate() {
+            let k = self.slot(c).expect("inside the box it spans");
+            self.order[next[k] as usize] = i as u32;
+            next[k] += 1;
+        }
+    }
+
+    /// The box slot of cell `c`, `None` outside the box.
+    fn slot(&self, c: &[i32; 3]) -> Option<usize> {
+        let mut k = 0usize;
+        for a in (0..3).rev() {
+            let d = c[a].checked_sub(self.lo[a])?;
+            if d < 0 || d >= self.dims[a] {
+                return None;
+            }
+            k = k * self.dims[a] as usize + d as usize;
+        }
+        Some(k)
+    }
+
+    /// The points in cell `c`, by index.
+    fn in_cell(&self, c: &[i32; 3]) -> &[u32] {
+        match self.slot(c) {
+            Some(k) => &self.order[self.starts[k] as usize..self.starts[k + 1] as usize],
+            None => &[],
         }
     }
 
@@ -56,10 +113,12 @@ impl PointIndex {
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    let Some(list) = self.cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
-                        continue;
-                    };
-                    for &i in list {
+                    let around = [
+                        c[0].saturating_add(dx),
+                        c[1].saturating_add(dy),
+                        c[2].saturating_add(dz),
+                    ];
+                    for &i in self.in_cell(&around) {
                         let d = (points[i as usize].position - x).norm();
                         if d <= max_distance && best.is_none_or(|(_, b)| d < b) {
                             best = Some((i as usize, d));
@@ -140,4 +199,61 @@ pub fn march(
         prev = (x, mu);
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::tests::analytic_map;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_index_finds_the_nearest_point_as_a_search_over_all_of_them_does() {
+        let size = 0.004;
+        let (g, v) = analytic_map(32, size, [-0.05, 0.0, 0.0], 0.016, 1e6, |p| p.z - 0.06);
+        let map = MapView::new(&g, &v).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut index = PointIndex::default();
+        for round in 0..3 {
+            // Clustered points, some in the same voxel, a different set each round (the index
+            // is rebuilt in place).
+            let points: Vec<SurfacePoint> = (0..400 + 100 * round)
+                .map(|_| SurfacePoint {
+                    position: Vector3::new(
+                        rng.random_range(-0.01..0.03),
+                        rng.random_range(0.02..0.05),
+                        rng.random_range(0.05..0.07),
+                    ),
+                    mean: Vector3::z(),
+                    var: Vector3::repeat(1e-4),
+                })
+                .collect();
+            index.rebuild(&map, &points);
+            for _ in 0..2000 {
+                let x = Vector3::new(
+                    rng.random_range(-0.02..0.04),
+                    rng.random_range(0.01..0.06),
+                    rng.random_range(0.04..0.08),
+                );
+                // Within a voxel, every point is in the 27 cells around x's: the index then
+                // finds what a search over all points finds, the first at the least distance.
+                let radius = size;
+                let mut brute: Option<(usize, f64)> = None;
+                for (i, p) in points.iter().enumerate() {
+                    let d = (p.position - x).norm();
+                    if d <= radius && brute.is_none_or(|(_, b)| d < b) {
+                        brute = Some((i, d));
+                    }
+                }
+                assert_eq!(
+                    index.nearest(&map, &points, &x, radius),
+                    brute.map(|b| b.0),
+                    "round {round}, {x:?}"
+                );
+            }
+        }
+        index.rebuild(&map, &[]);
+        assert_eq!(index.nearest(&map, &[], &Vector3::zeros(), 1.0), None);
+    }
 }
