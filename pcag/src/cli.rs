@@ -237,9 +237,10 @@ pub struct BenchArgs {
 /// `pcag bench` subcommands.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
-    /// Combine the folders of sharded runs into one bench folder and write its report.
+    /// Combine the folders of sharded runs into one bench folder and write its report; a folder
+    /// after the first may run some of the policies over more seeds (an extension).
     Merge {
-        /// The shard folders.
+        /// The shard folders, then any extensions.
         #[arg(required = true)]
         shards: Vec<PathBuf>,
         /// The merged folder.

@@ -73,6 +73,36 @@ fn a_sharded_bench_merged_gives_the_tables_of_one_run() {
     assert_eq!(a["matrix"], b["matrix"]);
     let report = std::fs::read_to_string(merged.join("bench.md")).unwrap();
     assert!(report.contains("McNemar p"), "{report}");
+    // The reference policy extended by a seed in a folder of its own joins the merge: its row
+    // counts three episodes, the paired test still the two seeds both policies ran.
+    let extension = dir.path().join("extension");
+    let mut args = matrix.to_vec();
+    args[3] = "average-entropy";
+    args[5] = "2..3";
+    let run = bench(&args, &extension, &config);
+    assert_eq!(run["episodes_run"], 1, "{run}");
+    let extended = dir.path().join("extended");
+    let status = Command::new(pcag_binary())
+        .args(["bench", "merge"])
+        .arg(&whole)
+        .arg(&extension)
+        .arg("--out")
+        .arg(&extended)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let c = read_json(&extended.join("bench.json"));
+    let rows = &c["table2"][0]["rows"];
+    assert_eq!(
+        (rows[0]["n"].as_u64(), rows[1]["n"].as_u64()),
+        (Some(3), Some(2)),
+        "{rows}"
+    );
+    assert_eq!(rows[1]["paired"]["common"], 2, "{rows}");
+    assert_eq!(
+        c["matrix"], a["matrix"],
+        "the matrix keeps the first folder's seeds"
+    );
     for png in [
         "success-clutter-pcag.png",
         "search-time-clutter-pcag.png",

@@ -249,7 +249,10 @@ fn copy_tree(from: &Path, to: &Path) -> Result<usize, String> {
 }
 
 /// Combines shard folders into `out` (their `cells/` and `matrix.json`; a file already there is
-/// kept) and writes the report; returns the path of `bench.md`.
+/// kept) and writes the report; returns the path of `bench.md`. A folder after the first may
+/// also be an extension: the same setups and presets with some of the policies, over more
+/// seeds (the reference policy run longer than the rest, say); its cells join the others, and
+/// the matrix keeps the first folder's seeds.
 pub fn merge(shards: &[PathBuf], out: &Path) -> Result<PathBuf, String> {
     let mut matrix: Option<matrix::Matrix> = None;
     for s in shards {
@@ -265,13 +268,17 @@ pub fn merge(shards: &[PathBuf], out: &Path) -> Result<PathBuf, String> {
         match &mut matrix {
             None => matrix = Some(m),
             Some(existing) => {
-                if (&existing.setups, &existing.policies, &existing.presets)
-                    != (&m.setups, &m.policies, &m.presets)
-                {
+                let same_cells = (&existing.setups, &existing.presets) == (&m.setups, &m.presets);
+                if !same_cells || !m.policies.iter().all(|p| existing.policies.contains(p)) {
                     return Err(format!(
-                        "{} is a different bench (its matrix differs from the first shard's)",
+                        "{} is a different bench (its setups, presets or policies are not the \
+                         first shard's)",
                         s.display()
                     ));
+                }
+                if m.policies != existing.policies {
+                    // An extension of some cells: their results carry its seeds.
+                    continue;
                 }
                 for seed in m.seeds {
                     if !existing.seeds.contains(&seed) {
