@@ -10,6 +10,7 @@
 
 use nalgebra::Vector3;
 use pcag_core::map_view::{MapView, VoxelRange};
+use wire::grid::{Voxel, BLOCK_SIDE};
 
 /// One surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -82,20 +83,7 @@ impl SurfaceScan {
         // The range and the neighbours one voxel up each axis, within the map.
         let ext: [usize; 3] = core::array::from_fn(|a| (hi[a] + 1).min(n) - lo[a]);
         let stride = [1, ext[0], ext[0] * ext[1]];
-        self.signs.clear();
-        self.signs.resize(ext[0] * ext[1] * ext[2], 0);
-        for dz in 0..ext[2] {
-            for dy in 0..ext[1] {
-                let row = dz * stride[2] + dy * stride[1];
-                for dx in 0..ext[0] {
-                    let v = map.voxel(lo[0] + dx, lo[1] + dy, lo[2] + dz);
-                    let observed = v.is_observed();
-                    let positive = (observed & (v.mu > 0.0)) as u8 * POSITIVE;
-                    let negative = (observed & (v.mu < 0.0)) as u8 * NEGATIVE;
-                    self.signs[row + dx] = positive | negative;
-                }
-            }
-        }
+        fill_signs(map, lo, ext, &mut self.signs);
         for z in lo[2]..hi[2] {
             for y in lo[1]..hi[1] {
                 let row = (z - lo[2]) * stride[2] + (y - lo[1]) * stride[1];
@@ -142,6 +130,38 @@ impl SurfaceScan {
             }
         }
     }
+}
+
+/// The sign code of every voxel of the box at `lo` with `ext` voxels per axis into `signs`, x
+/// fastest. A grid row is contiguous within each block, so it is read run by run.
+fn fill_signs(map: &MapView, lo: [usize; 3], ext: [usize; 3], signs: &mut Vec<u8>) {
+    signs.clear();
+    signs.resize(ext[0] * ext[1] * ext[2], 0);
+    let (layout, voxels) = (map.layout(), map.voxels());
+    for dz in 0..ext[2] {
+        for dy in 0..ext[1] {
+            let row = (dz * ext[1] + dy) * ext[0];
+            let mut dx = 0;
+            while dx < ext[0] {
+                let x = lo[0] + dx;
+                let run = (BLOCK_SIDE - x % BLOCK_SIDE).min(ext[0] - dx);
+                let first = layout.flat_index(x, lo[1] + dy, lo[2] + dz);
+                let out = &mut signs[row + dx..row + dx + run];
+                for (sign, v) in out.iter_mut().zip(&voxels[first..first + run]) {
+                    *sign = sign_of(v);
+                }
+                dx += run;
+            }
+        }
+    }
+}
+
+/// A voxel's sign code: [`POSITIVE`], [`NEGATIVE`] or 0 (unobserved or exactly zero).
+fn sign_of(v: &Voxel) -> u8 {
+    let observed = v.is_observed();
+    let positive = (observed & (v.mu > 0.0)) as u8 * POSITIVE;
+    let negative = (observed & (v.mu < 0.0)) as u8 * NEGATIVE;
+    positive | negative
 }
 
 #[cfg(test)]
@@ -199,6 +219,34 @@ pub(crate) mod tests {
         let mut out = Vec::new();
         extract_surface(&map, &map.target_range(), &mut out);
         out
+    }
+
+    #[test]
+    fn signs_read_run_by_run_are_each_voxels_own_at_every_alignment() {
+        let (g, v) = analytic_map(24, 0.004, [0.0; 3], 0.016, 1e6, |p| {
+            (p - Vector3::new(0.05, 0.045, 0.04)).norm() - 0.03
+        });
+        let map = MapView::new(&g, &v).unwrap();
+        let mut signs = Vec::new();
+        for (lo, ext) in [
+            ([0, 0, 0], [24, 24, 24]),
+            ([3, 5, 7], [13, 2, 9]),
+            ([7, 1, 0], [1, 1, 1]),
+            ([8, 9, 15], [9, 15, 9]),
+            ([5, 0, 3], [3, 24, 4]),
+        ] {
+            fill_signs(&map, lo, ext, &mut signs);
+            let mut k = 0;
+            for z in lo[2]..lo[2] + ext[2] {
+                for y in lo[1]..lo[1] + ext[1] {
+                    for x in lo[0]..lo[0] + ext[0] {
+                        assert_eq!(signs[k], sign_of(map.voxel(x, y, z)), "{lo:?} {ext:?}");
+                        k += 1;
+                    }
+                }
+            }
+            assert_eq!(k, signs.len());
+        }
     }
 
     #[test]
