@@ -35,8 +35,11 @@ pub struct PointIndex {
     starts: Vec<u32>,
     /// Point indices, cell by cell.
     order: Vec<u32>,
-    /// Each point's cell, kept between maps for its capacity.
+    /// Each point's cell, then its box slot, and the fill cursor per cell: scratch kept
+    /// between maps for its capacity.
     cells: Vec<[i32; 3]>,
+    slots: Vec<usize>,
+    next: Vec<u32>,
 }
 
 impl PointIndex {
@@ -61,21 +64,28 @@ impl PointIndex {
         let count = self.dims.iter().map(|&d| d as usize).product::<usize>();
         self.starts.clear();
         self.starts.resize(count + 1, 0);
-        for c in &self.cells {
-            let k = self.slot(c).expect("inside the box it spans");
+        let mut slots = std::mem::take(&mut self.slots);
+        slots.clear();
+        slots.extend(
+            self.cells
+                .iter()
+                .map(|c| self.slot(c).expect("inside the box it spans")),
+        );
+        self.slots = slots;
+        for &k in &self.slots {
             self.starts[k + 1] += 1;
         }
         for k in 0..count {
             self.starts[k + 1] += self.starts[k];
         }
         // Fill in point order, so that each cell lists its points by index.
-        let mut next = self.starts.clone();
+        self.next.clear();
+        self.next.extend_from_slice(&self.starts);
         self.order.clear();
         self.order.resize(points.len(), 0);
-        for (i, c) in self.cells.iter().enumerate() {
-            let k = self.slot(c).expect("inside the box it spans");
-            self.order[next[k] as usize] = i as u32;
-            next[k] += 1;
+        for (i, &k) in self.slots.iter().enumerate() {
+            self.order[self.next[k] as usize] = i as u32;
+            self.next[k] += 1;
         }
     }
 

@@ -56,11 +56,7 @@ impl SideProbability {
     /// P of one side where its bounds give it as [`Self::side`] does, `None` where that takes
     /// the quadrature ([`Self::quadrature`]).
     pub fn known_side(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> Option<f64> {
-        match self.bound(s, axis) {
-            SideBound::Known(p) => Some(p),
-            SideBound::AtMost(upper) if upper < self.threshold => Some(upper),
-            SideBound::AtMost(_) => None,
-        }
+        self.known(self.bound(s, axis))
     }
 
     /// P of one side by the quadrature: [`Self::side`] where [`Self::known_side`] is `None`.
@@ -77,16 +73,22 @@ impl SideProbability {
         SideBound::AtMost(self.cone.upper_bound(&s.mean, &s.var, axis))
     }
 
-    /// The side's P as [`Self::side`] gives it, from its bound.
-    fn value(&self, bound: SideBound, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
+    /// The side's P where its `bound` gives it: the ball bound, or a strip bound below P_thr.
+    fn known(&self, bound: SideBound) -> Option<f64> {
         match bound {
-            SideBound::Known(p) => p,
-            SideBound::AtMost(upper) if upper < self.threshold => upper,
-            SideBound::AtMost(_) => self.cone.probability(&s.mean, &s.var, axis),
+            SideBound::Known(p) => Some(p),
+            SideBound::AtMost(upper) if upper < self.threshold => Some(upper),
+            SideBound::AtMost(_) => None,
         }
     }
 
-    /// The bounds of a pair of `points`, `None` when they rule out P ≥ P_thr (with the bound
+    /// The side's P as [`Self::side`] gives it, from its bound.
+    fn value(&self, bound: SideBound, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
+        self.known(bound)
+            .unwrap_or_else(|| self.quadrature(s, axis))
+    }
+
+    /// The bounds of a pair of `points`, or `Err` when they rule out P ≥ P_thr (with the bound
     /// that did, or 0 when a mean lies outside its cone).
     pub fn bounds(&self, points: &[SurfacePoint], pair: &Pair) -> Result<PairBounds, f64> {
         let (s1, s2) = (&points[pair.first], &points[pair.second]);

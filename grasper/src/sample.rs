@@ -59,11 +59,7 @@ pub enum Reading {
 /// `interpolate_below`, μ̂ interpolated at `x` itself (a voxel's value is its centre's, up to
 /// √3/2 voxel away, which matters near surfaces).
 pub fn read(map: &MapView, x: &Vector3<f64>, interpolate_below: f64) -> Reading {
-    match map.voxel_at([x.x, x.y, x.z]) {
-        None => Reading::Outside,
-        Some(v) if !v.is_observed() => Reading::Unobserved,
-        Some(v) => Reading::Mu(refine(map, x, v, interpolate_below)),
-    }
+    read_at_grid(map, map.to_grid([x.x, x.y, x.z]), interpolate_below)
 }
 
 /// [`read`] at continuous grid coordinates `g` (see [`MapView::to_grid`]).
@@ -75,19 +71,9 @@ pub fn read_at_grid(map: &MapView, g: [f64; 3], interpolate_below: f64) -> Readi
     }
 }
 
-/// μ̂ at `x` from `voxel`, the observed voxel containing it: its value, or, where that is below
-/// `interpolate_below`, μ̂ interpolated at `x` itself (the second half of [`read`], for a caller
-/// that has the voxel already).
-pub fn refine(map: &MapView, x: &Vector3<f64>, voxel: &Voxel, interpolate_below: f64) -> f64 {
-    let mu = voxel.mu as f64;
-    if mu >= interpolate_below {
-        mu
-    } else {
-        trilinear(map, x).unwrap_or(mu)
-    }
-}
-
-/// [`refine`] at continuous grid coordinates `g` (see [`MapView::to_grid`]).
+/// μ̂ at grid coordinates `g` from `voxel`, the observed voxel containing them: its value, or,
+/// where that is below `interpolate_below`, μ̂ interpolated at `g` itself (the second half of
+/// [`read_at_grid`], for a caller that has the voxel already).
 pub fn refine_at_grid(map: &MapView, g: [f64; 3], voxel: &Voxel, interpolate_below: f64) -> f64 {
     let mu = voxel.mu as f64;
     if mu >= interpolate_below {
@@ -97,13 +83,9 @@ pub fn refine_at_grid(map: &MapView, g: [f64; 3], voxel: &Voxel, interpolate_bel
     }
 }
 
-/// μ̂ at `x` interpolated trilinearly between the centres of the eight voxels around it
-/// (observed ones only, their weights renormalised); `None` when none of them is observed.
-fn trilinear(map: &MapView, x: &Vector3<f64>) -> Option<f64> {
-    trilinear_at_grid(map, map.to_grid([x.x, x.y, x.z]))
-}
-
-/// [`trilinear`] at continuous grid coordinates `g`.
+/// μ̂ at grid coordinates `g` interpolated trilinearly between the centres of the eight voxels
+/// around them (observed ones only, their weights renormalised); `None` when none of them is
+/// observed.
 fn trilinear_at_grid(map: &MapView, g: [f64; 3]) -> Option<f64> {
     // Voxel i's value lives at its centre, i + 0.5.
     let base = g.map(|c| floor_index(c - 0.5) as f64);
