@@ -63,6 +63,33 @@ fn bench(c: &mut Criterion) {
     c.bench_function("copy 80^3 map into a snapshot buffer", |b| {
         b.iter(|| target.copy_from_slice(volume.blocks()));
     });
+    // What a publication costs when every block changed since the sample was last written:
+    // the writer forgets the sample each time, so it writes the whole map.
+    let mut sample = Box::<wire::MapSnapshot>::new_uninit();
+    let header = integrator::MapHeader {
+        episode: 1,
+        seq: 1,
+        world_time_ns: 0,
+        frame_seq: 1,
+        frames_integrated: 1,
+        update_index: 1,
+        camera_pose: wire::Pose::default(),
+        camera_joints: wire::ArmJoints::default(),
+        rejections: wire::Rejections::default(),
+    };
+    for threads in [1, 2] {
+        let mut writer = integrator::MapWriter::with_threads(threads);
+        c.bench_function(
+            &format!("write the whole 80^3 map into a snapshot, {threads} thread(s)"),
+            |b| {
+                b.iter(|| {
+                    writer.forget();
+                    // SAFETY: the sample is this writer's alone and stays in place.
+                    unsafe { writer.write(sample.as_mut_ptr(), &header, &volume) }
+                })
+            },
+        );
+    }
 }
 
 criterion_group! {

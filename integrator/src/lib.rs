@@ -10,6 +10,7 @@
 pub mod export;
 pub mod frame;
 pub mod fusion;
+mod parallel;
 pub mod pose_history;
 pub mod process;
 pub mod publish;

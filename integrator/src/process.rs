@@ -226,7 +226,7 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         clock: PolicyClock::new(cfg.policy_period_ns()),
         progress: EpisodeProgress::new(),
     };
-    let mut writer = MapWriter::new();
+    let mut writer = MapWriter::with_threads(cfg.integrator.threads);
     let mut latency =
         LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());

@@ -10,7 +10,12 @@
 //! tail beyond the used blocks. The result is the full map, bit for bit, in every sample sent:
 //! `tests/map_exchange.rs` checks that through iceoryx2 on every publication, with subscribers
 //! holding samples in different patterns and across a restart of the publisher.
+//!
+//! With two threads the blocks to copy are split in two halves of equal count, one per
+//! thread: the copy is bound by one core's memory traffic, and the integrator's second thread
+//! is idle while it publishes (the planner and the grasper wait for this map).
 
+use crate::parallel::join;
 use crate::volume::TsdfVolume;
 use runtime::clock::monotonic_ns;
 use wire::grid::{VoxelBlock, MAX_BLOCKS};
@@ -60,12 +65,21 @@ struct Written {
 #[derive(Debug, Default)]
 pub struct MapWriter {
     written: Vec<Written>,
+    two_threads: bool,
 }
 
 impl MapWriter {
-    /// A writer that knows no sample yet.
+    /// A writer that knows no sample yet and copies on the calling thread.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The same, copying on two threads when `threads` > 1 (see the module docs).
+    pub fn with_threads(threads: u32) -> Self {
+        Self {
+            written: Vec::new(),
+            two_threads: threads > 1,
+        }
     }
 
     /// Forgets every sample (after the publisher, and so its pool, was replaced).
@@ -99,20 +113,16 @@ impl MapWriter {
         let stats = unsafe {
             write_fields(m, header, volume);
             let dst = core::ptr::addr_of_mut!((*m).blocks).cast::<VoxelBlock>();
-            let stats = match known {
-                Some(w) => WriteStats {
-                    blocks_copied: copy_newer(dst, blocks, volume.block_versions(), w.version),
-                    whole: false,
-                },
-                None => {
-                    core::ptr::copy_nonoverlapping(blocks.as_ptr(), dst, blocks.len());
-                    let tail = MAX_BLOCKS - blocks.len();
-                    core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
-                    WriteStats {
-                        blocks_copied: blocks.len(),
-                        whole: true,
-                    }
-                }
+            let since = known.map(|w| w.version);
+            let versions = volume.block_versions();
+            let blocks_copied = copy_newer(dst, blocks, versions, since, self.two_threads);
+            if since.is_none() {
+                let tail = MAX_BLOCKS - blocks.len();
+                core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
+            }
+            let stats = WriteStats {
+                blocks_copied,
+                whole: since.is_none(),
             };
             // The transport latency starts once the copy is done.
             core::ptr::addr_of_mut!((*m).header.sent_mono_ns).write(monotonic_ns());
@@ -127,7 +137,20 @@ impl MapWriter {
     }
 }
 
-/// Copies the blocks whose version is above `since`, merging runs of them into one copy each.
+/// The destination of a copy, shared by the two threads that write disjoint blocks of it.
+struct Destination(*mut VoxelBlock);
+
+// SAFETY: the threads write disjoint blocks (see `copy_newer`).
+unsafe impl Sync for Destination {}
+
+impl Destination {
+    fn get(&self) -> *mut VoxelBlock {
+        self.0
+    }
+}
+
+/// Copies the blocks whose version is above `since` (all of them with `None`), on two
+/// threads or one; returns how many.
 ///
 /// # Safety
 /// `dst` is valid for writes of `blocks.len()` blocks and does not overlap `blocks`.
@@ -135,17 +158,48 @@ unsafe fn copy_newer(
     dst: *mut VoxelBlock,
     blocks: &[VoxelBlock],
     versions: &[u64],
-    since: u64,
+    since: Option<u64>,
+    two_threads: bool,
+) -> usize {
+    let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
+    let n = blocks.len();
+    if !two_threads {
+        // SAFETY: the caller's contract.
+        return unsafe { copy_runs(dst, blocks, 0..n, newer) };
+    }
+    // Where half of the blocks to copy lie before.
+    let total = (0..n).filter(|&i| newer(i)).count();
+    let split = (0..n).filter(|&i| newer(i)).nth(total / 2).unwrap_or(n);
+    let dst = Destination(dst);
+    let (upper, lower) = join(
+        // SAFETY: the caller's contract; the two ranges are disjoint.
+        || unsafe { copy_runs(dst.get(), blocks, split..n, newer) },
+        || unsafe { copy_runs(dst.get(), blocks, 0..split, newer) },
+    );
+    upper + lower
+}
+
+/// Copies the blocks of `range` for which `newer` holds, merging runs of them into one copy
+/// each; returns how many.
+///
+/// # Safety
+/// `dst` is valid for writes of `blocks.len()` blocks and does not overlap `blocks`; nobody
+/// else accesses its blocks in `range` meanwhile.
+unsafe fn copy_runs(
+    dst: *mut VoxelBlock,
+    blocks: &[VoxelBlock],
+    range: std::ops::Range<usize>,
+    newer: impl Fn(usize) -> bool,
 ) -> usize {
     let mut copied = 0;
-    let mut i = 0;
-    while i < blocks.len() {
-        if versions[i] <= since {
+    let mut i = range.start;
+    while i < range.end {
+        if !newer(i) {
             i += 1;
             continue;
         }
         let start = i;
-        while i < blocks.len() && versions[i] > since {
+        while i < range.end && newer(i) {
             i += 1;
         }
         // SAFETY: start..i lies within both; the caller guarantees no overlap.
@@ -180,5 +234,44 @@ unsafe fn write_fields(m: *mut MapSnapshot, h: &MapHeader, volume: &TsdfVolume) 
         addr_of_mut!((*m).camera_joints).write(h.camera_joints);
         addr_of_mut!((*m).geometry).write(*volume.geometry());
         addr_of_mut!((*m).rejections).write(h.rejections);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A block whose voxels all carry `tag` as their weight.
+    fn block(tag: f32) -> VoxelBlock {
+        let mut b = VoxelBlock::default();
+        for v in &mut b.voxels {
+            v.weight = tag;
+        }
+        b
+    }
+
+    #[test]
+    fn both_thread_counts_copy_exactly_the_newer_blocks() {
+        let n = 97;
+        let source: Vec<VoxelBlock> = (0..n).map(|i| block(i as f32 + 1.0)).collect();
+        // Versions in runs and singletons, some at the boundary `since` itself.
+        let versions: Vec<u64> = (0..n as u64).map(|i| (i * 7919 + i / 5) % 13).collect();
+        for since in [None, Some(0), Some(6), Some(12)] {
+            for two_threads in [false, true] {
+                let mut dst: Vec<VoxelBlock> = (0..n).map(|_| block(-1.0)).collect();
+                // SAFETY: `dst` holds n blocks and is a separate allocation.
+                let copied =
+                    unsafe { copy_newer(dst.as_mut_ptr(), &source, &versions, since, two_threads) };
+                let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
+                assert_eq!(copied, (0..n).filter(|&i| newer(i)).count());
+                for (i, b) in dst.iter().enumerate() {
+                    let expected = if newer(i) { i as f32 + 1.0 } else { -1.0 };
+                    assert!(
+                        b.voxels.iter().all(|v| v.weight == expected),
+                        "block {i}, since {since:?}, two threads {two_threads}"
+                    );
+                }
+            }
+        }
     }
 }

@@ -4,6 +4,7 @@ use crate::frame::{
     pixel_cos_incidence, prepare_rows, FrameView, PixelRect, SigmaTable, MIN_COS_INCIDENCE,
 };
 use crate::fusion::{fuse, FusionParams};
+use crate::parallel::join;
 #[cfg(target_arch = "x86_64")]
 use crate::row_kernel::free_space_row_avx2;
 use crate::row_kernel::{free_space_row, RowCamera};
@@ -228,24 +229,6 @@ impl TsdfVolume {
             blocks_changed: first.blocks_changed + second.blocks_changed,
         }
     }
-}
-
-/// Runs `there` on a scoped second thread (with subnormals flushed, as on the caller's) and
-/// `here` on the calling thread; returns both results once both are done. The scope joins the
-/// second thread even when `here` panics, so nothing it borrows is freed while it runs.
-fn join<A: Send, B>(there: impl FnOnce() -> A + Send, here: impl FnOnce() -> B) -> (A, B) {
-    std::thread::scope(|scope| {
-        let helper = scope.spawn(|| {
-            let _flush = crate::subnormal::FlushSubnormals::new();
-            there()
-        });
-        let b = here();
-        let a = match helper.join() {
-            Ok(a) => a,
-            Err(panic) => std::panic::resume_unwind(panic),
-        };
-        (a, b)
-    })
 }
 
 /// Everything the voxel loop needs of one frame.

@@ -142,10 +142,10 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
         let seq = i as u64 + 1;
         if i == 12 {
             // A restarted integrator: a new publisher with a new pool, and a writer that knows
-            // none of its samples.
+            // none of its samples (and copies on two threads from here on).
             drop(outbox.take());
             outbox = Some(publisher_ipc.outbox(&MAP_SNAPSHOT).expect("new publisher"));
-            writer = MapWriter::new();
+            writer = MapWriter::with_threads(2);
         }
         if i == 24 {
             // A new episode empties the map: every block changes.
