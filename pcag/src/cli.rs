@@ -408,14 +408,10 @@ fn run_bench(args: BenchArgs) -> Result<i32, String> {
         progress: args.progress.mode(),
     };
     let run = crate::bench::runner::run_bench(&plan)?;
-    let per_hour = if run.wall_time_s > 0.0 {
-        run.episodes_run as f64 * 3600.0 / run.wall_time_s
-    } else {
-        0.0
-    };
-    crate::report::write_json(
-        &args.out.join("bench-run.json"),
-        &serde_json::json!({
+    let per_hour = crate::bench::run_log::per_hour(run.episodes_run as u64, run.wall_time_s);
+    crate::bench::run_log::record_run(
+        &args.out,
+        serde_json::json!({
             "episodes_run": run.episodes_run,
             "episodes_skipped": run.episodes_skipped,
             "wall_time_s": run.wall_time_s,

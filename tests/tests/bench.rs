@@ -150,6 +150,14 @@ fn a_bench_run_again_runs_only_the_episodes_it_lacks() {
         (Some(2), Some(4)),
         "only seed 2 of both cells runs: {run}"
     );
+    // The run log keeps both runs and their totals, and the report says so.
+    assert_eq!(run["runs"].as_array().map(Vec::len), Some(2), "{run}");
+    assert_eq!(run["total_episodes_run"], 6, "{run}");
+    let report = std::fs::read_to_string(out.join("bench.md")).unwrap();
+    assert!(
+        report.contains("All 2 runs into this folder: 6 episodes"),
+        "{report}"
+    );
     assert_eq!(
         std::fs::metadata(&result).unwrap().modified().unwrap(),
         before,

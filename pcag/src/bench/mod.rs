@@ -5,12 +5,14 @@
 //! - [`matrix`]: cells, jobs, shards.
 //! - [`runner`]: runs the jobs of a shard that still lack results.
 //! - [`tables`]: Table II (Wilson intervals, exact McNemar against the first policy) and III.
+//! - [`run_log`]: `bench-run.json`, every run into the folder and their totals.
 //!
 //! The report is `bench.md` and `bench.json` (the tables; a function of the results alone, so
 //! a merged sharded bench gives the same as one run), `bench-run.json` (wall time, episodes per
-//! hour: what this machine did), and PNG plots.
+//! hour of each run into the folder and of all: what this machine did), and PNG plots.
 
 pub mod matrix;
+pub mod run_log;
 pub mod runner;
 pub mod tables;
 
@@ -214,7 +216,7 @@ pub fn write_bench_report(dir: &Path) -> Result<PathBuf, String> {
         }
         md.push('\n');
     }
-    if let Ok(run) = std::fs::read_to_string(dir.join("bench-run.json")) {
+    if let Ok(run) = std::fs::read_to_string(dir.join(run_log::FILE)) {
         if let Ok(run) = serde_json::from_str::<Value>(&run) {
             let _ = writeln!(
                 md,
@@ -225,6 +227,17 @@ pub fn write_bench_report(dir: &Path) -> Result<PathBuf, String> {
                 run["parallel"],
                 run["episodes_per_hour"].as_f64().unwrap_or(0.0)
             );
+            let runs = run["runs"].as_array().map_or(0, Vec::len);
+            if runs > 1 {
+                let _ = writeln!(
+                    md,
+                    "All {runs} runs into this folder: {} episodes in {:.0} s: {:.0} episodes \
+                     per hour.\n",
+                    run["total_episodes_run"],
+                    run["total_wall_time_s"].as_f64().unwrap_or(0.0),
+                    run["total_episodes_per_hour"].as_f64().unwrap_or(0.0)
+                );
+            }
         }
     }
     let path = dir.join("bench.md");
