@@ -154,13 +154,8 @@ impl FreeSpace {
                 let block = &voxels[b * BLOCK_VOXELS..(b + 1) * BLOCK_VOXELS];
                 let (mut all_far, mut lowest_unobserved) = (true, f64::INFINITY);
                 for (layer, plane) in block.chunks_exact(BLOCK_SIDE * BLOCK_SIDE).enumerate() {
-                    let (mut unobserved, mut surface) = (false, false);
-                    for v in plane {
-                        let observed = v.is_observed();
-                        unobserved |= !observed;
-                        surface |= observed && v.mu < 0.0;
-                        all_far &= !observed || v.mu >= free_mu;
-                    }
+                    let (unobserved, surface, near) = plane_summary(plane, free_mu);
+                    all_far &= !near;
                     if unobserved && lowest_unobserved.is_infinite() {
                         lowest_unobserved = layer_z(b, layer);
                     }
@@ -194,6 +189,21 @@ impl FreeSpace {
             .locate(g[0] as usize, g[1] as usize, g[2] as usize);
         self.free.get(block).copied().unwrap_or(false)
     }
+}
+
+/// Of one plane of voxels: whether one is unobserved, whether an observed one lies inside a
+/// surface (μ̂ < 0), and whether an observed one is nearer a surface than `free_mu` (or has a NaN
+/// μ̂). Branch-free, so that the compiler keeps the loop free of jumps: this pass over the top of
+/// the map is a fifth of a grasp step that checks a transfer.
+fn plane_summary(plane: &[Voxel], free_mu: f32) -> (bool, bool, bool) {
+    let (mut unobserved, mut surface, mut near) = (0u8, 0u8, 0u8);
+    for v in plane {
+        let observed = u8::from(v.is_observed());
+        unobserved |= observed ^ 1;
+        surface |= observed & u8::from(v.mu < 0.0);
+        near |= observed & (u8::from(v.mu >= free_mu) ^ 1);
+    }
+    (unobserved != 0, surface != 0, near != 0)
 }
 
 /// The smallest μ̂ of the hand points at `pose` (the truncation for points in blocks that
@@ -387,5 +397,47 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn a_plane_summary_is_the_plain_definition() {
+        let free_mu = 0.0147f32;
+        let mus = [-0.01, -0.0, 0.0, 0.005, 0.0147, 0.015, f32::NAN];
+        let weights = [0.0, 1e-3, 5.0];
+        // Every voxel kind alone in a plane of far, observed voxels, and all of them together.
+        let far = Voxel {
+            mu: 0.015,
+            weight: 3.0,
+            ..Voxel::default()
+        };
+        let mut planes = Vec::new();
+        for &mu in &mus {
+            for &weight in &weights {
+                let mut plane = vec![far; BLOCK_SIDE * BLOCK_SIDE];
+                plane[17] = Voxel {
+                    mu,
+                    weight,
+                    ..Voxel::default()
+                };
+                planes.push(plane);
+            }
+        }
+        let all: Vec<Voxel> = mus
+            .iter()
+            .flat_map(|&mu| weights.iter().map(move |&weight| (mu, weight)))
+            .map(|(mu, weight)| Voxel {
+                mu,
+                weight,
+                ..Voxel::default()
+            })
+            .collect();
+        planes.push(all);
+        planes.push(vec![far; BLOCK_SIDE * BLOCK_SIDE]);
+        for plane in &planes {
+            let unobserved = plane.iter().any(|v| !v.is_observed());
+            let surface = plane.iter().any(|v| v.is_observed() && v.mu < 0.0);
+            let near = !plane.iter().all(|v| !v.is_observed() || v.mu >= free_mu);
+            assert_eq!(plane_summary(plane, free_mu), (unobserved, surface, near));
+        }
     }
 }
