@@ -61,18 +61,8 @@ fn earlier_runs(text: &str) -> Option<Vec<Value>> {
     let log: Value = serde_json::from_str(text).ok()?;
     match &log["runs"] {
         Value::Array(runs) => Some(runs.clone()),
-        Value::Null if log["episodes_run"].is_u64() => {
-            let mut only = log.clone();
-            let fields = only.as_object_mut()?;
-            for total in [
-                "total_episodes_run",
-                "total_wall_time_s",
-                "total_episodes_per_hour",
-            ] {
-                fields.remove(total);
-            }
-            Some(vec![only])
-        }
+        // A log without `runs` has no totals either: it is that one run as it was.
+        Value::Null if log["episodes_run"].is_u64() => Some(vec![log]),
         _ => None,
     }
 }
