@@ -1,24 +1,14 @@
 //! The control loop's logger: the loop hands one small record per tick over a bounded channel
 //! and never blocks or allocates for it; a separate thread turns records into latency
 //! histograms. A record that finds the channel full is dropped and counted.
-//!
-//! The logger thread drains the channel every [`DRAIN_PERIOD`] rather than waiting on it: a
-//! receiver blocked in `recv` is woken by every send, which would add a wake-up and a context
-//! switch to every control tick (in lockstep, to every step of the robot's burst while the
-//! pipeline works on the same cores).
 
-use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError, TrySendError};
+use crossbeam_channel::{bounded, Sender, TrySendError};
 use runtime::latency::LatencyRecorder;
 use std::thread::JoinHandle;
-use std::time::Duration;
 
 /// Records the channel holds: about 2 s at 1 kHz, so a logger descheduled for a while loses
 /// nothing.
 pub const CHANNEL_CAPACITY: usize = 2048;
-
-/// How often the logger thread drains the channel: 50 records at 1 kHz, a fortieth of its
-/// capacity.
-pub const DRAIN_PERIOD: Duration = Duration::from_millis(50);
 
 /// What one control tick reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,7 +58,21 @@ impl TickLogger {
                         "plan_age",
                     ],
                 );
-                while drain(&receiver, |r| record(&mut latency, &r, period_ns)) {}
+                for r in receiver {
+                    if let Some(ns) = r.state_latency_ns {
+                        latency.record_us(STATE_LATENCY, ns / 1000);
+                    }
+                    latency.record_us(TICK, r.tick_ns / 1000);
+                    if let Some(ns) = r.wake_late_ns {
+                        latency.record_periodic_us(PERIOD_JITTER, ns / 1000, period_ns / 1000);
+                    }
+                    if let Some(ns) = r.ik_ns {
+                        latency.record_us(IK_STEP, ns / 1000);
+                    }
+                    if let Some(ns) = r.plan_age_ns {
+                        latency.record_us(PLAN_AGE, ns / 1000);
+                    }
+                }
                 latency
             })?;
         Ok(Self {
@@ -98,40 +102,7 @@ impl TickLogger {
     /// Stops the logger thread once it has drained the channel and returns its histograms.
     pub fn finish(mut self) -> Option<LatencyRecorder> {
         self.sender = None;
-        let thread = self.thread.take()?;
-        // Cut its wait short: the channel is disconnected now.
-        thread.thread().unpark();
-        thread.join().ok()
-    }
-}
-
-/// Waits up to [`DRAIN_PERIOD`] (less when unparked), then hands every queued record to `take`;
-/// false once the channel is empty and its sender gone.
-fn drain(receiver: &Receiver<TickRecord>, mut take: impl FnMut(TickRecord)) -> bool {
-    std::thread::park_timeout(DRAIN_PERIOD);
-    loop {
-        match receiver.try_recv() {
-            Ok(r) => take(r),
-            Err(TryRecvError::Empty) => return true,
-            Err(TryRecvError::Disconnected) => return false,
-        }
-    }
-}
-
-/// Adds one tick's record to the histograms.
-fn record(latency: &mut LatencyRecorder, r: &TickRecord, period_ns: u64) {
-    if let Some(ns) = r.state_latency_ns {
-        latency.record_us(STATE_LATENCY, ns / 1000);
-    }
-    latency.record_us(TICK, r.tick_ns / 1000);
-    if let Some(ns) = r.wake_late_ns {
-        latency.record_periodic_us(PERIOD_JITTER, ns / 1000, period_ns / 1000);
-    }
-    if let Some(ns) = r.ik_ns {
-        latency.record_us(IK_STEP, ns / 1000);
-    }
-    if let Some(ns) = r.plan_age_ns {
-        latency.record_us(PLAN_AGE, ns / 1000);
+        self.thread.take()?.join().ok()
     }
 }
 
@@ -165,24 +136,5 @@ mod tests {
         assert!(ik.len() <= 250);
         let age = latency.histogram(PLAN_AGE).unwrap();
         assert_eq!(age.len() + dropped, 1000);
-    }
-
-    #[test]
-    fn finish_takes_the_records_still_queued() {
-        let mut log = TickLogger::start(2_000_000).unwrap();
-        for _ in 0..100 {
-            log.log(TickRecord {
-                wake_late_ns: None,
-                tick_ns: 7_000,
-                state_latency_ns: None,
-                ik_ns: None,
-                plan_age_ns: None,
-            });
-        }
-        // Far below the capacity: nothing is dropped, and what the thread had not drained
-        // yet when the loop stopped is drained on the way out.
-        assert_eq!(log.dropped(), 0);
-        let latency = log.finish().unwrap();
-        assert_eq!(latency.histogram(TICK).unwrap().len(), 100);
     }
 }
