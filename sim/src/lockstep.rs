@@ -4,16 +4,10 @@
 //! unit-tested below.
 //!
 //! - **Policy frames.** At every policy frame the sim records it ([`Lockstep::frame_sent`]);
-//!   from `wait_from` of world time after it (one control period: the state the integrator
-//!   needs for the frame's pose is sent), the sim may not step until the view plan and the
+//!   from `budget` of world time after it, the sim may not step until the view plan and the
 //!   grasp plan of exactly that frame (or a later one) have arrived
-//!   ([`Lockstep::before_step`]). At `budget` after the frame it is *released*: the controller
-//!   may use plans up to it. The steps between `wait_from` and `budget` act on the older plans
-//!   whenever they are taken, so taking them after the plans arrive changes nothing in the
-//!   world; it keeps the robot's burst of steps (the budget's world time, stepped as fast as
-//!   the sim and the controller answer) off the cores while the pipeline computes, so that a
-//!   lockstep run times the pipeline alone. In real time the robot loop runs alongside at its
-//!   own rate, as on a robot.
+//!   ([`Lockstep::before_step`]). Then the frame is *released*: the controller may use plans up
+//!   to it.
 //! - **Replies.** Every robot state waits for the controller's reply to it
 //!   ([`Lockstep::await_reply`]); a state is re-sent once per liveness period without reply.
 //! - **Never a skip.** A wait that lasts longer than the liveness period is a *stall*: it is
@@ -28,10 +22,7 @@
 /// Times of the protocol, wall clock (ns) but for `budget_ns`, which is world time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Timing {
-    /// World time after a policy frame from which the sim waits for its plans (at most
-    /// `budget_ns`).
-    pub wait_from_ns: u64,
-    /// World time after a policy frame at which its plans are released to the controller.
+    /// World time after a policy frame at which its plans are due.
     pub budget_ns: u64,
     /// Wall time after which a wait counts as a stall and a state is re-sent.
     pub liveness_ns: u64,
@@ -136,22 +127,12 @@ impl Patience {
     }
 }
 
-/// A policy frame not yet released.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Pending {
-    frame: u64,
-    /// World time from which the sim waits for its plans.
-    wait_from: u64,
-    /// World time at which it is released.
-    release_at: u64,
-}
-
 /// The lockstep protocol state of one episode.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Lockstep {
     timing: Timing,
-    /// The policy frame whose plans are awaited.
-    pending: Option<Pending>,
+    /// The policy frame whose plans are awaited, and the world time they are due.
+    pending: Option<(u64, u64)>,
     released: u64,
     plan_wait: Option<Patience>,
     reply_wait: Option<(u64, Patience)>,
@@ -181,54 +162,45 @@ impl Lockstep {
         self.stalls
     }
 
-    /// Records a sent frame at world time `t_ns`; a policy frame's plans are waited for from
-    /// `t + wait_from` and released at `t + budget`. A policy frame cannot be sent while an
-    /// earlier one is unreleased (the budget is shorter than a policy period, and the sim
-    /// steps no further without them).
+    /// Records a sent frame at world time `t_ns`; a policy frame's plans become due at
+    /// `t + budget`. A policy frame cannot be sent while an earlier one is unreleased (the
+    /// budget is shorter than a policy period, and the sim steps no further without them).
     pub fn frame_sent(&mut self, seq: u64, t_ns: u64, policy: bool) {
         if policy {
             debug_assert!(self.pending.is_none(), "a policy frame was never released");
-            self.pending = Some(Pending {
-                frame: seq,
-                wait_from: t_ns + self.timing.wait_from_ns.min(self.timing.budget_ns),
-                release_at: t_ns + self.timing.budget_ns,
-            });
+            self.pending = Some((seq, t_ns + self.timing.budget_ns));
         }
     }
 
     /// Whether the sim may step at world time `t_ns`, given the plans seen, at wall time
     /// `now_ns`.
     pub fn before_step(&mut self, t_ns: u64, seen: PlansSeen, now_ns: u64) -> Gate {
-        let Some(pending) = self.pending else {
+        let Some((frame, due)) = self.pending else {
             return Gate::Step { release: None };
         };
-        let frame = pending.frame;
+        if t_ns < due {
+            return Gate::Step { release: None };
+        }
         let missing = Missing {
             view: seen.view < frame,
             grasp: seen.grasp < frame,
         };
-        if missing.view || missing.grasp {
-            if t_ns < pending.wait_from {
-                return Gate::Step { release: None };
-            }
-            let patience = self.plan_wait.get_or_insert(Patience::start(now_ns));
-            return match patience.check(now_ns, &self.timing) {
-                Verdict::Wait => Gate::Wait { frame, missing },
-                Verdict::Stall => {
-                    self.stalls += 1;
-                    Gate::Stall { frame, missing }
-                }
-                Verdict::GiveUp => Gate::GiveUp { frame, missing },
+        if !missing.view && !missing.grasp {
+            self.pending = None;
+            self.plan_wait = None;
+            self.released = frame;
+            return Gate::Step {
+                release: Some(frame),
             };
         }
-        self.plan_wait = None;
-        if t_ns < pending.release_at {
-            return Gate::Step { release: None };
-        }
-        self.pending = None;
-        self.released = frame;
-        Gate::Step {
-            release: Some(frame),
+        let patience = self.plan_wait.get_or_insert(Patience::start(now_ns));
+        match patience.check(now_ns, &self.timing) {
+            Verdict::Wait => Gate::Wait { frame, missing },
+            Verdict::Stall => {
+                self.stalls += 1;
+                Gate::Stall { frame, missing }
+            }
+            Verdict::GiveUp => Gate::GiveUp { frame, missing },
         }
     }
 
@@ -360,7 +332,6 @@ mod tests {
 
     fn timing() -> Timing {
         Timing {
-            wait_from_ns: 2 * MS,
             budget_ns: 40 * MS,
             liveness_ns: 2_000 * MS,
             stall_limit_ns: 20_000 * MS,
@@ -372,65 +343,17 @@ mod tests {
     }
 
     #[test]
-    fn waits_after_one_control_step_and_releases_at_the_budget() {
+    fn steps_freely_until_the_budget_of_a_policy_frame_is_spent() {
         let mut l = Lockstep::new(timing());
         assert_eq!(
             l.before_step(0, seen(0, 0), 0),
             Gate::Step { release: None }
         );
         l.frame_sent(1, 0, true);
-        // The step of the frame's own time: its state is what the integrator waits for.
         assert_eq!(
-            l.before_step(0, seen(0, 0), 0),
+            l.before_step(39 * MS, seen(0, 0), 0),
             Gate::Step { release: None }
         );
-        assert!(matches!(
-            l.before_step(2 * MS, seen(0, 0), 0),
-            Gate::Wait { frame: 1, .. }
-        ));
-        // The plans are here: the budget's steps go on with the older plans, then release.
-        for t in (2..40).step_by(2) {
-            assert_eq!(
-                l.before_step(t * MS, seen(1, 1), 1),
-                Gate::Step { release: None },
-                "at {t} ms"
-            );
-        }
-        assert_eq!(l.released(), 0);
-        assert_eq!(
-            l.before_step(40 * MS, seen(1, 1), 1),
-            Gate::Step { release: Some(1) }
-        );
-        assert_eq!(l.released(), 1);
-    }
-
-    #[test]
-    fn plans_early_are_released_at_the_budget_and_not_before() {
-        let mut l = Lockstep::new(timing());
-        l.frame_sent(5, 200 * MS, true);
-        // Both plans before the wait would begin: no wait at all, release at the budget.
-        assert_eq!(
-            l.before_step(200 * MS, seen(5, 5), 0),
-            Gate::Step { release: None }
-        );
-        assert_eq!(
-            l.before_step(238 * MS, seen(5, 5), 0),
-            Gate::Step { release: None }
-        );
-        assert_eq!(
-            l.before_step(240 * MS, seen(5, 5), 0),
-            Gate::Step { release: Some(5) }
-        );
-        assert_eq!(l.stalls(), 0);
-    }
-
-    #[test]
-    fn a_wait_from_beyond_the_budget_waits_at_the_budget() {
-        let mut l = Lockstep::new(Timing {
-            wait_from_ns: 80 * MS,
-            ..timing()
-        });
-        l.frame_sent(1, 0, true);
         assert!(matches!(
             l.before_step(40 * MS, seen(0, 0), 0),
             Gate::Wait { frame: 1, .. }

@@ -187,9 +187,6 @@ fn run_episode(
     let dt = cfg.control_period_ns();
     let steps_per_frame = cfg.control_steps_per_frame();
     let mut protocol = Lockstep::new(Timing {
-        // One control step: the state of the frame's capture time, which the integrator needs
-        // for its pose, is then sent.
-        wait_from_ns: cfg.control_period_ns(),
         budget_ns: (cfg.clock.lockstep_policy_budget_s * 1e9).round() as u64,
         liveness_ns: (cfg.clock.lockstep_reply_timeout_s * 1e9).round() as u64,
         stall_limit_ns: (cfg.clock.stall_limit_s * 1e9).round() as u64,
