@@ -244,10 +244,10 @@ config_section! {
         /// start points of antipodal pairs per map at most; beyond it every k-th surface point
         /// (deterministic)
         max_start_points: u32 = 600, [1.0, 1e6];
-        /// threads that score the start points' pairs (eq. 20) and check their approaches, this
-        /// stage's among them; the result is the same for any number; with `cpu` set they share
-        /// that CPU (on two cores shared by five processes a second thread gained nothing
-        /// measurable: raise it where the grasper has a core to spare)
+        /// threads that score the start points' pairs (eq. 20), this stage's among them; above 1,
+        /// one more checks later pairs' approaches ahead of the step from its second pair on
+        /// (the step's long tail, which checks many pairs); the result is the same for any
+        /// number; with `cpu` set they share that CPU
         threads: u32 = 1, [1.0, 64.0];
         /// passing pairs checked for collision per map at most, most probable first, until one is
         /// collision-free

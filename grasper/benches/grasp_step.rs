@@ -52,6 +52,14 @@ fn bench(c: &mut Criterion) {
                 "grasp step, clutter map from 13 views, transfer unchecked",
                 |b| b.iter(|| evaluator.evaluate(&map)),
             );
+            // All its passing pairs are checked: what a helper thread gains on a free core.
+            let mut two = GraspEvaluator::new(&config::GrasperConfig {
+                threads: 2,
+                ..config.grasper.clone()
+            });
+            c.bench_function("grasp step, clutter map from 13 views, 2 threads", |b| {
+                b.iter(|| two.evaluate_from(&map, Some(&hand), None))
+            });
         }
     }
 }

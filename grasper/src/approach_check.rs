@@ -1,24 +1,19 @@
 //! The approaches of passing pairs (eq. 21 with the finger contacts): which poses about each
-//! pair touch where the grasp still holds and are collision-free, pairs split over threads.
+//! pair touch where the grasp still holds and are collision-free.
 //!
-//! A pair's approaches depend on the map and the surface points only. The grasp step takes the
-//! pairs most probable first and stops at the first whose pose is chosen, which is often the
-//! first pair. One thread checks pair by pair, never one in vain. Several check the first pair
-//! alone, and only if none of its poses is chosen the next ones, each batch twice as many pairs
-//! as were checked before it (1, 2, 6, 18, …), split over the threads; the pairs checked in
-//! vain are then at most about twice those the step needed. The step reads the results in
-//! pair order, so it is the same bit for bit whatever the number of threads.
+//! A pair's approaches depend on the map and the surface points only, so any thread may check
+//! any pair ([`crate::approach_queue`] shares them between the step's thread and a helper).
 
 use crate::antipodal::{Pair, PointIndex};
 use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::pair_scoring::SideProbability;
-use crate::parallel::in_runs;
 use crate::probability::mean_in_cone;
 use crate::surface::SurfacePoint;
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::MapView;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// What the approaches of one pair gave.
 #[derive(Debug, Clone, Default)]
@@ -62,24 +57,23 @@ pub struct ApproachCheck<'a> {
 }
 
 impl ApproachCheck<'_> {
-    /// The approaches of `pairs` (with their P), in order, on up to `threads` threads.
-    pub fn of(&self, pairs: &[(Pair, f64)], threads: usize) -> Vec<Approaches> {
-        in_runs(pairs, threads, 1, |run| {
-            run.iter()
-                .map(|(pair, p)| self.of_pair(pair, *p))
-                .collect::<Vec<_>>()
-        })
-        .concat()
-    }
-
     /// The approaches of one pair with P `p`. The finger contacts' quadratures, where their
     /// bounds leave P open, wait until the pose is known to be collision-free: a colliding pose
     /// needs none, and the free poses' P is the same bit for bit.
     pub fn of_pair(&self, pair: &Pair, p: f64) -> Approaches {
+        self.of_pair_until(pair, p, &AtomicBool::new(false))
+            .expect("never stopped")
+    }
+
+    /// As [`ApproachCheck::of_pair`], `None` when `stop` is found set before a pose.
+    pub fn of_pair_until(&self, pair: &Pair, p: f64, stop: &AtomicBool) -> Option<Approaches> {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
         let threshold = self.config.probability_threshold;
         let mut out = Approaches::default();
         for approach in approach_directions(&pair.axis) {
+            if stop.load(Ordering::Relaxed) {
+                return None;
+            }
             let pose = grasp_pose(&centre, &pair.axis, &approach);
             let contacts = if self.config.predict_finger_contacts {
                 let Some(contacts) = self.contacts(&pose, pair) else {
@@ -104,7 +98,7 @@ impl ApproachCheck<'_> {
             out.free.push((pose, score, probability));
         }
         out.free.sort_by(|a, b| b.1.total_cmp(&a.1));
-        out
+        Some(out)
     }
 
     /// The contacts the fingers of the hand at `pose` will make, `None` when they rule the

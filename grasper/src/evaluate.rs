@@ -3,6 +3,7 @@
 
 use crate::antipodal::{Pair, PointIndex};
 use crate::approach_check::{ApproachCheck, Approaches};
+use crate::approach_queue::ApproachQueue;
 use crate::collision::{pose_nearest, Clearance, FreeSpace, HandPoints, FREE_SPACE};
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
@@ -14,6 +15,7 @@ use pcag_core::arm::reach::ArmReach;
 use pcag_core::arm::Joints;
 use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
+use std::sync::atomic::AtomicBool;
 
 /// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
 /// palm's far corner lies about 0.16 m out).
@@ -84,6 +86,21 @@ pub struct GraspEvaluator {
     starts: Vec<usize>,
     index: PointIndex,
     reach: Option<ArmReach>,
+}
+
+/// What the choice of a pose reads in one step, and what its transfer checks carry from pair
+/// to pair.
+struct PoseChoice<'a> {
+    map: &'a MapView<'a>,
+    /// The hand's pose at the map's last frame: the transfer from there is checked.
+    hand_start: Option<&'a Isometry3<f64>>,
+    /// The arm's joints then: a pose the arm cannot reach is skipped.
+    arm: Option<&'a Joints>,
+    clearance: Clearance,
+    /// Transfer checks made so far.
+    transfers: u32,
+    /// The map's free space, computed at the first transfer check.
+    space: Option<FreeSpace>,
 }
 
 impl GraspEvaluator {
@@ -182,6 +199,46 @@ impl GraspEvaluator {
         true
     }
 
+    /// Of a pair's collision-free poses (best score first), the first that the arm, if any,
+    /// reaches and whose transfer from the hand's start, if given, is clear: (pose, P). Counts
+    /// what it rules out in `step`.
+    fn choose(
+        &self,
+        choice: &mut PoseChoice,
+        free: &[(Isometry3<f64>, f64, f64)],
+        step: &mut GraspStep,
+    ) -> Option<(Isometry3<f64>, f64)> {
+        let map = choice.map;
+        // With an arm, a pose as the arm takes it best (or not at all), checked lazily.
+        let reach = self.reach.as_ref().zip(choice.arm);
+        for &(pose, _, probability) in free {
+            let pose = match reach {
+                Some((reach, q)) => match reach.best_grasp(q, &pose) {
+                    Some(best) => best,
+                    None => {
+                        step.unreachable += 1;
+                        continue;
+                    }
+                },
+                None => pose,
+            };
+            if let Some(start) = choice.hand_start {
+                if choice.transfers >= self.config.max_transfer_checks {
+                    return None;
+                }
+                choice.transfers += 1;
+                let space = choice.space.get_or_insert_with(|| FreeSpace::of(map));
+                let clear = self.transfer_clear(map, start, &pose, &choice.clearance, space);
+                step.transfer_rejected += u32::from(!clear);
+                if !clear {
+                    continue;
+                }
+            }
+            return Some((pose, probability));
+        }
+        None
+    }
+
     /// One step on `map`, without checking the transfer into the pre-grasp pose.
     pub fn evaluate(&mut self, map: &MapView) -> GraspStep {
         self.evaluate_from(map, None, None)
@@ -250,12 +307,9 @@ impl GraspEvaluator {
         step.passing = scored.open.len() as u32;
         step.highest_probability = scored.highest_ruled_out;
         let checks = self.config.max_collision_checks as usize;
-        let mut ranking = Ranking::new(&self.sides, &self.points, scored.open);
-        // The pairs taken from the ranking so far, most probable first.
-        let mut candidates: Vec<(Pair, f64)> = Vec::new();
+        let queue =
+            ApproachQueue::new(Ranking::new(&self.sides, &self.points, scored.open), checks);
         let hand_model = self.hand.as_ref().expect("built above");
-        let mut transfer_checks = 0;
-        let mut space: Option<FreeSpace> = None;
         let clearance = Clearance {
             base: self.config.collision_clearance_m,
             sigmas: self.config.clearance_sigmas,
@@ -271,75 +325,59 @@ impl GraspEvaluator {
             config: &self.config,
             clearance,
         };
-        let threads = self.config.threads as usize;
-        // One thread checks pair by pair; several check the first pair alone, then batches of
-        // twice as many pairs as checked so far (see `approach_check`).
-        let mut checked: Vec<Approaches> = Vec::new();
-        for k in 0..checks {
-            if hand_start.is_some() && transfer_checks >= self.config.max_transfer_checks {
-                // No pose can be chosen without a transfer check: the rest would be wasted.
-                break;
-            }
-            if k == checked.len() {
-                let end = if threads > 1 { 3 * k } else { k + 1 };
-                let end = end.clamp(k + 1, checks);
-                candidates.extend(ranking.by_ref().take(end - candidates.len()));
-                if candidates.len() == k {
+        let check =
+            |pair: &Pair, p: f64, stop: &AtomicBool| approaches.of_pair_until(pair, p, stop);
+        std::thread::scope(|scope| {
+            // The first pair alone; a helper from the second on (see `approach_queue`).
+            let mut helper = None;
+            let mut choice = PoseChoice {
+                map,
+                hand_start,
+                arm,
+                clearance,
+                transfers: 0,
+                space: None,
+            };
+            for k in 0..checks {
+                if hand_start.is_some() && choice.transfers >= self.config.max_transfer_checks {
+                    // No pose can be chosen without a transfer check: the rest would be wasted.
                     break;
                 }
-                checked.extend(approaches.of(&candidates[k..], threads));
-            }
-            let (pair, p) = &candidates[k];
-            if k == 0 {
-                step.highest_probability = *p;
-            }
-            // Of the approaches whose fingers touch where the grasp still holds, the
-            // collision-free one with the best score (eq. 21) whose transfer is clear; the
-            // first pair that has one is the most probable, so stop there.
-            let Approaches {
-                free,
-                contact_rejected,
-            } = &checked[k];
-            step.contact_rejected += contact_rejected;
-            // With an arm, a pose as the arm takes it best (or not at all), checked lazily.
-            let reach = self.reach.as_ref().zip(arm);
-            let mut chosen = None;
-            for &(pose, _, probability) in free {
-                let pose = match reach {
-                    Some((reach, q)) => match reach.best_grasp(q, &pose) {
-                        Some(best) => best,
-                        None => {
-                            step.unreachable += 1;
-                            continue;
-                        }
-                    },
-                    None => pose,
-                };
-                if let Some(start) = hand_start {
-                    if transfer_checks >= self.config.max_transfer_checks {
-                        break;
-                    }
-                    transfer_checks += 1;
-                    let space = space.get_or_insert_with(|| FreeSpace::of(map));
-                    let clear = self.transfer_clear(map, start, &pose, &clearance, space);
-                    step.transfer_rejected += u32::from(!clear);
-                    if !clear {
-                        continue;
-                    }
+                if k == 1 && self.config.threads > 1 {
+                    let (queue, check) = (&queue, &check);
+                    helper = Some(scope.spawn(move || queue.help(check)));
                 }
-                chosen = Some((pose, probability));
-                break;
+                let Some(((pair, p), checked)) = queue.get(k, &check) else {
+                    break;
+                };
+                if k == 0 {
+                    step.highest_probability = p;
+                }
+                // Of the approaches whose fingers touch where the grasp still holds, the
+                // collision-free one with the best score (eq. 21) whose transfer is clear; the
+                // first pair that has one is the most probable, so stop there.
+                let Approaches {
+                    free,
+                    contact_rejected,
+                } = checked;
+                step.contact_rejected += contact_rejected;
+                if let Some((pose, probability)) = self.choose(&mut choice, free, &mut step) {
+                    step.collision_free += 1;
+                    step.best = Some(Grasp {
+                        pose,
+                        width: pair.width,
+                        probability,
+                    });
+                    break;
+                }
             }
-            if let Some((pose, probability)) = chosen {
-                step.collision_free += 1;
-                step.best = Some(Grasp {
-                    pose,
-                    width: pair.width,
-                    probability,
-                });
-                break;
+            queue.stop();
+            if let Some(helper) = helper {
+                if let Err(panic) = helper.join() {
+                    std::panic::resume_unwind(panic);
+                }
             }
-        }
+        });
         step
     }
 }

@@ -5,8 +5,9 @@
 //! - [`antipodal`]: antipodal pairs by marching into the object.
 //! - [`pair_scoring`]: the pairs of many start points and the bounds of eq. 20, split over threads.
 //! - [`ranking`]: the pairs that may pass in order of P, each P computed when the order needs it.
-//! - [`approach_check`]: the approaches of passing pairs (contacts, collision), split over
-//!   threads.
+//! - [`approach_check`]: the approaches of a passing pair (contacts, collision).
+//! - [`approach_queue`]: the ranked pairs' approaches in order, with a helper thread checking
+//!   ahead.
 //! - [`parallel`]: work over a slice in contiguous runs, one per thread.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
@@ -16,6 +17,7 @@
 
 pub mod antipodal;
 pub mod approach_check;
+pub mod approach_queue;
 pub mod collision;
 pub mod contact;
 pub mod evaluate;

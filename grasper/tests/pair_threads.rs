@@ -1,7 +1,7 @@
 //! The grasp step is the same, bit for bit, whatever the number of threads that score the
 //! pairs and check their approaches: on fused clutter maps where several threads share the
-//! start points, and where the first passing pairs are not chosen, so that later pairs are
-//! checked in batches split over the threads.
+//! start points, and where the first passing pairs are not chosen, so that a helper thread
+//! checks later pairs' approaches while the step's thread checks others.
 
 use config::{Config, NoiseModel};
 use grasper::evaluate::GraspEvaluator;
@@ -24,8 +24,7 @@ fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
         };
         let one = step_with(1);
         // Enough start points for three threads of at least 32 each, at least four pairs open
-        // to eq. 20, and none chosen before the fourth, so that the batches after the first
-        // pair are split.
+        // to eq. 20, and none chosen before the fourth, so that the helper takes part.
         assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
         assert!(one.passing >= 4, "seed {seed}: {one:?}");
         assert!(
