@@ -57,15 +57,10 @@ pub struct ApproachCheck<'a> {
 }
 
 impl ApproachCheck<'_> {
-    /// The approaches of one pair with P `p`. The finger contacts' quadratures, where their
-    /// bounds leave P open, wait until the pose is known to be collision-free: a colliding pose
-    /// needs none, and the free poses' P is the same bit for bit.
-    pub fn of_pair(&self, pair: &Pair, p: f64) -> Approaches {
-        self.of_pair_until(pair, p, &AtomicBool::new(false))
-            .expect("never stopped")
-    }
-
-    /// As [`ApproachCheck::of_pair`], `None` when `stop` is found set before a pose.
+    /// The approaches of one pair with P `p`, `None` when `stop` is found set before a pose.
+    /// The finger contacts' quadratures, where their bounds leave P open, wait until the pose
+    /// is known to be collision-free: a colliding pose needs none, and the free poses' P is the
+    /// same bit for bit.
     pub fn of_pair_until(&self, pair: &Pair, p: f64, stop: &AtomicBool) -> Option<Approaches> {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
         let threshold = self.config.probability_threshold;

@@ -328,8 +328,8 @@ impl GraspEvaluator {
         let check =
             |pair: &Pair, p: f64, stop: &AtomicBool| approaches.of_pair_until(pair, p, stop);
         std::thread::scope(|scope| {
-            // The first pair alone; a helper from the second on (see `approach_queue`).
-            let mut helper = None;
+            // The first pair alone; a helper from the second on (see `approach_queue`), joined
+            // when the scope ends, after the stop.
             let mut choice = PoseChoice {
                 map,
                 hand_start,
@@ -345,7 +345,7 @@ impl GraspEvaluator {
                 }
                 if k == 1 && self.config.threads > 1 {
                     let (queue, check) = (&queue, &check);
-                    helper = Some(scope.spawn(move || queue.help(check)));
+                    scope.spawn(move || queue.help(check));
                 }
                 let Some(((pair, p), checked)) = queue.get(k, &check) else {
                     break;
@@ -372,11 +372,6 @@ impl GraspEvaluator {
                 }
             }
             queue.stop();
-            if let Some(helper) = helper {
-                if let Err(panic) = helper.join() {
-                    std::panic::resume_unwind(panic);
-                }
-            }
         });
         step
     }
