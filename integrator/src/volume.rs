@@ -172,20 +172,27 @@ impl TsdfVolume {
         let rect = projection.grid_footprint(self.layout.side());
         let bps = self.layout.blocks_per_side();
         let n = frame.width * frame.height;
-        // With two threads, both steps run in two halves: rows of the footprint, then blocks
-        // (the lower and upper half of the grid).
+        // With two threads, the pixels and their tiles are prepared in two halves of rows
+        // split on a tile row, and the blocks are claimed a run at a time by both threads.
         if self.two_threads {
-            let mid_row = (rect.v0 + rect.v1) / 2;
-            let (top, bottom) = self.pixels[..n].split_at_mut(mid_row * frame.width);
+            let mid_tile = (rect.v0 + rect.v1) / 2 / TILE;
+            let (top, bottom) = self.pixels[..n].split_at_mut(mid_tile * TILE * frame.width);
+            let (tiles_top, tiles_bottom) = self.tiles.rows(frame.width, frame.height, mid_tile);
             join(
-                || prepare_rows(frame, rect, mid_row, bottom),
-                || prepare_rows(frame, rect, 0, top),
+                || {
+                    prepare_rows(frame, rect, mid_tile * TILE, bottom);
+                    tiles_bottom.fill(bottom, frame.width, rect);
+                },
+                || {
+                    prepare_rows(frame, rect, 0, top);
+                    tiles_top.fill(top, frame.width, rect);
+                },
             );
         } else {
             prepare_rows(frame, rect, 0, &mut self.pixels[..n]);
+            let (all, _) = self.tiles.rows(frame.width, frame.height, usize::MAX);
+            all.fill(&self.pixels[..n], frame.width, rect);
         }
-        self.tiles
-            .fill(&self.pixels[..n], frame.width, frame.height, rect);
         self.version += 1;
         let inputs = FrameInputs {
             frame,
@@ -202,32 +209,52 @@ impl TsdfVolume {
             };
             return integrate_blocks(&projection, &inputs, bps, whole);
         }
-        let half = self.blocks.len() / 2;
-        let (a, b) = self.blocks.split_at_mut(half);
-        let (va, vb) = self.block_versions.split_at_mut(half);
-        let (second, first) = join(
-            || {
-                let upper = BlockRange {
-                    first: half,
-                    blocks: b,
-                    versions: vb,
-                };
-                integrate_blocks(&projection, &inputs, bps, upper)
-            },
-            || {
-                let lower = BlockRange {
-                    first: 0,
-                    blocks: a,
-                    versions: va,
-                };
-                integrate_blocks(&projection, &inputs, bps, lower)
-            },
+        // The blocks that need work are not spread evenly over the grid (a fixed split gave one
+        // thread 58 % of the updates on the benchmark frame), so each thread claims the next
+        // run of blocks until none is left. Each voxel's update depends only on the voxel and
+        // the frame: the map is the same whichever thread fuses a block.
+        let runs = std::sync::Mutex::new(
+            self.blocks
+                .chunks_mut(CLAIMED_BLOCKS)
+                .zip(self.block_versions.chunks_mut(CLAIMED_BLOCKS))
+                .enumerate(),
         );
-        IntegrationStats {
-            blocks_visited: first.blocks_visited + second.blocks_visited,
-            voxels_updated: first.voxels_updated + second.voxels_updated,
-            blocks_changed: first.blocks_changed + second.blocks_changed,
-        }
+        let claim_and_fuse = || {
+            let mut stats = IntegrationStats::default();
+            loop {
+                // Nothing panics while the lock is held, so a poisoned lock still holds a
+                // consistent iterator.
+                let next = runs
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .next();
+                let Some((run, (blocks, versions))) = next else {
+                    return stats;
+                };
+                let range = BlockRange {
+                    first: run * CLAIMED_BLOCKS,
+                    blocks,
+                    versions,
+                };
+                stats.add(integrate_blocks(&projection, &inputs, bps, range));
+            }
+        };
+        let (there, here) = join(claim_and_fuse, claim_and_fuse);
+        let mut stats = here;
+        stats.add(there);
+        stats
+    }
+}
+
+/// Blocks a thread claims at a time when two threads fuse a frame: a tenth of a 80³ map's
+/// blocks per run, few enough claims to cost nothing, small enough to even out the work.
+const CLAIMED_BLOCKS: usize = 16;
+
+impl IntegrationStats {
+    fn add(&mut self, other: IntegrationStats) {
+        self.blocks_visited += other.blocks_visited;
+        self.voxels_updated += other.voxels_updated;
+        self.blocks_changed += other.blocks_changed;
     }
 }
 
@@ -369,21 +396,26 @@ impl DepthTiles {
         }
     }
 
-    /// Recomputes the tiles over `rect` of the prepared pixels (NaN = no measurement).
-    fn fill(&mut self, pixels: &[f32], width: usize, height: usize, rect: PixelRect) {
+    /// Sizes the tiles for a `width × height` image and hands out its tile rows in two parts
+    /// to fill, split before tile row `split` (clamped to the rows there are).
+    fn rows(&mut self, width: usize, height: usize, split: usize) -> (TileRows<'_>, TileRows<'_>) {
         self.tiles_w = width.div_ceil(TILE);
         self.tiles_h = height.div_ceil(TILE);
-        self.max[..self.tiles_w * self.tiles_h].fill(f32::NEG_INFINITY);
-        for v in rect.v0..rect.v1.min(height) {
-            let row = &mut self.max[(v / TILE) * self.tiles_w..(v / TILE + 1) * self.tiles_w];
-            for u in rect.u0..rect.u1.min(width) {
-                let d = pixels[v * width + u];
-                // NaN compares false and leaves the tile as it is.
-                if d > row[u / TILE] {
-                    row[u / TILE] = d;
-                }
-            }
-        }
+        let split = split.min(self.tiles_h);
+        let (a, b) = self.max[..self.tiles_w * self.tiles_h].split_at_mut(split * self.tiles_w);
+        let tiles_w = self.tiles_w;
+        (
+            TileRows {
+                tiles_w,
+                first_row: 0,
+                max: a,
+            },
+            TileRows {
+                tiles_w,
+                first_row: split,
+                max: b,
+            },
+        )
     }
 
     /// The largest depth over the pixels of the rectangle (image coordinates, clipped).
@@ -398,6 +430,35 @@ impl DepthTiles {
             }
         }
         m
+    }
+}
+
+/// Consecutive tile rows of [`DepthTiles`], from tile row `first_row` on.
+struct TileRows<'a> {
+    tiles_w: usize,
+    first_row: usize,
+    max: &'a mut [f32],
+}
+
+impl TileRows<'_> {
+    /// Recomputes these tile rows over `rect` from `pixels`, the prepared pixels (NaN = no
+    /// measurement) of the image rows from this part's first on, `width` to a row.
+    fn fill(self, pixels: &[f32], width: usize, rect: PixelRect) {
+        self.max.fill(f32::NEG_INFINITY);
+        let first = self.first_row * TILE;
+        let rows = (self.max.len() / self.tiles_w.max(1)) * TILE;
+        let last = (first + rows).min(first + pixels.len() / width.max(1));
+        for v in rect.v0.max(first)..rect.v1.min(last) {
+            let t = v / TILE - self.first_row;
+            let row = &mut self.max[t * self.tiles_w..(t + 1) * self.tiles_w];
+            let line = &pixels[(v - first) * width..(v - first + 1) * width];
+            for u in rect.u0..rect.u1.min(width) {
+                // NaN compares false and leaves the tile as it is.
+                if line[u] > row[u / TILE] {
+                    row[u / TILE] = line[u];
+                }
+            }
+        }
     }
 }
 
