@@ -174,14 +174,20 @@ pub const DEPTH_JUMP: f32 = 0.05;
 /// Interpolated bilinearly between depth nodes 5 mm apart and 128 cos θ nodes between
 /// [`MIN_COS_INCIDENCE`] and 1.
 pub struct SigmaTable {
-    z0: f32,
-    inv_dz: f32,
-    nz: usize,
-    inv_dc: f32,
-    values: Vec<f32>,
+    /// Depth of the first node, m.
+    pub(crate) z0: f32,
+    /// Depth nodes per metre.
+    pub(crate) inv_dz: f32,
+    /// Depth nodes per cos θ node.
+    pub(crate) nz: usize,
+    /// cos θ nodes per unit of cos θ.
+    pub(crate) inv_dc: f32,
+    /// σ_s² at cos θ node `ic` and depth node `iz`: `values[ic * nz + iz]`.
+    pub(crate) values: Vec<f32>,
 }
 
-const TABLE_COS_NODES: usize = 128;
+/// cos θ nodes of a [`SigmaTable`].
+pub(crate) const TABLE_COS_NODES: usize = 128;
 const TABLE_DEPTH_STEP: f32 = 0.005;
 
 impl SigmaTable {

@@ -7,6 +7,7 @@
 //! [`process`] is the thin shell that receives frames, rejects malformed ones and publishes the
 //! map in place at the policy rate.
 
+mod band_kernel;
 pub mod export;
 pub mod frame;
 pub mod fusion;

@@ -1,9 +1,10 @@
 //! The TSDF volume and the frustum-culled integration pass.
 
-use crate::frame::{
-    pixel_cos_incidence, prepare_rows, FrameView, PixelRect, SigmaTable, MIN_COS_INCIDENCE,
-};
-use crate::fusion::{fuse, FusionParams};
+#[cfg(target_arch = "x86_64")]
+use crate::band_kernel::band_row_avx2;
+use crate::band_kernel::{band_row, BandInputs};
+use crate::frame::{prepare_rows, FrameView, PixelRect, SigmaTable};
+use crate::fusion::FusionParams;
 use crate::parallel::join;
 #[cfg(target_arch = "x86_64")]
 use crate::row_kernel::free_space_row_avx2;
@@ -545,6 +546,11 @@ fn integrate_blocks_with<const AVX2: bool>(
         frontal: inputs.sigma.frontal(),
         params: p.params,
     };
+    let band = BandInputs {
+        frame: inputs.frame,
+        sigma: inputs.sigma,
+        params: p.params,
+    };
     for (offset, block) in blocks.iter_mut().enumerate() {
         let index = first_block + offset;
         let base = [
@@ -571,7 +577,7 @@ fn integrate_blocks_with<const AVX2: bool>(
                     [row_start..row_start + BLOCK_SIDE])
                     .try_into()
                     .expect("a block row has BLOCK_SIDE voxels");
-                stats.voxels_updated += fuse_row::<AVX2>(&camera, inputs, row, sx, voxels);
+                stats.voxels_updated += fuse_row::<AVX2>(&camera, &band, row, sx, voxels);
             }
         }
         if stats.voxels_updated > updated_before {
@@ -584,42 +590,30 @@ fn integrate_blocks_with<const AVX2: bool>(
 
 /// Fuses one frame into the eight voxels of a block row along grid x, whose first voxel centre
 /// is at camera coordinates `row` (`sx`: one voxel along x); returns how many were updated.
-/// The free-space voxels go through the row kernel (AVX2 when `AVX2`); the few in the surface
-/// band and behind it need the pixel's incidence angle and go through [`fuse`] one by one.
+/// The free-space voxels go through the row kernel, the few in the surface band and behind it
+/// (which need the pixel's incidence angle) through the band kernel; AVX2 versions of both
+/// when `AVX2`.
 #[inline(always)]
 fn fuse_row<const AVX2: bool>(
     cam: &RowCamera,
-    inputs: &FrameInputs,
+    band: &BandInputs,
     row: [f32; 3],
     sx: [f32; 3],
     voxels: &mut [Voxel; BLOCK_SIDE],
 ) -> usize {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: `AVX2` only where the CPU has it (see `integrate_blocks`).
-    let lanes = if AVX2 {
-        unsafe { free_space_row_avx2(cam, row, sx, voxels) }
-    } else {
-        free_space_row(cam, row, sx, voxels)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let lanes = free_space_row(cam, row, sx, voxels);
-    let mut updated = lanes.free;
-    // Most rows have no voxel in the band: one predictable test.
-    let mut band = lanes.band;
-    while band != 0 {
-        let ix = band.trailing_zeros() as usize;
-        band &= band - 1;
-        // A grazing pixel is no measurement in the band.
-        let (u, v) = (lanes.pixel_u[ix] as usize, lanes.pixel_v[ix] as usize);
-        let c = pixel_cos_incidence(inputs.frame, u, v);
-        if c < MIN_COS_INCIDENCE {
-            continue;
+    if AVX2 {
+        // SAFETY: `AVX2` only where the CPU has it (see `integrate_blocks`).
+        let lanes = unsafe { free_space_row_avx2(cam, row, sx, voxels) };
+        // Most rows have no voxel in the band: one predictable test.
+        if lanes.band == 0 {
+            return lanes.free;
         }
-        let (d, x) = (lanes.depth[ix], lanes.x[ix]);
-        fuse(&mut voxels[ix], x, inputs.sigma.sigma2(d, c), &cam.params);
-        updated += 1;
+        // SAFETY: as above.
+        return lanes.free + unsafe { band_row_avx2(band, &lanes, voxels) };
     }
-    updated
+    let lanes = free_space_row(cam, row, sx, voxels);
+    lanes.free + band_row(band, &lanes, voxels)
 }
 
 /// Voxels in a block (re-exported for benchmarks and tests).
