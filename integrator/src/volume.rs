@@ -446,18 +446,42 @@ impl TileRows<'_> {
     /// measurement) of the image rows from this part's first on, `width` to a row.
     fn fill(self, pixels: &[f32], width: usize, rect: PixelRect) {
         self.max.fill(f32::NEG_INFINITY);
+        let (u0, u1) = (rect.u0, rect.u1.min(width));
+        if u0 >= u1 || self.tiles_w == 0 {
+            return;
+        }
         let first = self.first_row * TILE;
-        let rows = (self.max.len() / self.tiles_w.max(1)) * TILE;
-        let last = (first + rows).min(first + pixels.len() / width.max(1));
-        for v in rect.v0.max(first)..rect.v1.min(last) {
-            let t = v / TILE - self.first_row;
-            let row = &mut self.max[t * self.tiles_w..(t + 1) * self.tiles_w];
-            let line = &pixels[(v - first) * width..(v - first + 1) * width];
-            for u in rect.u0..rect.u1.min(width) {
-                // NaN compares false and leaves the tile as it is.
-                if line[u] > row[u / TILE] {
-                    row[u / TILE] = line[u];
+        let end = first + pixels.len() / width;
+        // Per tile row, the largest depth of each column over the tile row's pixel rows (in
+        // SIMD lanes), then of each tile's columns. NaN compares false and leaves a maximum
+        // as it is.
+        let larger = |m: f32, d: f32| if d > m { d } else { m };
+        let mut columns = [f32::NEG_INFINITY; DEPTH_MAX_WIDTH];
+        let columns = &mut columns[u0..u1];
+        for (t, tiles) in self.max.chunks_exact_mut(self.tiles_w).enumerate() {
+            let v0 = (first + t * TILE).max(rect.v0);
+            let v1 = (first + (t + 1) * TILE).min(rect.v1).min(end);
+            if v0 >= v1 {
+                continue;
+            }
+            columns.fill(f32::NEG_INFINITY);
+            for v in v0..v1 {
+                let line = &pixels[(v - first) * width + u0..(v - first) * width + u1];
+                for (m, &d) in columns.iter_mut().zip(line) {
+                    *m = larger(*m, d);
                 }
+            }
+            for (tu, tile) in tiles
+                .iter_mut()
+                .enumerate()
+                .take(u1.div_ceil(TILE))
+                .skip(u0 / TILE)
+            {
+                let (a, b) = ((tu * TILE).max(u0), ((tu + 1) * TILE).min(u1));
+                *tile = columns[a - u0..b - u0]
+                    .iter()
+                    .copied()
+                    .fold(f32::NEG_INFINITY, larger);
             }
         }
     }
@@ -633,5 +657,63 @@ impl TsdfVolume {
         check.admit(frame, camera)?;
         let camera = camera.expect("an admitted frame has its pose");
         Ok(self.integrate(&FrameView::of(frame, camera), sigma))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The tiles, filled in one part or in two split on any tile row, hold for every tile the
+    /// largest valid depth of its pixels inside the rectangle (−∞ for none), as the plain
+    /// per-pixel rule gives it, over images with holes and rectangles of every shape.
+    #[test]
+    fn tiles_hold_the_largest_depth_of_their_pixels() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut tiles = DepthTiles::new();
+        for (w, h) in [(640, 480), (37, 23), (8, 8), (1, 1)] {
+            for _ in 0..10 {
+                let pixels: Vec<f32> = (0..w * h)
+                    .map(|_| {
+                        if rng.random_bool(0.3) {
+                            f32::NAN
+                        } else {
+                            rng.random_range(0.05..2.0)
+                        }
+                    })
+                    .collect();
+                let (ua, ub) = (rng.random_range(0..=w), rng.random_range(0..=w));
+                let (va, vb) = (rng.random_range(0..=h), rng.random_range(0..=h));
+                let rect = PixelRect {
+                    u0: ua.min(ub),
+                    u1: ua.max(ub),
+                    v0: va.min(vb),
+                    v1: va.max(vb),
+                };
+                let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+                let mut expected = vec![f32::NEG_INFINITY; tw * th];
+                for v in rect.v0..rect.v1 {
+                    for u in rect.u0..rect.u1 {
+                        let (d, t) = (pixels[v * w + u], (v / TILE) * tw + u / TILE);
+                        if d > expected[t] {
+                            expected[t] = d;
+                        }
+                    }
+                }
+                for split in [usize::MAX, 0, rng.random_range(0..=th)] {
+                    let (a, b) = tiles.rows(w, h, split);
+                    let at = (a.max.len() / tw * TILE * w).min(pixels.len());
+                    let (top, bottom) = pixels.split_at(at);
+                    a.fill(top, w, rect);
+                    b.fill(bottom, w, rect);
+                    assert_eq!(
+                        tiles.max[..tw * th],
+                        expected[..],
+                        "{w}x{h} {rect:?} split {split}"
+                    );
+                }
+            }
+        }
     }
 }
