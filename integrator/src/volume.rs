@@ -45,6 +45,8 @@ pub struct TsdfVolume {
     /// Fuse each frame in two halves on two threads (`[integrator] threads` > 1).
     two_threads: bool,
     tiles: DepthTiles,
+    /// Run the AVX2 kernels where the CPU has them; false only in tests of the portable ones.
+    simd: bool,
 }
 
 impl TsdfVolume {
@@ -64,6 +66,7 @@ impl TsdfVolume {
             pixels: vec![f32::NAN; DEPTH_MAX_PIXELS],
             two_threads: config.threads > 1,
             tiles: DepthTiles::new(),
+            simd: true,
         };
         v.reset(config, target_min, target_max);
         v
@@ -201,6 +204,7 @@ impl TsdfVolume {
             pixels: &self.pixels[..n],
             tiles: &self.tiles,
             version: self.version,
+            simd: self.simd,
         };
         if !self.two_threads {
             let whole = BlockRange {
@@ -497,6 +501,8 @@ struct FrameInputs<'a> {
     tiles: &'a DepthTiles,
     /// The version a block that this frame changes gets.
     version: u64,
+    /// See [`TsdfVolume`]'s field.
+    simd: bool,
 }
 
 /// A run of consecutive blocks of the volume and their versions.
@@ -510,8 +516,8 @@ struct BlockRange<'a> {
 /// Integrates the blocks of `range`; `inputs.pixels` holds the measured depth per pixel.
 ///
 /// On x86-64 with AVX2 (detected at run time) the loop is compiled for AVX2 and runs the row
-/// kernel's AVX2 version; elsewhere the portable one. Both give the same map bit for bit (see
-/// `row_kernel`).
+/// and band kernels' AVX2 versions; elsewhere the portable ones. Both give the same map bit for
+/// bit (see `row_kernel`, `band_kernel` and the test here).
 fn integrate_blocks(
     p: &Projection,
     inputs: &FrameInputs,
@@ -519,7 +525,7 @@ fn integrate_blocks(
     range: BlockRange,
 ) -> IntegrationStats {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if inputs.simd && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
         return unsafe { integrate_blocks_avx2(p, inputs, blocks_per_side, range) };
     }
@@ -663,7 +669,73 @@ impl TsdfVolume {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pcag_core::geometry::look_at;
     use rand::{Rng, SeedableRng};
+
+    /// The portable kernels fuse the map of the AVX2 ones (where the CPU has AVX2), bit for bit,
+    /// over views of a tilted plane with noise and holes, from afar and from so close that
+    /// part of the grid lies behind the camera.
+    #[test]
+    fn the_portable_kernels_fuse_the_map_of_the_simd_ones() {
+        let config = IntegratorConfig::default();
+        let (box_min, box_max) = ([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]);
+        let mut simd = TsdfVolume::new(&config, box_min, box_max);
+        let mut portable = TsdfVolume::new(&config, box_min, box_max);
+        portable.simd = false;
+        let sigma = SigmaTable::for_sensor(&pcag_core::sensor::Nguyen);
+        let k = wire::Intrinsics::from_vertical_fov(160, 120, 55f64.to_radians());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let centre = Vector3::new(0.0, 0.0, 0.03);
+        for eye in [
+            [0.02, 0.0, 0.5],
+            [0.2, 0.1, 0.3],
+            [-0.25, 0.05, 0.2],
+            [0.01, 0.02, 0.12],
+        ] {
+            let pose = look_at(&(Vector3::from(eye) + centre), &centre);
+            // The plane z = 0.03 + 0.2·x, seen along each pixel's ray.
+            let (o, r) = (pose.translation.vector, pose.rotation);
+            let depth: Vec<f32> = (0..160 * 120)
+                .map(|i| {
+                    let ray = Vector3::new(
+                        ((i % 160) as f64 + 0.5 - k.cx) / k.fx,
+                        ((i / 160) as f64 + 0.5 - k.cy) / k.fy,
+                        1.0,
+                    );
+                    let d = r * ray;
+                    let t = (0.03 + 0.2 * o.x - o.z) / (d.z - 0.2 * d.x);
+                    if t > 0.0 && !rng.random_bool(0.02) {
+                        (t + rng.random_range(-0.001..0.001)) as f32
+                    } else {
+                        f32::NAN
+                    }
+                })
+                .collect();
+            let frame = FrameView {
+                width: 160,
+                height: 120,
+                intrinsics: k,
+                camera_to_world: pose,
+                depth: &depth,
+            };
+            let (a, b) = (
+                simd.integrate(&frame, &sigma),
+                portable.integrate(&frame, &sigma),
+            );
+            assert_eq!(a, b, "eye {eye:?}");
+            assert!(a.voxels_updated > 1000, "eye {eye:?}: {a:?}");
+            let bits = |v: &TsdfVolume| {
+                v.voxels()
+                    .iter()
+                    .map(|x| [x.mu, x.weight, x.tau2, x.v].map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert!(
+                bits(&simd) == bits(&portable),
+                "voxels differ after eye {eye:?}"
+            );
+        }
+    }
 
     /// The tiles, filled in one part or in two split on any tile row, hold for every tile the
     /// largest valid depth of its pixels inside the rectangle (−∞ for none), as the plain
