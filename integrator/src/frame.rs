@@ -283,9 +283,9 @@ impl FrontalSigma<'_> {
 /// measurement when its depth is not a positive finite value or when a 4-neighbour inside the
 /// image is missing or on another surface (relative step over [`DEPTH_JUMP`]): its ray may pass
 /// a silhouette by less than a pixel and would carve the limb of the nearer object. The voxel
-/// loop looks up σ_s² from the depth itself (only for the voxels it updates) and leaves the
-/// incidence angle to [`pixel_cos_incidence`], which it calls only for voxels in the surface
-/// band (2–3 % of them); so a pixel is 4 bytes, and the image stays in the core's cache while
+/// loop looks up σ_s² from the depth itself (only for the voxels it updates) and computes the
+/// incidence angle ([`pixel_cos_incidence`], or its AVX2 form) only for voxels in the surface
+/// band (about 4 % of them); so a pixel is 4 bytes, and the image stays in the core's cache while
 /// the voxels stream past. Pixels outside `rect` are left untouched: callers read only pixels
 /// that voxels project to.
 pub fn prepare_rows(frame: &FrameView, rect: PixelRect, first_row: usize, rows: &mut [f32]) {
