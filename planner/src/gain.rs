@@ -25,8 +25,8 @@
 use crate::raycast::{intersect_box, traverse};
 use core::ops::ControlFlow;
 use nalgebra::{Isometry3, Point3, Vector3};
-use pcag_core::map_view::MapView;
-use wire::grid::Voxel;
+use pcag_core::map_view::{MapView, VoxelRange};
+use wire::grid::{GridLayout, Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 
 /// How a candidate's gain is measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +118,81 @@ impl VoxelEntropy {
     }
 }
 
+/// Which blocks of one map a ray passes without effect: every voxel in the target box observed
+/// free space (μ̂ at or above the free-space margin) and no voxel outside it a surface crossing
+/// (observed, μ̂ ≤ 0). Such a voxel is neither counted nor stops a ray, for every kind of gain,
+/// so the raycast need not read it. Most of a ray's steps lie on its way to the target, and
+/// reading those voxels from the 8 MB map was most of the planner's time. Each block is
+/// classified the first time a ray enters it, and the classes are kept for every view of the
+/// plan. Borrows the map's voxels, so it cannot outlive them.
+pub struct FreeBlocks<'m> {
+    voxels: &'m [Voxel],
+    layout: GridLayout,
+    target: VoxelRange,
+    free_mu: f32,
+    /// Per block: 0 not classified yet, 1 passed without effect, 2 not.
+    class: &'m mut Vec<u8>,
+}
+
+impl<'m> FreeBlocks<'m> {
+    /// Nothing classified yet of `map`; `scratch` holds the classes (reused between plans).
+    pub fn new(map: &MapView<'m>, params: &GainParams, scratch: &'m mut Vec<u8>) -> Self {
+        scratch.clear();
+        scratch.resize(map.layout().block_count(), 0);
+        Self {
+            voxels: map.voxels(),
+            layout: map.layout(),
+            target: map.target_range(),
+            free_mu: VoxelEntropy::new(params, map.geometry().truncation).free_mu,
+            class: scratch,
+        }
+    }
+
+    /// How many blocks were classified so far: (passed without effect, not).
+    pub fn classified(&self) -> (usize, usize) {
+        let count = |c: u8| self.class.iter().filter(|x| **x == c).count();
+        (count(1), count(2))
+    }
+
+    /// Whether a ray passes block `block` without effect.
+    #[inline]
+    fn passes(&mut self, block: usize) -> bool {
+        match self.class[block] {
+            1 => true,
+            2 => false,
+            _ => {
+                let passes = self.classify(block);
+                self.class[block] = if passes { 1 } else { 2 };
+                passes
+            }
+        }
+    }
+
+    fn classify(&self, block: usize) -> bool {
+        let voxels = &self.voxels[block * BLOCK_VOXELS..(block + 1) * BLOCK_VOXELS];
+        let (x, y, z) = self.layout.coords(block * BLOCK_VOXELS);
+        let base = [x, y, z];
+        let near_target =
+            (0..3).all(|a| base[a] < self.target.hi[a] && base[a] + BLOCK_SIDE > self.target.lo[a]);
+        voxels.iter().enumerate().all(|(i, v)| {
+            let inner = [
+                i % BLOCK_SIDE,
+                i / BLOCK_SIDE % BLOCK_SIDE,
+                i / (BLOCK_SIDE * BLOCK_SIDE),
+            ];
+            let in_box = near_target
+                && self
+                    .target
+                    .contains(core::array::from_fn(|a| base[a] + inner[a]));
+            if in_box {
+                v.is_observed() && v.mu >= self.free_mu
+            } else {
+                !(v.is_observed() && v.mu <= 0.0)
+            }
+        })
+    }
+}
+
 impl GainEvaluator {
     /// Starts a new view: stamps of earlier views no longer count.
     fn next_view(&mut self, voxel_count: usize) {
@@ -137,6 +212,25 @@ impl GainEvaluator {
         kind: GainKind,
         params: &GainParams,
     ) -> ViewGain {
+        let mut scratch = Vec::new();
+        let mut blocks = FreeBlocks::new(map, params, &mut scratch);
+        self.evaluate_with(map, &mut blocks, pose, kind, params)
+    }
+
+    /// [`GainEvaluator::evaluate`] with the free blocks of `map` learnt by earlier views of it
+    /// (the same gain bit for bit: a free voxel changes nothing).
+    pub fn evaluate_with(
+        &mut self,
+        map: &MapView,
+        blocks: &mut FreeBlocks,
+        pose: &Isometry3<f64>,
+        kind: GainKind,
+        params: &GainParams,
+    ) -> ViewGain {
+        assert!(
+            core::ptr::eq(blocks.voxels, map.voxels()),
+            "the free blocks of another map"
+        );
         let layout = map.layout();
         self.next_view(layout.voxel_count());
         let view = self.view;
@@ -172,7 +266,11 @@ impl GainEvaluator {
                 let mut behind = false;
                 traverse(origin, dir, t0, t1.min(t_box_exit), side, |p| {
                     out.steps += 1;
-                    let i = layout.flat_index(p[0], p[1], p[2]);
+                    let (block, inner) = layout.locate(p[0], p[1], p[2]);
+                    if blocks.passes(block) {
+                        return ControlFlow::Continue(());
+                    }
+                    let i = block * BLOCK_VOXELS + inner;
                     let voxel: &Voxel = &voxels[i];
                     let observed = voxel.is_observed();
                     let surface = observed && voxel.mu <= 0.0;

@@ -8,7 +8,7 @@
 
 use crate::candidates::ViewSphere;
 use crate::circular::Circular;
-use crate::gain::{GainEvaluator, GainKind, GainParams, ViewGain};
+use crate::gain::{FreeBlocks, GainEvaluator, GainKind, GainParams, ViewGain};
 use crate::utility::{argmax, argmax_where, utilities};
 use config::{Config, PlannerConfig, PlannerPolicy};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -70,6 +70,8 @@ pub struct NextBestView {
     reach: Option<ArmReach>,
     reachable: Vec<bool>,
     poses: Vec<Isometry3<f64>>,
+    /// The classes of [`FreeBlocks`], reused between plans.
+    block_classes: Vec<u8>,
 }
 
 impl NextBestView {
@@ -93,6 +95,7 @@ impl NextBestView {
             gains: Vec::new(),
             costs: Vec::new(),
             utilities: Vec::new(),
+            block_classes: Vec::new(),
             reach: config.robot.reach(),
             reachable: Vec::new(),
             poses: Vec::new(),
@@ -162,12 +165,19 @@ impl NextBestView {
             self.poses.push(reached.unwrap_or(*pose));
         }
         let mut totals = ViewGain::default();
+        let mut free_blocks = FreeBlocks::new(map, &self.params, &mut self.block_classes);
         self.gains.clear();
         self.costs.clear();
         for pose in &self.poses {
             let gain = match kind {
                 Some(kind) => {
-                    let g = self.evaluator.evaluate(map, pose, kind, &self.params);
+                    let g = self.evaluator.evaluate_with(
+                        map,
+                        &mut free_blocks,
+                        pose,
+                        kind,
+                        &self.params,
+                    );
                     totals.rays += g.rays;
                     totals.voxels += g.voxels;
                     totals.steps += g.steps;
