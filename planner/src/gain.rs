@@ -77,6 +77,8 @@ pub struct GainEvaluator {
     /// Per-voxel stamp of the view that last counted it (dedup of the visible set).
     stamps: Vec<u32>,
     view: u32,
+    /// The classes of [`FreeBlocks`] for [`GainEvaluator::evaluate`].
+    block_classes: Vec<u8>,
 }
 
 /// A voxel's entropy in nats, with `unit2` the squared length unit.
@@ -212,9 +214,11 @@ impl GainEvaluator {
         kind: GainKind,
         params: &GainParams,
     ) -> ViewGain {
-        let mut scratch = Vec::new();
+        let mut scratch = core::mem::take(&mut self.block_classes);
         let mut blocks = FreeBlocks::new(map, params, &mut scratch);
-        self.evaluate_with(map, &mut blocks, pose, kind, params)
+        let gain = self.evaluate_with(map, &mut blocks, pose, kind, params);
+        self.block_classes = scratch;
+        gain
     }
 
     /// [`GainEvaluator::evaluate`] with the free blocks of `map` learnt by earlier views of it
