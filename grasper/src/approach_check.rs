@@ -5,7 +5,9 @@
 //! any pair ([`crate::approach_queue`] shares them between the step's thread and a helper).
 
 use crate::antipodal::{Pair, PointIndex};
-use crate::collision::{approach_directions, grasp_pose, pose_score, Clearance, HandPoints};
+use crate::collision::{
+    approach_directions, grasp_pose, pose_score, Clearance, HandPoints, TruncatedBlocks,
+};
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::pair_scoring::SideProbability;
 use crate::probability::mean_in_cone;
@@ -54,6 +56,8 @@ pub struct ApproachCheck<'a> {
     pub config: &'a GrasperConfig,
     /// The clearance the swept hand needs.
     pub clearance: Clearance,
+    /// The map's blocks at the truncation throughout, learnt as the poses are checked.
+    pub blocks: &'a TruncatedBlocks,
 }
 
 impl ApproachCheck<'_> {
@@ -79,7 +83,8 @@ impl ApproachCheck<'_> {
             } else {
                 None
             };
-            let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance) else {
+            let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance, self.blocks)
+            else {
                 continue;
             };
             let probability = match contacts {

@@ -17,6 +17,7 @@
 use crate::sample::{refine_at_grid, GridPose};
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::{floor_index, MapView};
+use std::sync::atomic::{AtomicU8, Ordering};
 use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
@@ -246,16 +247,31 @@ pub const PROBE_STRIDE: usize = 16;
 /// their order. Whether a pose collides does not depend on the order in which its points are
 /// read, and the score is the same sum in the same order, so the result is that of one pass in
 /// order bit for bit; a free pose costs a sixteenth more reads, a colliding one usually far
-/// fewer.
+/// fewer. A point in a block that `blocks` knows to hold the truncation throughout gets it
+/// without a read (the value its voxel would give).
 pub fn pose_score(
     map: &MapView,
     hand: &HandPoints,
     pose: &Isometry3<f64>,
     clearance: &Clearance,
+    blocks: &TruncatedBlocks,
 ) -> Option<f64> {
     let to_grid = GridPose::new(map, pose);
     let points = hand.points();
-    let mu_at = |p: &Vector3<f64>| point_mu(map, to_grid.apply(p), to_grid.world_z(p), clearance);
+    let layout = map.layout();
+    let n = map.side() as isize;
+    let truncation = map.geometry().truncation;
+    let mu_at = |p: &Vector3<f64>| {
+        let g = to_grid.apply(p);
+        let [x, y, z] = g.map(floor_index);
+        if x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n {
+            let (block, _) = layout.locate(x as usize, y as usize, z as usize);
+            if blocks.at_truncation(map, block) {
+                return Some(truncation);
+            }
+        }
+        point_mu(map, g, to_grid.world_z(p), clearance)
+    };
     for p in points.iter().step_by(PROBE_STRIDE) {
         mu_at(p)?;
     }
@@ -264,6 +280,59 @@ pub fn pose_score(
         sum += mu_at(p)?;
     }
     Some(sum)
+}
+
+/// Which blocks of one map hold free space at the truncation in every voxel: observed, with μ̂
+/// exactly the map's truncation (free space that no measurement ever put nearer a surface). A
+/// hand point in such a block has μ̂ = the truncation and collides with nothing, whatever its
+/// clearance, so the collision sum need not read its voxel: most of the swept hand lies in
+/// free space above and beside the target, and those reads were a quarter of a grasp step.
+/// Each block is classified the first time a point falls in it. The step's threads share the
+/// classes; classifying is deterministic, so two threads that classify a block at once store
+/// the same class.
+pub struct TruncatedBlocks {
+    /// Per block: 0 not classified yet, 1 at the truncation throughout, 2 not.
+    class: Vec<AtomicU8>,
+}
+
+impl TruncatedBlocks {
+    /// Nothing classified yet, for a map of `map`'s layout.
+    pub fn new(map: &MapView) -> Self {
+        Self {
+            class: (0..map.layout().block_count())
+                .map(|_| AtomicU8::new(0))
+                .collect(),
+        }
+    }
+
+    /// How many blocks were classified so far: (at the truncation throughout, not).
+    pub fn classified(&self) -> (usize, usize) {
+        let count = |c: u8| {
+            self.class
+                .iter()
+                .filter(|x| x.load(Ordering::Relaxed) == c)
+                .count()
+        };
+        (count(1), count(2))
+    }
+
+    /// Whether every voxel of block `block` of `map` is observed at exactly the truncation.
+    #[inline]
+    fn at_truncation(&self, map: &MapView, block: usize) -> bool {
+        match self.class[block].load(Ordering::Relaxed) {
+            1 => true,
+            2 => false,
+            _ => {
+                let truncation = map.geometry().truncation;
+                let voxels = &map.voxels()[block * BLOCK_VOXELS..(block + 1) * BLOCK_VOXELS];
+                let all = voxels
+                    .iter()
+                    .all(|v| v.is_observed() && v.mu as f64 == truncation);
+                self.class[block].store(if all { 1 } else { 2 }, Ordering::Relaxed);
+                all
+            }
+        }
+    }
 }
 
 /// μ̂ at the hand point at grid coordinates `g` and world height `z` for eq. 21's sum (the
@@ -345,7 +414,9 @@ mod tests {
                 .min(box_sdf(p, target.0, target.1))
                 .min(box_sdf(p, neighbour.0, neighbour.1))
         };
-        let (g, mut v) = analytic_map(80, size, [0.0; 3], 4.0 * size, 1e8, sdf);
+        // The truncation an f32 holds, as a fused map's is, so that free space is at it exactly.
+        let truncation = (4.0 * size) as f32 as f64;
+        let (g, mut v) = analytic_map(80, size, [0.0; 3], truncation, 1e8, sdf);
         // A pocket nobody saw, behind the target.
         let layout = wire::grid::GridLayout::new(80).unwrap();
         for (x, y, z) in voxels_of_box([20, 48, 10], [32, 60, 30]) {
@@ -359,6 +430,7 @@ mod tests {
             free_above_z: f64::INFINITY,
         };
         let (mut free, mut colliding) = (0, 0);
+        let blocks = TruncatedBlocks::new(&map);
         for dx in [-0.03, 0.0, 0.02] {
             for dz in [0.02, 0.04] {
                 let centre = target.0 + Vector3::new(dx, 0.0, dz);
@@ -370,7 +442,7 @@ mod tests {
                     for approach in approach_directions(&axis) {
                         let pose = grasp_pose(&centre, &axis, &approach);
                         let expected = score_in_order(&map, &hand, &pose, &clearance);
-                        let got = pose_score(&map, &hand, &pose, &clearance);
+                        let got = pose_score(&map, &hand, &pose, &clearance, &blocks);
                         assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits));
                         match got {
                             Some(_) => free += 1,
@@ -383,6 +455,12 @@ mod tests {
         assert!(
             free >= 4 && colliding >= 4,
             "{free} free, {colliding} colliding"
+        );
+        // The hand swept through blocks both at the truncation throughout and not.
+        let (truncated, other) = blocks.classified();
+        assert!(
+            truncated > 10 && other > 10,
+            "{truncated} at the truncation, {other} not"
         );
     }
 

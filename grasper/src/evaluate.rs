@@ -4,7 +4,9 @@
 use crate::antipodal::{Pair, PointIndex};
 use crate::approach_check::{ApproachCheck, Approaches};
 use crate::approach_queue::ApproachQueue;
-use crate::collision::{pose_nearest, Clearance, FreeSpace, HandPoints, FREE_SPACE};
+use crate::collision::{
+    pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, FREE_SPACE,
+};
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
 use crate::ranking::Ranking;
@@ -315,6 +317,7 @@ impl GraspEvaluator {
             sigmas: self.config.clearance_sigmas,
             free_above_z: f64::INFINITY,
         };
+        let blocks = TruncatedBlocks::new(map);
         let approaches = ApproachCheck {
             map,
             points: &self.points,
@@ -324,6 +327,7 @@ impl GraspEvaluator {
             swept: &hand_model.swept,
             config: &self.config,
             clearance,
+            blocks: &blocks,
         };
         let check =
             |pair: &Pair, p: f64, stop: &AtomicBool| approaches.of_pair_until(pair, p, stop);
@@ -380,7 +384,7 @@ impl GraspEvaluator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::collision::{grasp_pose, pose_score, Clearance};
+    use crate::collision::{grasp_pose, pose_score, Clearance, TruncatedBlocks};
     use crate::contact::{first_touch, Touch};
     use crate::surface::tests::{analytic_map, box_sdf};
     use nalgebra::Point3;
@@ -539,9 +543,10 @@ mod tests {
         let at_pose = HandPoints::new(0.08, SIZE);
         assert!(!hand_in_box(&at_pose, &down, plate_c, plate_h));
         let swept = HandPoints::swept(0.08, SIZE, PRE_GRASP_M);
-        assert!(pose_score(&map, &at_pose, &down, &clearance).is_some());
+        let blocks = TruncatedBlocks::new(&map);
+        assert!(pose_score(&map, &at_pose, &down, &clearance, &blocks).is_some());
         assert!(approach_enters(&down, plate_c, plate_h));
-        assert_eq!(pose_score(&map, &swept, &down, &clearance), None);
+        assert_eq!(pose_score(&map, &swept, &down, &clearance, &blocks), None);
         // The evaluator never chooses an approach through the plate.
         let step = evaluate(&g, &v);
         assert!(step.passing > 0, "the pairs pass eq. 20: {step:?}");
