@@ -397,6 +397,7 @@ unsafe fn store_fields(voxels: &mut [Voxel; BLOCK_SIDE], fields: [std::arch::x86
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::row_kernel::tests::{bits as voxel_bits, params, random_voxels};
     use crate::row_kernel::{free_space_row, RowCamera};
     use nalgebra::Isometry3;
     use rand::{Rng, SeedableRng};
@@ -455,23 +456,11 @@ mod tests {
             z,
         ];
         let sx = [0, 1, 2].map(|_| rng.random_range(-0.004..0.004));
-        let voxels = core::array::from_fn(|_| {
-            if rng.random_bool(0.3) {
-                p.unobserved()
-            } else {
-                Voxel {
-                    mu: rng.random_range(-p.truncation..=p.truncation),
-                    weight: rng.random_range(1e3..1e8),
-                    tau2: rng.random_range(0.0..4e-6),
-                    v: rng.random_range(1e-16..4e-14),
-                }
-            }
-        });
-        (at, sx, voxels)
+        (at, sx, random_voxels(rng, p))
     }
 
     fn bits(voxels: &[Voxel; BLOCK_SIDE]) -> [[u32; 4]; BLOCK_SIDE] {
-        voxels.map(|v| [v.mu, v.weight, v.tau2, v.v].map(f32::to_bits))
+        voxels.map(|v| voxel_bits(&v))
     }
 
     /// The AVX2 band update leaves every voxel of the row as the portable one does, bit for
@@ -486,10 +475,7 @@ mod tests {
             return;
         }
         let table = SigmaTable::for_sensor(&pcag_core::sensor::Nguyen);
-        let params = FusionParams {
-            free_space_variance_factor: 10.0,
-            ..crate::fusion::tests::params()
-        };
+        let params = params();
         let mut rng = ChaCha8Rng::seed_from_u64(17);
         let (mut band, mut updated, mut first, mut behind, mut noise) = (0, 0, 0, 0, 0);
         for _ in 0..500 {

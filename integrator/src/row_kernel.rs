@@ -274,7 +274,7 @@ pub(crate) unsafe fn free_space_row_avx2(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::frame::SigmaTable;
     use crate::fusion::fuse;
@@ -285,7 +285,7 @@ mod tests {
     const H: usize = 48;
 
     /// The fusion tests' parameters, with free space weighted down as by default.
-    fn params() -> FusionParams {
+    pub(crate) fn params() -> FusionParams {
         FusionParams {
             free_space_variance_factor: 10.0,
             ..crate::fusion::tests::params()
@@ -301,9 +301,9 @@ mod tests {
         voxels: [Voxel; BLOCK_SIDE],
     }
 
-    fn case(rng: &mut ChaCha8Rng, pixels: Vec<f32>) -> Case {
-        let p = params();
-        let voxels = core::array::from_fn(|_| {
+    /// A row of voxel states from unobserved to well observed under `p`.
+    pub(crate) fn random_voxels(rng: &mut ChaCha8Rng, p: &FusionParams) -> [Voxel; BLOCK_SIDE] {
+        core::array::from_fn(|_| {
             if rng.random_bool(0.3) {
                 p.unobserved()
             } else {
@@ -314,7 +314,11 @@ mod tests {
                     v: rng.random_range(0.0..4e-14),
                 }
             }
-        });
+        })
+    }
+
+    fn case(rng: &mut ChaCha8Rng, pixels: Vec<f32>) -> Case {
+        let voxels = random_voxels(rng, &params());
         Case {
             pixels,
             row: [
@@ -362,7 +366,8 @@ mod tests {
         }
     }
 
-    fn bits(v: &Voxel) -> [u32; 4] {
+    /// A voxel's fields as bits, for comparisons that tell −0 from +0 and NaN from NaN.
+    pub(crate) fn bits(v: &Voxel) -> [u32; 4] {
         [v.mu, v.weight, v.tau2, v.v].map(f32::to_bits)
     }
 
