@@ -6,7 +6,8 @@
 use config::{Config, NoiseModel};
 use pcag_core::map_view::MapView;
 use planner::candidates::ViewSphere;
-use planner::gain::{FreeBlocks, GainEvaluator, GainKind, GainParams};
+use planner::gain::{FreeBlocks, GainEvaluator, GainKind};
+use planner::nbv::NextBestView;
 
 #[test]
 fn free_blocks_change_no_gain() {
@@ -14,15 +15,8 @@ fn free_blocks_change_no_gain() {
     config.camera.noise = NoiseModel::Nguyen;
     let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1, 3);
     let map = MapView::new(volume.geometry(), volume.voxels()).expect("valid map");
+    let params = *NextBestView::new(&config).params();
     let p = &config.planner;
-    let params = GainParams {
-        ray_width: p.ray_width as usize,
-        ray_height: p.ray_height as usize,
-        vertical_fov_rad: config.camera.vertical_fov_deg.to_radians(),
-        entropy_unit_m: p.entropy_unit_m,
-        unobserved_std_m: p.unobserved_std_m,
-        free_space_margin: p.free_space_margin,
-    };
     let g = map.geometry();
     let sphere = ViewSphere::around_box(g.target_min, g.target_max, p.radius_margin_m);
     let candidates = sphere.candidates(p);
