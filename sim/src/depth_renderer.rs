@@ -1,5 +1,5 @@
 //! What renders an episode's depth frames: the camera, the noise model with its random stream,
-//! and a scratch of ray hits. It is apart from the world so that in real time it can render on
+//! and scratch for the ray hits and their incidence angles. It is apart from the world so that in real time it can render on
 //! its own thread while the robot loop keeps its cycle.
 
 use crate::noise;
@@ -18,6 +18,7 @@ pub struct DepthRenderer {
     grazing_dropout: f64,
     noise_rng: ChaCha8Rng,
     hits: Vec<Option<Hit>>,
+    incidences: Vec<f64>,
 }
 
 impl DepthRenderer {
@@ -29,6 +30,7 @@ impl DepthRenderer {
             grazing_dropout,
             noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
             hits: vec![None; camera.width * camera.height],
+            incidences: Vec::with_capacity(camera.width * camera.height),
         }
     }
 
@@ -64,10 +66,11 @@ impl DepthRenderer {
                 sensor: self.noise.sensor(),
                 grazing_dropout: self.grazing_dropout,
             };
+            noise::incidences(&self.camera, pose, &self.hits, &mut self.incidences);
             noise::apply(
                 &self.camera,
-                pose,
                 &self.hits,
+                &self.incidences,
                 &finish,
                 &settings,
                 &mut self.noise_rng,

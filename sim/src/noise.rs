@@ -32,12 +32,36 @@ fn incidence(camera: &Camera, pose: &Isometry3<f64>, u: usize, v: usize, hit: &H
     (-ray.dot(&hit.normal)).clamp(-1.0, 1.0).acos()
 }
 
-/// Writes noisy depth into `depth` from the noise-free `hits` of the same render; `finish`
-/// gives the surface hit's extra noise σ_m (m) and extra dropout probability.
-pub fn apply(
+/// The incidence angle of every pixel's hit into `out` (NaN where nothing is hit), computed
+/// once per frame: [`apply`] reads a pixel both as its own and as the one a neighbour's jitter
+/// lands on.
+pub fn incidences(
     camera: &Camera,
     camera_to_world: &Isometry3<f64>,
     hits: &[Option<Hit>],
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    out.extend(hits.iter().enumerate().map(|(i, hit)| {
+        hit.map_or(f64::NAN, |hit| {
+            incidence(
+                camera,
+                camera_to_world,
+                i % camera.width,
+                i / camera.width,
+                &hit,
+            )
+        })
+    }));
+}
+
+/// Writes noisy depth into `depth` from the noise-free `hits` of the same render and their
+/// [`incidences`]; `finish` gives the surface hit's extra noise σ_m (m) and extra dropout
+/// probability.
+pub fn apply(
+    camera: &Camera,
+    hits: &[Option<Hit>],
+    incidences: &[f64],
     finish: &dyn Fn(&Hit) -> (f64, f64),
     settings: &NoiseSettings,
     rng: &mut ChaCha8Rng,
@@ -57,15 +81,15 @@ pub fn apply(
                 depth[i] = f32::NAN;
                 continue;
             };
-            let theta = incidence(camera, camera_to_world, u, v, &own);
-            let lateral = settings.sensor.lateral_sigma_px(own.depth, theta);
+            let lateral = settings.sensor.lateral_sigma_px(own.depth, incidences[i]);
             let su = (u as i64 + (du * lateral).round() as i64).clamp(0, w - 1) as usize;
             let sv = (v as i64 + (dv * lateral).round() as i64).clamp(0, h - 1) as usize;
-            let Some(seen) = hits[sv * camera.width + su] else {
+            let seen_at = sv * camera.width + su;
+            let Some(seen) = hits[seen_at] else {
                 depth[i] = f32::NAN;
                 continue;
             };
-            let theta = incidence(camera, camera_to_world, su, sv, &seen);
+            let theta = incidences[seen_at];
             let (extra, dropout) = finish(&seen);
             if drop < settings.grazing_dropout * (1.0 - theta.cos()) + dropout {
                 depth[i] = f32::NAN;

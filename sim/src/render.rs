@@ -132,9 +132,32 @@ fn ray_cylinder(
     best
 }
 
+/// A scene object made ready for the rays of one frame: what each ray needs of it but does
+/// not depend on the ray (its bounding sphere and the inverse of its pose) is computed once.
+struct RayTarget<'a> {
+    object: &'a crate::scene::SceneObject,
+    /// Radius of the bounding sphere about the object's origin, m.
+    radius: f64,
+    /// World to object.
+    inverse: Isometry3<f64>,
+}
+
+impl<'a> RayTarget<'a> {
+    fn new(object: &'a crate::scene::SceneObject) -> Self {
+        Self {
+            object,
+            radius: object
+                .shape
+                .footprint_radius()
+                .hypot(object.shape.half_height()),
+            inverse: object.pose.inverse(),
+        }
+    }
+}
+
 /// Casts one world-space ray `origin + t·dir` against the scene; returns the nearest hit.
-pub fn cast(
-    scene_objects: &[crate::scene::SceneObject],
+fn cast(
+    targets: &[RayTarget],
     origin: &Point3<f64>,
     dir: &Vector3<f64>,
 ) -> Option<(f64, Vector3<f64>, Option<usize>)> {
@@ -147,10 +170,11 @@ pub fn cast(
         }
     }
     let dir_len2 = dir.norm_squared();
-    for (i, obj) in scene_objects.iter().enumerate() {
+    for (i, target) in targets.iter().enumerate() {
+        let obj = target.object;
         // Bounding-sphere rejection first.
         let c = obj.pose.translation.vector;
-        let r = obj.shape.footprint_radius().hypot(obj.shape.half_height());
+        let r = target.radius;
         let oc = c - origin.coords;
         let t_closest = oc.dot(dir) / dir_len2;
         let closest2 = (oc - dir * t_closest).norm_squared();
@@ -162,9 +186,8 @@ pub fn cast(
                 continue;
             }
         }
-        let inv = obj.pose.inverse();
-        let o_local = (inv * origin).coords;
-        let d_local = inv.rotation * dir;
+        let o_local = (target.inverse * origin).coords;
+        let d_local = target.inverse.rotation * dir;
         let hit = match &obj.shape {
             Shape::Box { half } => ray_box(&o_local, &d_local, half),
             Shape::Cylinder {
@@ -196,11 +219,12 @@ pub fn render(
     mut hits: Option<&mut [Option<Hit>]>,
 ) {
     let origin = Point3::from(camera_to_world.translation.vector);
+    let targets: Vec<RayTarget> = scene_objects.iter().map(RayTarget::new).collect();
     for v in 0..camera.height {
         for u in 0..camera.width {
             let i = v * camera.width + u;
             let dir = camera_to_world.rotation * camera.pixel_ray(u, v);
-            let hit = cast(scene_objects, &origin, &dir)
+            let hit = cast(&targets, &origin, &dir)
                 .filter(|(t, _, _)| *t >= camera.min_range && *t <= camera.max_range)
                 .map(|(t, normal, object)| Hit {
                     depth: t,

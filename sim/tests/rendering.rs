@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use pcag_core::sensor::{Nguyen, SensorModel};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use sim::noise::{apply, NoiseSettings};
+use sim::noise::{incidences, NoiseSettings};
 use sim::render::{render, Camera, Hit};
 use sim::scene::{SceneObject, Shape};
 use wire::Intrinsics;
@@ -22,6 +22,21 @@ fn camera(width: usize, height: usize) -> Camera {
 
 /// A camera at height `h` above the table's centre, tilted by `tilt` from looking straight
 /// down (about world x), so the table is seen at incidence `tilt` along the optical axis.
+/// The noise applied to `hits` as the sim's renderer applies it.
+fn noisy_depth(
+    cam: &Camera,
+    pose: &Isometry3<f64>,
+    hits: &[Option<Hit>],
+    finish: &dyn Fn(&Hit) -> (f64, f64),
+    settings: &NoiseSettings,
+    rng: &mut ChaCha8Rng,
+    depth: &mut [f32],
+) {
+    let mut angles = Vec::new();
+    incidences(cam, pose, hits, &mut angles);
+    sim::noise::apply(cam, hits, &angles, finish, settings, rng, depth);
+}
+
 fn tilted(h: f64, tilt: f64) -> Isometry3<f64> {
     let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), tilt);
@@ -145,7 +160,7 @@ fn measured_over_model(pose: &Isometry3<f64>, sigma_m: f64) -> f64 {
         let mut noisy = vec![0.0f32; n];
         let sigma = |_: &Hit| (sigma_m, 0.0);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        apply(&cam, pose, &hits, &sigma, &settings, &mut rng, &mut noisy);
+        noisy_depth(&cam, pose, &hits, &sigma, &settings, &mut rng, &mut noisy);
         for v in 100..140 {
             for u in 140..180 {
                 let i = v * cam.width + u;
@@ -214,7 +229,7 @@ fn lateral_jitter_frays_edges_as_the_model_says_and_dropouts_follow_the_incidenc
     for seed in 0..5 {
         let mut noisy = vec![0.0f32; n];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        apply(
+        noisy_depth(
             &cam,
             &pose,
             &hits,
@@ -263,7 +278,7 @@ fn dropouts_at_a_grazing_angle_follow_one_minus_cos_theta() {
     };
     let mut noisy = vec![0.0f32; n];
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    apply(
+    noisy_depth(
         &cam,
         &pose,
         &hits,
