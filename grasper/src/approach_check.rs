@@ -6,7 +6,7 @@
 
 use crate::antipodal::{Pair, PointIndex};
 use crate::collision::{
-    approach_directions, grasp_pose, pose_score, Clearance, HandPoints, TruncatedBlocks,
+    approach_directions, grasp_pose, Clearance, HandAt, HandPoints, PartialScore, TruncatedBlocks,
 };
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::pair_scoring::SideProbability;
@@ -17,19 +17,36 @@ use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::MapView;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// What the approaches of one pair gave.
+/// What the approaches of one pair gave: the poses still open, whose scores are summed only
+/// as far as their order needs ([`ApproachCheck::next_free`]).
 #[derive(Debug, Clone, Default)]
 pub struct Approaches {
-    /// The collision-free poses whose finger contacts pass: (pose, score of eq. 21, P at the
-    /// contacts), best score first.
-    pub free: Vec<(Isometry3<f64>, f64, f64)>,
+    /// The poses whose finger contacts and sparse probe passed, in approach order.
+    open: Vec<OpenPose>,
     /// Poses whose predicted finger contacts failed P ≥ P_thr: before the collision check where
-    /// the contacts' bounds tell, else after it (a colliding pose is then not counted).
+    /// the contacts' bounds tell, else once the pose is known to be collision-free and its turn
+    /// has come (a colliding pose, or one never reached, is not counted).
     pub contact_rejected: u32,
 }
 
+/// A pose about a pair not ruled out yet.
+#[derive(Debug, Clone)]
+struct OpenPose {
+    pose: Isometry3<f64>,
+    /// Position among the pair's approaches: equal scores keep this order.
+    index: usize,
+    /// The finger contacts (with `predict_finger_contacts`).
+    contacts: Option<[Contact; 2]>,
+    /// Eq. 21's sum so far.
+    score: PartialScore,
+}
+
+/// Points summed at a time when poses compete for the best score: the first pieces (the
+/// fingers, nearest the object) decide most orders.
+const SUM_PIECE: usize = 256;
+
 /// One finger contact's side of P.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Contact {
     /// Known from its bounds.
     Known(f64),
@@ -61,15 +78,14 @@ pub struct ApproachCheck<'a> {
 }
 
 impl ApproachCheck<'_> {
-    /// The approaches of one pair with P `p`, `None` when `stop` is found set before a pose.
-    /// The finger contacts' quadratures, where their bounds leave P open, wait until the pose
-    /// is known to be collision-free: a colliding pose needs none, and the free poses' P is the
-    /// same bit for bit.
-    pub fn of_pair_until(&self, pair: &Pair, p: f64, stop: &AtomicBool) -> Option<Approaches> {
+    /// The approaches of one pair, `None` when `stop` is found set before a pose: the poses
+    /// whose finger contacts may hold and whose sparse probe passes. Their scores and the
+    /// contacts' quadratures wait for [`Self::next_free`]: most poses of a pair never need
+    /// them.
+    pub fn of_pair_until(&self, pair: &Pair, stop: &AtomicBool) -> Option<Approaches> {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
-        let threshold = self.config.probability_threshold;
         let mut out = Approaches::default();
-        for approach in approach_directions(&pair.axis) {
+        for (index, approach) in approach_directions(&pair.axis).into_iter().enumerate() {
             if stop.load(Ordering::Relaxed) {
                 return None;
             }
@@ -83,22 +99,73 @@ impl ApproachCheck<'_> {
             } else {
                 None
             };
-            let Some(score) = pose_score(self.map, self.swept, &pose, &self.clearance, self.blocks)
-            else {
+            if !self.hand_at(&pose).probe() {
                 continue;
-            };
-            let probability = match contacts {
+            }
+            out.open.push(OpenPose {
+                pose,
+                index,
+                contacts,
+                score: PartialScore::default(),
+            });
+        }
+        Some(out)
+    }
+
+    /// The next of the pair's collision-free poses whose finger contacts pass, by eq. 21's
+    /// score, best first (equal scores in approach order): (pose, score, P at the contacts, or
+    /// `p`, the pair's, without them), `None` when none is left.
+    ///
+    /// The poses are the ones [`Self::of_pair_until`] left open. The one with the highest bound
+    /// of its score is summed a piece further, until the highest is a whole score; that pose is
+    /// next, as no other can score more. The sequence is that of summing every pose and sorting
+    /// them, bit for bit, but a pose is summed only until its bound falls below the one taken.
+    pub fn next_free(
+        &self,
+        approaches: &mut Approaches,
+        p: f64,
+    ) -> Option<(Isometry3<f64>, f64, f64)> {
+        let total = self.swept.points().len();
+        let truncation = self.map.geometry().truncation;
+        loop {
+            let (k, top) = approaches
+                .open
+                .iter()
+                .enumerate()
+                .max_by(|(_, a), (_, b)| {
+                    let (ba, bb) = (
+                        a.score.bound(total, truncation),
+                        b.score.bound(total, truncation),
+                    );
+                    ba.total_cmp(&bb).then(b.index.cmp(&a.index))
+                })?;
+            if top.score.points < total {
+                let mut score = top.score;
+                let pose = top.pose;
+                match self.hand_at(&pose).sum(&mut score, SUM_PIECE) {
+                    Some(()) => approaches.open[k].score = score,
+                    None => {
+                        approaches.open.remove(k);
+                    }
+                }
+                continue;
+            }
+            let top = approaches.open.remove(k);
+            let probability = match top.contacts {
                 Some(contacts) => self.contact_probability(&contacts),
                 None => p,
             };
-            if probability < threshold {
-                out.contact_rejected += 1;
+            if probability < self.config.probability_threshold {
+                approaches.contact_rejected += 1;
                 continue;
             }
-            out.free.push((pose, score, probability));
+            return Some((top.pose, top.score.sum, probability));
         }
-        out.free.sort_by(|a, b| b.1.total_cmp(&a.1));
-        Some(out)
+    }
+
+    /// The swept hand at `pose`.
+    fn hand_at(&self, pose: &Isometry3<f64>) -> HandAt<'_> {
+        HandAt::new(self.map, self.swept, pose, &self.clearance, self.blocks)
     }
 
     /// The contacts the fingers of the hand at `pose` will make, `None` when they rule the
@@ -176,5 +243,174 @@ impl ApproachCheck<'_> {
             }
         }
         probability
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::antipodal::PointIndex;
+    use crate::collision::pose_score;
+    use crate::surface::tests::{analytic_map, box_sdf};
+    use crate::surface::SurfaceScan;
+    use pcag_core::map_view::VoxelRange;
+
+    /// The plain definition: every approach's contacts, score and P, the collision-free ones
+    /// whose P passes sorted by score, best first (a stable sort: equal scores in approach
+    /// order).
+    fn every_pose_sorted(
+        check: &ApproachCheck,
+        pair: &Pair,
+        p: f64,
+    ) -> Vec<(Isometry3<f64>, f64, f64)> {
+        let centre = (check.points[pair.first].position + check.points[pair.second].position) * 0.5;
+        let mut free = Vec::new();
+        for approach in approach_directions(&pair.axis) {
+            let pose = grasp_pose(&centre, &pair.axis, &approach);
+            let contacts = if check.config.predict_finger_contacts {
+                let Some(contacts) = check.contacts(&pose, pair) else {
+                    continue;
+                };
+                Some(contacts)
+            } else {
+                None
+            };
+            let Some(score) = pose_score(
+                check.map,
+                check.swept,
+                &pose,
+                &check.clearance,
+                check.blocks,
+            ) else {
+                continue;
+            };
+            let probability = contacts.map_or(p, |c| check.contact_probability(&c));
+            if probability >= check.config.probability_threshold {
+                free.push((pose, score, probability));
+            }
+        }
+        free.sort_by(|a, b| b.1.total_cmp(&a.1));
+        free
+    }
+
+    #[test]
+    fn poses_summed_as_far_as_their_order_needs_come_in_the_order_of_every_pose_sorted() {
+        let size = 0.00375;
+        let table = 0.03;
+        let (c, h) = (
+            Vector3::new(0.15, 0.15, table + 0.04),
+            Vector3::new(0.02, 0.03, 0.04),
+        );
+        let neighbour = (
+            Vector3::new(0.15, 0.23, table + 0.05),
+            Vector3::new(0.03, 0.02, 0.05),
+        );
+        let sdf = move |q: Vector3<f64>| {
+            (q.z - table)
+                .min(box_sdf(q, c, h))
+                .min(box_sdf(q, neighbour.0, neighbour.1))
+        };
+        // The truncation an f32 holds, as a fused map's is.
+        let truncation = (4.0 * size) as f32 as f64;
+        let (mut g, v) = analytic_map(80, size, [0.0; 3], truncation, 1e6, sdf);
+        g.target_min = (c - h).into();
+        g.target_max = (c + h).into();
+        let map = MapView::new(&g, &v).unwrap();
+        let mut points = Vec::new();
+        let range = VoxelRange {
+            lo: [28, 28, 6],
+            hi: [52, 52, 34],
+        };
+        SurfaceScan::default().extract(&map, &range, &mut points);
+        let mut index = PointIndex::default();
+        index.rebuild(&map, &points);
+        // Pairs across the target's y faces and x faces, at several heights and offsets: each
+        // point on a −y or −x face with the point nearest its mirror on the opposite face.
+        let mut pairs = Vec::new();
+        for (i, s) in points.iter().enumerate() {
+            for axis in [Vector3::x(), Vector3::y()] {
+                let a = if axis.x > 0.0 { 0 } else { 1 };
+                let on_face = (s.position[a] - (c[a] - h[a])).abs() < 0.6 * size
+                    && (0..3).all(|b| b == a || (s.position[b] - c[b]).abs() < h[b] - size);
+                if !on_face || i % 7 != 0 {
+                    continue;
+                }
+                let mirror = s.position + axis * 2.0 * h[a];
+                let j = (0..points.len())
+                    .min_by(|&x, &y| {
+                        (points[x].position - mirror)
+                            .norm()
+                            .total_cmp(&(points[y].position - mirror).norm())
+                    })
+                    .unwrap();
+                let d = points[j].position - s.position;
+                pairs.push(Pair {
+                    first: i,
+                    second: j,
+                    axis: d.normalize(),
+                    width: d.norm(),
+                });
+            }
+        }
+        assert!(pairs.len() >= 8, "{} pairs", pairs.len());
+        let sides = SideProbability::new(20f64.to_radians(), 0.85, (16, 12));
+        let pad = Pad::new(size);
+        let swept = HandPoints::swept(0.08, size, 0.1);
+        let clearance = Clearance {
+            base: 0.002,
+            sigmas: 2.0,
+            free_above_z: f64::INFINITY,
+        };
+        let (mut compared, mut pairs_with_many) = (0, 0);
+        for predict in [false, true] {
+            let config = GrasperConfig {
+                predict_finger_contacts: predict,
+                ..GrasperConfig::default()
+            };
+            let blocks = TruncatedBlocks::new(&map);
+            let check = ApproachCheck {
+                map: &map,
+                points: &points,
+                index: &index,
+                sides: &sides,
+                pad: &pad,
+                swept: &swept,
+                config: &config,
+                clearance,
+                blocks: &blocks,
+            };
+            let never = AtomicBool::new(false);
+            for pair in &pairs {
+                let expected = every_pose_sorted(&check, pair, 0.9);
+                let mut approaches = check.of_pair_until(pair, &never).unwrap();
+                let mut got = Vec::new();
+                while let Some(free) = check.next_free(&mut approaches, 0.9) {
+                    got.push(free);
+                }
+                let bits = |v: &[(Isometry3<f64>, f64, f64)]| -> Vec<(Vec<u64>, u64, u64)> {
+                    v.iter()
+                        .map(|(pose, score, p)| {
+                            let h = pose.to_homogeneous();
+                            (
+                                h.iter().map(|x| x.to_bits()).collect(),
+                                score.to_bits(),
+                                p.to_bits(),
+                            )
+                        })
+                        .collect()
+                };
+                assert_eq!(
+                    bits(&got),
+                    bits(&expected),
+                    "pair {pair:?}, contacts {predict}"
+                );
+                compared += got.len();
+                pairs_with_many += usize::from(got.len() >= 3);
+            }
+        }
+        assert!(
+            compared >= 40 && pairs_with_many >= 4,
+            "{compared} poses, {pairs_with_many} pairs with three or more"
+        );
     }
 }

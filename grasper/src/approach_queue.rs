@@ -180,10 +180,9 @@ mod tests {
 
     /// Approaches that name their pair (in `contact_rejected`).
     fn named(pair: &Pair) -> Approaches {
-        Approaches {
-            free: Vec::new(),
-            contact_rejected: pair.first as u32,
-        }
+        let mut approaches = Approaches::default();
+        approaches.contact_rejected = pair.first as u32;
+        approaches
     }
 
     #[test]

@@ -243,12 +243,11 @@ pub const PROBE_STRIDE: usize = 16;
 /// unknown space. A point collides where μ̂ is below its [`Clearance`]; within a voxel of that,
 /// μ̂ is interpolated at the point itself (see [`crate::sample::read`]).
 ///
-/// Every [`PROBE_STRIDE`]-th point is read first, and only then μ̂ summed over all points in
-/// their order. Whether a pose collides does not depend on the order in which its points are
-/// read, and the score is the same sum in the same order, so the result is that of one pass in
-/// order bit for bit; a free pose costs a sixteenth more reads, a colliding one usually far
-/// fewer. A point in a block that `blocks` knows to hold the truncation throughout gets it
-/// without a read (the value its voxel would give).
+/// Every [`PROBE_STRIDE`]-th point is read first ([`HandAt::probe`]), and only then μ̂ summed
+/// over all points in their order ([`HandAt::sum`]). Whether a pose collides does not depend on
+/// the order in which its points are read, and the score is the same sum in the same order, so
+/// the result is that of one pass in order bit for bit; a free pose costs a sixteenth more
+/// reads, a colliding one usually far fewer.
 pub fn pose_score(
     map: &MapView,
     hand: &HandPoints,
@@ -256,30 +255,100 @@ pub fn pose_score(
     clearance: &Clearance,
     blocks: &TruncatedBlocks,
 ) -> Option<f64> {
-    let to_grid = GridPose::new(map, pose);
-    let points = hand.points();
-    let layout = map.layout();
-    let n = map.side() as isize;
-    let truncation = map.geometry().truncation;
-    let mu_at = |p: &Vector3<f64>| {
-        let g = to_grid.apply(p);
+    let at = HandAt::new(map, hand, pose, clearance, blocks);
+    if !at.probe() {
+        return None;
+    }
+    let mut score = PartialScore::default();
+    at.sum(&mut score, usize::MAX)?;
+    Some(score.sum)
+}
+
+/// Eq. 21's sum over the first points of the hand, in their order, to be carried on (see
+/// [`HandAt::sum`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PartialScore {
+    /// Points summed.
+    pub points: usize,
+    /// Their μ̂, summed in order.
+    pub sum: f64,
+}
+
+impl PartialScore {
+    /// An upper bound of the whole sum over `total` points of a map with `truncation`: each
+    /// point's μ̂ lies in [0, truncation], and the bound allows for the rounding of the
+    /// additions still to come (at most (1 + 2⁻⁵³)ⁿ, far below the factor used).
+    pub fn bound(&self, total: usize, truncation: f64) -> f64 {
+        if self.points >= total {
+            return self.sum;
+        }
+        (self.sum + (total - self.points) as f64 * truncation) * (1.0 + 1e-9)
+    }
+}
+
+/// The hand points at one pose on one map: what reads a point's μ̂ for eq. 21.
+pub struct HandAt<'a> {
+    map: &'a MapView<'a>,
+    points: &'a [Vector3<f64>],
+    to_grid: GridPose,
+    clearance: &'a Clearance,
+    blocks: &'a TruncatedBlocks,
+}
+
+impl<'a> HandAt<'a> {
+    /// `hand` at `pose` on `map`, points needing `clearance`, `blocks` learnt as they are read.
+    pub fn new(
+        map: &'a MapView<'a>,
+        hand: &'a HandPoints,
+        pose: &Isometry3<f64>,
+        clearance: &'a Clearance,
+        blocks: &'a TruncatedBlocks,
+    ) -> Self {
+        Self {
+            map,
+            points: hand.points(),
+            to_grid: GridPose::new(map, pose),
+            clearance,
+            blocks,
+        }
+    }
+
+    /// False when one of every [`PROBE_STRIDE`]-th point collides or lies in unknown space.
+    pub fn probe(&self) -> bool {
+        self.points
+            .iter()
+            .step_by(PROBE_STRIDE)
+            .all(|p| self.mu_at(p).is_some())
+    }
+
+    /// Carries `score` on over at most `count` more points, `None` when one of them collides
+    /// or lies in unknown space. Summed in the points' order, in pieces or at once: the same
+    /// sum bit for bit.
+    pub fn sum(&self, score: &mut PartialScore, count: usize) -> Option<()> {
+        let end = score.points.saturating_add(count).min(self.points.len());
+        for p in &self.points[score.points..end] {
+            score.sum += self.mu_at(p)?;
+        }
+        score.points = end;
+        Some(())
+    }
+
+    /// μ̂ at hand point `p` (see [`point_mu`]); a point in a block that `blocks` knows to hold
+    /// the truncation throughout gets it without a read (the value its voxel would give).
+    #[inline]
+    fn mu_at(&self, p: &Vector3<f64>) -> Option<f64> {
+        let map = self.map;
+        let g = self.to_grid.apply(p);
         let [x, y, z] = g.map(floor_index);
+        let n = map.side() as isize;
         if x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n {
-            let (block, _) = layout.locate(x as usize, y as usize, z as usize);
-            if blocks.at_truncation(map, block) {
-                return Some(truncation);
+            let (block, _) = map.layout().locate(x as usize, y as usize, z as usize);
+            if self.blocks.at_truncation(map, block) {
+                return Some(map.geometry().truncation);
             }
         }
-        point_mu(map, g, to_grid.world_z(p), clearance)
-    };
-    for p in points.iter().step_by(PROBE_STRIDE) {
-        mu_at(p)?;
+        point_mu(map, g, self.to_grid.world_z(p), self.clearance)
     }
-    let mut sum = 0.0;
-    for p in points {
-        sum += mu_at(p)?;
-    }
-    Some(sum)
 }
 
 /// Which blocks of one map hold free space at the truncation in every voxel: observed, with μ̂
@@ -337,21 +406,23 @@ impl TruncatedBlocks {
 
 /// μ̂ at the hand point at grid coordinates `g` and world height `z` for eq. 21's sum (the
 /// truncation outside the grid), `None` when the point collides or lies in unknown space.
+/// μ̂ is capped at the truncation (a voxel's μ̂ can end a rounding above it), so that each
+/// point adds at most the truncation to the sum ([`PartialScore::bound`]).
 fn point_mu(map: &MapView, g: [f64; 3], z: f64, clearance: &Clearance) -> Option<f64> {
-    let geometry = map.geometry();
+    let truncation = map.geometry().truncation;
     let voxel = map.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2]));
     let Some(voxel) = voxel else {
-        return Some(geometry.truncation);
+        return Some(truncation);
     };
     if !voxel.is_observed() {
-        return (z > clearance.free_above_z).then_some(geometry.truncation);
+        return (z > clearance.free_above_z).then_some(truncation);
     }
-    if voxel.mu as f64 >= FREE_SPACE * geometry.truncation {
-        return Some(voxel.mu as f64);
+    if voxel.mu as f64 >= FREE_SPACE * truncation {
+        return Some((voxel.mu as f64).min(truncation));
     }
     let needed = clearance.at(voxel);
-    let mu = refine_at_grid(map, g, voxel, needed + geometry.voxel_size);
-    (mu >= needed).then_some(mu)
+    let mu = refine_at_grid(map, g, voxel, needed + map.geometry().voxel_size);
+    (mu >= needed).then_some(mu.min(truncation))
 }
 
 #[cfg(test)]

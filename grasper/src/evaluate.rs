@@ -2,7 +2,7 @@
 //! probabilistic force-closure test (eq. 20), the collision check (eq. 21), the best grasp.
 
 use crate::antipodal::{Pair, PointIndex};
-use crate::approach_check::{ApproachCheck, Approaches};
+use crate::approach_check::ApproachCheck;
 use crate::approach_queue::ApproachQueue;
 use crate::collision::{
     pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, FREE_SPACE,
@@ -201,19 +201,19 @@ impl GraspEvaluator {
         true
     }
 
-    /// Of a pair's collision-free poses (best score first), the first that the arm, if any,
-    /// reaches and whose transfer from the hand's start, if given, is clear: (pose, P). Counts
-    /// what it rules out in `step`.
+    /// Of a pair's collision-free poses (from `next`, best score first), the first that the
+    /// arm, if any, reaches and whose transfer from the hand's start, if given, is clear:
+    /// (pose, P). Counts what it rules out in `step`.
     fn choose(
         &self,
         choice: &mut PoseChoice,
-        free: &[(Isometry3<f64>, f64, f64)],
+        mut next: impl FnMut() -> Option<(Isometry3<f64>, f64)>,
         step: &mut GraspStep,
     ) -> Option<(Isometry3<f64>, f64)> {
         let map = choice.map;
         // With an arm, a pose as the arm takes it best (or not at all), checked lazily.
         let reach = self.reach.as_ref().zip(choice.arm);
-        for &(pose, _, probability) in free {
+        while let Some((pose, probability)) = next() {
             let pose = match reach {
                 Some((reach, q)) => match reach.best_grasp(q, &pose) {
                     Some(best) => best,
@@ -329,8 +329,7 @@ impl GraspEvaluator {
             clearance,
             blocks: &blocks,
         };
-        let check =
-            |pair: &Pair, p: f64, stop: &AtomicBool| approaches.of_pair_until(pair, p, stop);
+        let check = |pair: &Pair, _: f64, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
         std::thread::scope(|scope| {
             // The first pair alone; a helper from the second on (see `approach_queue`), joined
             // when the scope ends, after the stop.
@@ -360,12 +359,15 @@ impl GraspEvaluator {
                 // Of the approaches whose fingers touch where the grasp still holds, the
                 // collision-free one with the best score (eq. 21) whose transfer is clear; the
                 // first pair that has one is the most probable, so stop there.
-                let Approaches {
-                    free,
-                    contact_rejected,
-                } = checked;
-                step.contact_rejected += contact_rejected;
-                if let Some((pose, probability)) = self.choose(&mut choice, free, &mut step) {
+                let mut checked = checked.clone();
+                let next = || {
+                    approaches
+                        .next_free(&mut checked, p)
+                        .map(|(pose, _, probability)| (pose, probability))
+                };
+                let chosen = self.choose(&mut choice, next, &mut step);
+                step.contact_rejected += checked.contact_rejected;
+                if let Some((pose, probability)) = chosen {
                     step.collision_free += 1;
                     step.best = Some(Grasp {
                         pose,
