@@ -158,6 +158,10 @@ config_section! {
         /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
         /// CPU is not there
         cpu: i32 = -1, [-1.0, 1023.0];
+        /// SCHED_FIFO priority of this stage (the threads it starts follow), 0 = normal
+        /// scheduling; warns when not permitted. On shared cores a stage with it is woken at
+        /// once when its input arrives instead of queueing behind normal tasks
+        sched_fifo_priority: u32 = 0, [0.0, 99.0];
         /// side of the cubic TSDF volume [m] (paper: 0.3)
         volume_side_m: f64 = 0.3, [0.05, 2.0];
         /// voxels per side, a multiple of 8, ≤ 80 (paper: 80)
@@ -192,6 +196,10 @@ config_section! {
         /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
         /// CPU is not there
         cpu: i32 = -1, [-1.0, 1023.0];
+        /// SCHED_FIFO priority of this stage (the threads it starts follow), 0 = normal
+        /// scheduling; warns when not permitted. On shared cores a stage with it is woken at
+        /// once when its input arrives instead of queueing behind normal tasks
+        sched_fifo_priority: u32 = 0, [0.0, 99.0];
         /// fault injection: a malformed ViewPlan after every N maps (NaN pose, chosen index out
         /// of range, a future episode, a future frame, in turn; 0 = off)
         inject_bad_plan_every: u32 = 0;
@@ -231,6 +239,10 @@ config_section! {
         /// CPU to pin this stage to (the threads it starts follow), -1 = none; warns when the
         /// CPU is not there
         cpu: i32 = -1, [-1.0, 1023.0];
+        /// SCHED_FIFO priority of this stage (the threads it starts follow), 0 = normal
+        /// scheduling; warns when not permitted. On shared cores a stage with it is woken at
+        /// once when its input arrives instead of queueing behind normal tasks
+        sched_fifo_priority: u32 = 0, [0.0, 99.0];
         /// fault injection: a malformed GraspPlan after every N maps (probability out of range,
         /// NaN pose, a future episode, a future frame, in turn; 0 = off)
         inject_bad_plan_every: u32 = 0;

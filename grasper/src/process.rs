@@ -91,7 +91,10 @@ impl MapConsumer for Grasper {
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     runtime::realtime::apply(
         "grasper",
-        &runtime::realtime::RealtimeOptions::pinned(ctx.config.grasper.cpu),
+        &runtime::realtime::RealtimeOptions::stage(
+            ctx.config.grasper.cpu,
+            ctx.config.grasper.sched_fifo_priority,
+        ),
     );
     let mut grasper = Grasper {
         evaluator: GraspEvaluator::new(&ctx.config.grasper).with_reach(ctx.config.robot.reach()),

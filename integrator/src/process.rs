@@ -196,7 +196,10 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     // Before any thread is started, so that the integration's helper threads follow.
     runtime::realtime::apply(
         "integrator",
-        &runtime::realtime::RealtimeOptions::pinned(cfg.integrator.cpu),
+        &runtime::realtime::RealtimeOptions::stage(
+            cfg.integrator.cpu,
+            cfg.integrator.sched_fifo_priority,
+        ),
     );
     let ipc = Ipc::open(&ctx.prefix, "integrator")?;
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;

@@ -98,7 +98,10 @@ impl MapConsumer for Planner {
 pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     runtime::realtime::apply(
         "planner",
-        &runtime::realtime::RealtimeOptions::pinned(ctx.config.planner.cpu),
+        &runtime::realtime::RealtimeOptions::stage(
+            ctx.config.planner.cpu,
+            ctx.config.planner.sched_fifo_priority,
+        ),
     );
     let mut planner = Planner {
         nbv: NextBestView::new(&ctx.config),

@@ -1,7 +1,7 @@
 //! A process's real-time options: locked memory, SCHED_FIFO priority and CPU pinning (the
-//! controller's, and the sim's robot loop). Each is applied only when configured, and each
-//! degrades to a warning on stderr (and a line in the returned report) when the process is not
-//! permitted to use it.
+//! controller's and the sim's robot loop's; priority and pinning of the map stages). Each is
+//! applied only when configured, and each degrades to a warning on stderr (and a line in the
+//! returned report) when the process is not permitted to use it.
 
 /// The options of one process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -44,9 +44,14 @@ impl From<&config::SimConfig> for RealtimeOptions {
 }
 
 impl RealtimeOptions {
-    /// Only a pin to `cpu` (-1: none), for a stage with no other real-time option.
-    pub fn pinned(cpu: i32) -> Self {
-        Self { cpu, ..Self::NONE }
+    /// A map stage's options: a pin to `cpu` (-1: none) and a SCHED_FIFO priority (0: none);
+    /// its memory is not locked.
+    pub fn stage(cpu: i32, sched_fifo_priority: u32) -> Self {
+        Self {
+            cpu,
+            sched_fifo_priority,
+            ..Self::NONE
+        }
     }
 }
 
