@@ -790,4 +790,32 @@ lockstep_policy_budget_s = 0.0
         assert_eq!(e.key, "physics.success_rise_m");
         assert!(Config::from_toml_str("[physics]\nsuccess_rise_m = 0.09\n").is_ok());
     }
+
+    #[test]
+    fn the_shipped_real_time_priorities_put_the_robot_side_above_the_map_stages() {
+        let text = include_str!("../../docs/realtime-two-cores.toml");
+        let mut c = Config::from_toml_str(text).unwrap();
+        let (sim, controller) = (c.sim.sched_fifo_priority, c.controller.sched_fifo_priority);
+        let stages = [
+            c.integrator.sched_fifo_priority,
+            c.planner.sched_fifo_priority,
+            c.grasper.sched_fifo_priority,
+        ];
+        assert!(sim > controller, "the robot loop preempts the controller");
+        assert!(
+            stages.iter().all(|&p| p > 0 && p < controller),
+            "every map stage runs in real time below the controller: {stages:?}"
+        );
+        assert!(
+            stages[0] > stages[1].max(stages[2]),
+            "the integrator comes first"
+        );
+        // Nothing else departs from the defaults.
+        c.sim.sched_fifo_priority = 0;
+        c.controller.sched_fifo_priority = 0;
+        c.integrator.sched_fifo_priority = 0;
+        c.planner.sched_fifo_priority = 0;
+        c.grasper.sched_fifo_priority = 0;
+        assert_eq!(c, Config::default());
+    }
 }
