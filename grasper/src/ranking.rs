@@ -33,7 +33,7 @@ pub struct Ranking<'a> {
 
 /// A pair under its upper bound or its P.
 struct Entry {
-    /// The bound raised by [`BOUND_SLACK`], or P once `exact`.
+    /// The bound raised by [`BOUND_SLACK`] (at most 1), or P once `exact`.
     key: f64,
     exact: bool,
     /// Its place among the open pairs (start point order).
@@ -43,12 +43,13 @@ struct Entry {
 }
 
 impl Ord for Entry {
-    /// The larger key first; at equal keys a bound before a P (the bound's P may equal it and
-    /// come earlier in start order), then the earlier start point.
+    /// The larger key first; at equal keys the earlier start point, bound or P. A bound's P is
+    /// at most its key, so a bound after a P of the same key can only come after it in the
+    /// sorted order (a lower P, or an equal one later in start order): the P may leave first,
+    /// and the bound need not be computed for it. A bound before it is computed first.
     fn cmp(&self, other: &Self) -> Ordering {
         self.key
             .total_cmp(&other.key)
-            .then(other.exact.cmp(&self.exact))
             .then(other.order.cmp(&self.order))
     }
 }
@@ -80,10 +81,12 @@ impl<'a> Ranking<'a> {
             .map(|(order, (pair, bounds))| {
                 let exact = bounds.is_exact();
                 Entry {
+                    // No P exceeds 1 (each side's is clamped there): a raised bound is capped
+                    // at 1, so that a pair whose P is 1 leaves before the bounds after it.
                     key: if exact {
                         bounds.most()
                     } else {
-                        bounds.most() + BOUND_SLACK
+                        (bounds.most() + BOUND_SLACK).min(1.0)
                     },
                     exact,
                     order,
@@ -199,5 +202,57 @@ mod tests {
                 lazy.computed()
             );
         }
+    }
+
+    /// A side of gradient variance `var` per axis (the second axis twice it) about `axis`.
+    fn side(axis: &Vector3<f64>, var: f64) -> SurfacePoint {
+        SurfacePoint {
+            position: Vector3::zeros(),
+            mean: *axis,
+            var: Vector3::new(var, 2.0 * var, var),
+        }
+    }
+
+    #[test]
+    fn a_pair_whose_p_is_one_leaves_before_the_bounds_after_it_are_computed() {
+        let sides = SideProbability::new(20f64.to_radians(), 0.6, (32, 24));
+        let axis = Vector3::x();
+        // A well-observed pair, whose ball bounds give P = 1, and a noisier one, whose bounds
+        // (raised by the slack) lie above 1 and whose P lies below.
+        let points = vec![
+            side(&-axis, 1e-5),
+            side(&axis, 1e-5),
+            side(&-axis, 4e-3),
+            side(&axis, 4e-3),
+        ];
+        let pair = |first: usize, k: usize| Pair {
+            first,
+            second: first + 1,
+            axis,
+            width: 0.05 + k as f64 * 1e-3,
+        };
+        // Four noisy pairs, the well-observed one, five noisy ones, in start order.
+        let open: Vec<(Pair, PairBounds)> = (0..10)
+            .map(|k| pair(if k == 4 { 0 } else { 2 }, k))
+            .map(|p| (p, sides.bounds(&points, &p).unwrap()))
+            .collect();
+        assert!(open[4].1.is_exact() && open[4].1.most() == 1.0);
+        let noisy = sides.finish(&points, &open[0].0, &open[0].1);
+        assert!(!open[0].1.is_exact() && open[0].1.most() + BOUND_SLACK > 1.0 && noisy < 1.0);
+        let mut ranking = Ranking::new(&sides, &points, open.clone());
+        let (first, p) = ranking.next().unwrap();
+        assert_eq!((first.width, p), (open[4].0.width, 1.0));
+        assert_eq!(
+            ranking.computed(),
+            4,
+            "only the noisy pairs before it were computed"
+        );
+        // The noisy ones follow in start order (their P is the same).
+        let rest: Vec<(f64, f64)> = ranking.map(|(pair, p)| (pair.width, p)).collect();
+        let expected: Vec<(f64, f64)> = (0..10)
+            .filter(|&k| k != 4)
+            .map(|k| (open[k].0.width, noisy))
+            .collect();
+        assert_eq!(rest, expected);
     }
 }
