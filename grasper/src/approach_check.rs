@@ -251,7 +251,7 @@ mod tests {
     use super::*;
     use crate::antipodal::PointIndex;
     use crate::collision::pose_score;
-    use crate::surface::tests::{analytic_map, box_sdf};
+    use crate::surface::tests::boxes_on_table;
     use crate::surface::SurfaceScan;
     use pcag_core::map_view::VoxelRange;
 
@@ -305,16 +305,9 @@ mod tests {
             Vector3::new(0.15, 0.23, table + 0.05),
             Vector3::new(0.03, 0.02, 0.05),
         );
-        let sdf = move |q: Vector3<f64>| {
-            (q.z - table)
-                .min(box_sdf(q, c, h))
-                .min(box_sdf(q, neighbour.0, neighbour.1))
-        };
         // The truncation an f32 holds, as a fused map's is.
         let truncation = (4.0 * size) as f32 as f64;
-        let (mut g, v) = analytic_map(80, size, [0.0; 3], truncation, 1e6, sdf);
-        g.target_min = (c - h).into();
-        g.target_max = (c + h).into();
+        let (g, v) = boxes_on_table(size, table, &[(c, h), neighbour], truncation, 1e6);
         let map = MapView::new(&g, &v).unwrap();
         let mut points = Vec::new();
         let range = VoxelRange {

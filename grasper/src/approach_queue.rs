@@ -18,11 +18,11 @@ use crate::approach_check::Approaches;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, OnceLock};
 
-/// How a pair's approaches are checked: `(pair, P, stop)`, `None` when `stop` was found set
+/// How a pair's approaches are checked: `(pair, stop)`, `None` when `stop` was found set
 /// (see [`crate::approach_check::ApproachCheck::of_pair_until`]).
-pub trait CheckPair: Fn(&Pair, f64, &AtomicBool) -> Option<Approaches> + Sync {}
+pub trait CheckPair: Fn(&Pair, &AtomicBool) -> Option<Approaches> + Sync {}
 
-impl<F: Fn(&Pair, f64, &AtomicBool) -> Option<Approaches> + Sync> CheckPair for F {}
+impl<F: Fn(&Pair, &AtomicBool) -> Option<Approaches> + Sync> CheckPair for F {}
 
 /// The candidates of one step (from the ranking `R`) and their approaches, shared by the step's
 /// thread and a helper.
@@ -101,7 +101,7 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
     fn check(&self, k: usize, check: &impl CheckPair) -> Option<Approaches> {
         let never = AtomicBool::new(false);
         self.candidate(k)
-            .map(|(pair, p)| check(&pair, p, &never).expect("never stopped"))
+            .map(|(pair, _)| check(&pair, &never).expect("never stopped"))
     }
 
     /// Waits until the helper has checked candidate `k`, which it claimed; checks it here if
@@ -140,11 +140,11 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
             let Some(slot) = self.results.get(k) else {
                 return;
             };
-            let Some((pair, p)) = self.candidate(k) else {
+            let Some((pair, _)) = self.candidate(k) else {
                 let _ = slot.set(None);
                 return;
             };
-            let Some(approaches) = check(&pair, p, &self.stop) else {
+            let Some(approaches) = check(&pair, &self.stop) else {
                 // Stopped: the step no longer needs it.
                 return;
             };
@@ -190,7 +190,7 @@ mod tests {
         for round in 0..50 {
             let queue = ApproachQueue::new(ranking(20), 25);
             let calls = AtomicU32::new(0);
-            let check = |pair: &Pair, _p: f64, _stop: &AtomicBool| {
+            let check = |pair: &Pair, _stop: &AtomicBool| {
                 calls.fetch_add(1, Ordering::Relaxed);
                 Some(named(pair))
             };
@@ -214,8 +214,8 @@ mod tests {
     #[test]
     fn a_pair_the_helper_claimed_and_dropped_is_checked_by_the_step() {
         let queue = ApproachQueue::new(ranking(6), 6);
-        let check = |pair: &Pair, _p: f64, _stop: &AtomicBool| Some(named(pair));
-        let failing = |_: &Pair, _: f64, _: &AtomicBool| -> Option<Approaches> {
+        let check = |pair: &Pair, _stop: &AtomicBool| Some(named(pair));
+        let failing = |_: &Pair, _: &AtomicBool| -> Option<Approaches> {
             panic!("the helper fails on its first pair")
         };
         std::thread::scope(|scope| {
@@ -232,14 +232,14 @@ mod tests {
     #[test]
     fn a_stopped_helper_claims_nothing_and_a_stop_within_a_pair_leaves_it_unset() {
         let queue = ApproachQueue::new(ranking(4), 4);
-        let check = |pair: &Pair, _p: f64, _stop: &AtomicBool| Some(named(pair));
+        let check = |pair: &Pair, _stop: &AtomicBool| Some(named(pair));
         assert!(queue.get(0, &check).is_some());
         queue.stop();
         queue.help(&check);
         assert_eq!(queue.next.load(Ordering::Relaxed), 1);
         // A check that finds the flag set returns nothing: the pair stays unset.
         let queue = ApproachQueue::new(ranking(4), 4);
-        let stopping = |_: &Pair, _: f64, stop: &AtomicBool| {
+        let stopping = |_: &Pair, stop: &AtomicBool| {
             stop.store(true, Ordering::Release);
             None
         };

@@ -469,7 +469,7 @@ mod tests {
 
     #[test]
     fn the_score_probed_sparsely_first_is_the_score_in_order_bit_for_bit() {
-        use crate::surface::tests::{analytic_map, box_sdf};
+        use crate::surface::tests::boxes_on_table;
         let size = 0.00375;
         let table = 0.03;
         let target = (
@@ -480,14 +480,9 @@ mod tests {
             Vector3::new(0.15, 0.26, table + 0.04),
             Vector3::new(0.03, 0.02, 0.04),
         );
-        let sdf = move |p: Vector3<f64>| {
-            (p.z - table)
-                .min(box_sdf(p, target.0, target.1))
-                .min(box_sdf(p, neighbour.0, neighbour.1))
-        };
         // The truncation an f32 holds, as a fused map's is, so that free space is at it exactly.
         let truncation = (4.0 * size) as f32 as f64;
-        let (g, mut v) = analytic_map(80, size, [0.0; 3], truncation, 1e8, sdf);
+        let (g, mut v) = boxes_on_table(size, table, &[target, neighbour], truncation, 1e8);
         // A pocket nobody saw, behind the target.
         let layout = wire::grid::GridLayout::new(80).unwrap();
         for (x, y, z) in voxels_of_box([20, 48, 10], [32, 60, 30]) {

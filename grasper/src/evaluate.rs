@@ -329,7 +329,7 @@ impl GraspEvaluator {
             clearance,
             blocks: &blocks,
         };
-        let check = |pair: &Pair, _: f64, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
+        let check = |pair: &Pair, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
         std::thread::scope(|scope| {
             // The first pair alone; a helper from the second on (see `approach_queue`), joined
             // when the scope ends, after the stop.
@@ -388,7 +388,7 @@ mod tests {
     use super::*;
     use crate::collision::{grasp_pose, pose_score, Clearance, TruncatedBlocks};
     use crate::contact::{first_touch, Touch};
-    use crate::surface::tests::{analytic_map, box_sdf};
+    use crate::surface::tests::{analytic_map, box_sdf, boxes_on_table};
     use nalgebra::Point3;
     use pcag_core::hand::transfer_samples;
     use wire::grid::Voxel;
@@ -404,19 +404,11 @@ mod tests {
         half: Vector3<f64>,
         extra: &[(Vector3<f64>, Vector3<f64>)],
     ) -> (MapGeometry, Vec<Voxel>) {
-        let c = Vector3::new(0.15, 0.15, TABLE_Z + half.z);
-        let extra = extra.to_vec();
-        let sdf = move |p: Vector3<f64>| {
-            let mut d = box_sdf(p, c, half).min(p.z - TABLE_Z);
-            for (ec, eh) in &extra {
-                d = d.min(box_sdf(p, *ec, *eh));
-            }
-            d
-        };
-        let (mut g, v) = analytic_map(80, SIZE, [0.0; 3], 4.0 * SIZE, 1e8, sdf);
-        g.target_min = (c - half).into();
-        g.target_max = (c + half).into();
-        (g, v)
+        let target = (Vector3::new(0.15, 0.15, TABLE_Z + half.z), half);
+        let boxes: Vec<_> = std::iter::once(target)
+            .chain(extra.iter().copied())
+            .collect();
+        boxes_on_table(SIZE, TABLE_Z, &boxes, 4.0 * SIZE, 1e8)
     }
 
     fn evaluate(g: &MapGeometry, v: &[Voxel]) -> GraspStep {

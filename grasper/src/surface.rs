@@ -214,6 +214,29 @@ pub(crate) mod tests {
         outside + q.max().min(0.0)
     }
 
+    /// A table top at height `table` with boxes `(centre, half extents)` standing on it, in a
+    /// map of 80³ voxels of `size` at the origin, truncated at `trunc`, every voxel observed with
+    /// weight `w`. The first box is the target: the map's target bounds are its own.
+    pub fn boxes_on_table(
+        size: f64,
+        table: f64,
+        boxes: &[(Vector3<f64>, Vector3<f64>)],
+        trunc: f64,
+        w: f32,
+    ) -> (MapGeometry, Vec<Voxel>) {
+        let owned = boxes.to_vec();
+        let sdf = move |p: Vector3<f64>| {
+            owned
+                .iter()
+                .fold(p.z - table, |d, &(c, h)| d.min(box_sdf(p, c, h)))
+        };
+        let (mut geometry, voxels) = analytic_map(80, size, [0.0; 3], trunc, w, sdf);
+        let (c, h) = boxes[0];
+        geometry.target_min = (c - h).into();
+        geometry.target_max = (c + h).into();
+        (geometry, voxels)
+    }
+
     fn points(geometry: &MapGeometry, voxels: &[Voxel]) -> Vec<SurfacePoint> {
         let map = MapView::new(geometry, voxels).unwrap();
         let mut out = Vec::new();
