@@ -22,8 +22,16 @@ pub fn phi(x: f64) -> f64 {
     0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
 }
 
+/// Below this, Φ is less than a quarter of an ulp of [`PHI_ABSORBS_TAIL`]: Φ(−8.5) ≈ 9.5e-18,
+/// and a quarter ulp of 0.25 is 2⁻⁵⁶ ≈ 1.4e-17.
+const PHI_TAIL: f64 = -PHI_SATURATED;
+
+/// From this value up, x − Φ(a) rounds to x for every a ≤ [`PHI_TAIL`] (also where x is a
+/// power of two and the spacing below it is half the spacing above).
+const PHI_ABSORBS_TAIL: f64 = 0.25;
+
 /// Φ(b) − Φ(a) for a ≤ b, bit for bit as the two calls give it, without them where both ends
-/// are saturated.
+/// are saturated, and without Φ(a) where it is too small to change the difference.
 fn phi_between(a: f64, b: f64) -> f64 {
     if b >= PHI_SATURATED {
         if a <= -PHI_SATURATED {
@@ -33,6 +41,14 @@ fn phi_between(a: f64, b: f64) -> f64 {
         if a >= PHI_SATURATED {
             return 0.0;
         }
+    }
+    if a <= PHI_TAIL {
+        // The interval reaches into one tail: common where a Gaussian straddles a chord's end.
+        let upper = phi(b);
+        if upper >= PHI_ABSORBS_TAIL {
+            return upper;
+        }
+        return upper - phi(a);
     }
     phi(b) - phi(a)
 }
@@ -299,8 +315,15 @@ mod tests {
         for &x in &xs {
             assert_eq!(phi(x).to_bits(), phi_plain(x).to_bits(), "Φ({x})");
         }
-        for &a in xs.iter().step_by(397) {
-            for &b in xs.iter().step_by(389).filter(|&&b| b >= a) {
+        // Upper ends where Φ is near the value from which it absorbs the tail (0.25 at
+        // −0.6745) and near 0.5, a power of two, from either side.
+        let mut uppers: Vec<f64> = xs.iter().copied().step_by(389).collect();
+        for centre in [-0.674_489_750_196_081_7, 0.0] {
+            uppers.extend((-2000..=2000).map(|i| centre + i as f64 * 1e-15));
+            uppers.extend((-2000..=2000).map(|i| centre + i as f64 * 1e-6));
+        }
+        for &a in xs.iter().step_by(397).chain(&[-PHI_SATURATED, -8.6, -12.0]) {
+            for &b in uppers.iter().filter(|&&b| b >= a) {
                 let plain = phi_plain(b) - phi_plain(a);
                 assert_eq!(
                     phi_between(a, b).to_bits(),
