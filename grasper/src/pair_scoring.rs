@@ -109,6 +109,22 @@ impl SideProbability {
         Ok(bounds)
     }
 
+    /// `bounds` of `pair` with each strip bound lowered to the radial strip's where that is
+    /// lower ([`crate::probability::ConeProbability::radial_upper_bound`]): at a twelfth of a
+    /// quadrature, for a pair whose P the ranking would need otherwise.
+    pub fn refine(&self, points: &[SurfacePoint], pair: &Pair, bounds: &PairBounds) -> PairBounds {
+        let refine = |bound: SideBound, s: &SurfacePoint, axis: Vector3<f64>| match bound {
+            SideBound::Known(_) => bound,
+            SideBound::AtMost(upper) => {
+                SideBound::AtMost(upper.min(self.cone.radial_upper_bound(&s.mean, &s.var, &axis)))
+            }
+        };
+        PairBounds {
+            first: refine(bounds.first, &points[pair.first], -pair.axis),
+            second: refine(bounds.second, &points[pair.second], pair.axis),
+        }
+    }
+
     /// P₁·P₂ of a pair whose `bounds` left it open, or a bound below P_thr as soon as one
     /// side's P and the other's bound rule it out: the first side's quadrature runs before the
     /// second's, which runs only when the first has not ruled the pair out.

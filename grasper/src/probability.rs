@@ -188,6 +188,47 @@ impl ConeProbability {
     }
 }
 
+impl ConeProbability {
+    /// An upper bound on [`Self::probability`] from one strip across the disk, the one
+    /// perpendicular to the mean's direction in it: where the mean lies off the axis, the rim
+    /// it nears is close to that strip's edge, so the bound is near P when the spread is small
+    /// against the disk, also where the mean's direction is diagonal to t₁ and t₂ and
+    /// [`Self::upper_bound`] is near 1. One quadrature over u, as that one's.
+    pub fn radial_upper_bound(
+        &self,
+        mean: &Vector3<f64>,
+        var: &Vector3<f64>,
+        axis: &Vector3<f64>,
+    ) -> f64 {
+        let Some(q) = Conditionals::new(mean, var, axis) else {
+            return 0.0;
+        };
+        let off_axis = q.m.x.hypot(q.m.y);
+        let (w1, w2) = if off_axis > 0.0 {
+            (q.m.x / off_axis, q.m.y / off_axis)
+        } else {
+            (1.0, 0.0)
+        };
+        // w·t | u: mean w·E[t | u]; variance w₁²σ₁² + 2 w₁w₂ Cov(t₁, t₂ | u) + w₂² Var(t₂ | u),
+        // with Cov(t₁, t₂ | u) = c21 σ₁².
+        let s11 = q.s1 * q.s1;
+        let sw = (w1 * w1 * s11 + 2.0 * w1 * w2 * q.c21 * s11 + w2 * w2 * q.s2u * q.s2u)
+            .max(MIN_VARIANCE)
+            .sqrt();
+        let (mw, kw) = (w1 * q.m.x + w2 * q.m.y, w1 * q.k1 + w2 * q.k2);
+        let (half_u, mid_u) = (0.5 * (q.hi - q.lo), 0.5 * (q.hi + q.lo));
+        let mut strip = 0.0;
+        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
+            let u = mid_u + half_u * xu;
+            let pu = wu * density((u - q.mu) / q.su) / q.su;
+            let radius = u * self.tan_alpha;
+            let m = mw + kw * (u - q.mu);
+            strip += pu * phi_between((-radius - m) / sw, (radius - m) / sw);
+        }
+        (strip * half_u).clamp(0.0, 1.0)
+    }
+}
+
 /// The gradient in the axis frame (t₁, t₂, u) and the conditional laws the evaluators need.
 struct Conditionals {
     /// The mean in the axis frame.
@@ -471,6 +512,52 @@ mod tests {
             &Vector3::z(),
             alpha().cos()
         ));
+    }
+
+    #[test]
+    fn the_radial_strip_bound_never_falls_below_the_quadrature_and_is_tight_off_axis() {
+        use rand::{Rng, SeedableRng};
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut tighter = 0;
+        for _ in 0..300 {
+            let m = Vector3::new(
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.2..1.0),
+            );
+            let v = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.0..-0.5)));
+            let axis = Vector3::new(
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                1.0,
+            );
+            let p = eval.probability(&m, &v, &axis);
+            let radial = eval.radial_upper_bound(&m, &v, &axis);
+            assert!(
+                radial >= p - 1e-6 && radial <= 1.0,
+                "bound {radial} against {p} for {m:?} {v:?} {axis:?}"
+            );
+            tighter += usize::from(radial < eval.upper_bound(&m, &v, &axis) - 1e-3);
+        }
+        assert!(
+            tighter > 30,
+            "tighter than the axis strips in {tighter} of 300"
+        );
+        // A small spread whose mean lies diagonally in the disk, 3σ inside the rim: the axis
+        // strips leave about 1, the radial one is within 1e-3 of P.
+        let axis = Vector3::z();
+        let (tan, sigma) = (alpha().tan(), 0.03);
+        let off = tan - 3.0 * sigma;
+        let m = Vector3::new(off * 0.5f64.sqrt(), off * 0.5f64.sqrt(), 1.0);
+        let v = Vector3::repeat(sigma * sigma);
+        let (p, strips, radial) = (
+            eval.probability(&m, &v, &axis),
+            eval.upper_bound(&m, &v, &axis),
+            eval.radial_upper_bound(&m, &v, &axis),
+        );
+        assert!(strips > 0.9999, "{strips}");
+        assert!(p < 0.999 && radial - p < 1e-3, "P {p}, radial {radial}");
     }
 
     #[test]

@@ -7,6 +7,11 @@
 //! is known and heads the queue is the most probable left. The order is the one that sorting
 //! all the pairs by P would give, ties in the order of their start points, bit for bit.
 //!
+//! Before its quadrature, a pair's bounds are refined once by the strip across each side's
+//! mean direction ([`SideProbability::refine`], a twelfth of the cost), and it goes back under
+//! the lower bound: where a gradient is tilted diagonally in its disk, the axis strips leave P
+//! open up to about 1 and the refined bound lies near P, often below a P already known.
+//!
 //! A bound is itself a quadrature. Where a side's mass lies almost all inside its cone, P (32 × 24
 //! nodes) can exceed its strip bound (32 nodes) by the inner quadrature's error, more than the
 //! gap to the next pair. In 40 lockstep episodes (3482 maps, clutter and single YCB), 822 maps
@@ -29,6 +34,13 @@ pub struct Ranking<'a> {
     points: &'a [SurfacePoint],
     queue: BinaryHeap<Entry>,
     computed: u32,
+    refined: u32,
+}
+
+/// A pair's bound as its key: raised by [`BOUND_SLACK`] and capped at 1. No P exceeds 1 (each
+/// side's is clamped there), so that a pair whose P is 1 leaves before the bounds after it.
+fn raised(bounds: &PairBounds) -> f64 {
+    (bounds.most() + BOUND_SLACK).min(1.0)
 }
 
 /// A pair under its upper bound or its P.
@@ -36,6 +48,8 @@ struct Entry {
     /// The bound raised by [`BOUND_SLACK`] (at most 1), or P once `exact`.
     key: f64,
     exact: bool,
+    /// True once its bounds were refined ([`SideProbability::refine`]).
+    refined: bool,
     /// Its place among the open pairs (start point order).
     order: usize,
     pair: Pair,
@@ -81,14 +95,13 @@ impl<'a> Ranking<'a> {
             .map(|(order, (pair, bounds))| {
                 let exact = bounds.is_exact();
                 Entry {
-                    // No P exceeds 1 (each side's is clamped there): a raised bound is capped
-                    // at 1, so that a pair whose P is 1 leaves before the bounds after it.
                     key: if exact {
                         bounds.most()
                     } else {
-                        (bounds.most() + BOUND_SLACK).min(1.0)
+                        raised(&bounds)
                     },
                     exact,
+                    refined: false,
                     order,
                     pair,
                     bounds,
@@ -100,7 +113,13 @@ impl<'a> Ranking<'a> {
             points,
             queue,
             computed: 0,
+            refined: 0,
         }
+    }
+
+    /// Pairs whose bounds were refined so far.
+    pub fn refined(&self) -> u32 {
+        self.refined
     }
 
     /// Pairs whose P took a quadrature so far.
@@ -118,6 +137,18 @@ impl Iterator for Ranking<'_> {
             let mut top = self.queue.pop()?;
             if top.exact {
                 return Some((top.pair, top.key));
+            }
+            if !top.refined {
+                // The cheaper bound first: it often puts the pair behind one whose P is known.
+                self.refined += 1;
+                top.refined = true;
+                top.bounds = self.sides.refine(self.points, &top.pair, &top.bounds);
+                top.key = top.key.min(raised(&top.bounds));
+                // P lies below the raised bound, as below the first one.
+                if top.key >= self.sides.threshold() {
+                    self.queue.push(top);
+                }
+                continue;
             }
             self.computed += 1;
             let p = self.sides.finish(self.points, &top.pair, &top.bounds);
@@ -254,5 +285,59 @@ mod tests {
             .map(|k| (open[k].0.width, noisy))
             .collect();
         assert_eq!(rest, expected);
+    }
+
+    #[test]
+    fn a_pair_whose_radial_bounds_lie_below_a_known_p_takes_no_quadrature() {
+        let sides = SideProbability::new(20f64.to_radians(), 0.6, (32, 24));
+        let axis = Vector3::x();
+        // Gradients tilted diagonally in the disk plane (y and z), 3σ inside the rim: the axis
+        // strips leave their P open up to 1, the strip across the tilt puts it near its P.
+        let sigma = 0.03;
+        let tilt = (20f64.to_radians().tan() - 3.0 * sigma) * 0.5f64.sqrt();
+        let tilted = |towards: f64| SurfacePoint {
+            position: Vector3::zeros(),
+            mean: Vector3::new(towards, tilt, tilt),
+            var: Vector3::repeat(sigma * sigma),
+        };
+        let points = vec![
+            side(&-axis, 1e-3),
+            side(&axis, 1e-3),
+            tilted(-1.0),
+            tilted(1.0),
+        ];
+        let pair = |first: usize, k: usize| Pair {
+            first,
+            second: first + 1,
+            axis,
+            width: 0.05 + k as f64 * 1e-3,
+        };
+        // Three tilted pairs, the well-observed one (P known from its ball bounds), two tilted.
+        let open: Vec<(Pair, PairBounds)> = (0..6)
+            .map(|k| pair(if k == 3 { 0 } else { 2 }, k))
+            .map(|p| (p, sides.bounds(&points, &p).unwrap()))
+            .collect();
+        let known = open[3].1.most();
+        assert!(open[3].1.is_exact() && known < 1.0);
+        assert!(
+            raised(&open[0].1) > known,
+            "the axis strips alone leave it open"
+        );
+        let tilted_p = sides.finish(&points, &open[0].0, &open[0].1);
+        let mut ranking = Ranking::new(&sides, &points, open.clone());
+        let (first, p) = ranking.next().unwrap();
+        assert_eq!((first.width, p), (open[3].0.width, known));
+        assert_eq!((ranking.computed(), ranking.refined()), (0, 5));
+        // Then the tilted ones, in start order, each with one quadrature.
+        let rest: Vec<(f64, u64)> = ranking
+            .by_ref()
+            .map(|(pair, p)| (pair.width, p.to_bits()))
+            .collect();
+        let expected: Vec<(f64, u64)> = [0, 1, 2, 4, 5]
+            .iter()
+            .map(|&k| (open[k].0.width, tilted_p.to_bits()))
+            .collect();
+        assert_eq!(rest, expected);
+        assert_eq!(ranking.computed(), 5);
     }
 }
