@@ -284,6 +284,10 @@ config_section! {
         /// close each finger pad through the map to where it first touches and require P ≥ P_thr at
         /// those contacts, not only at the pair's points (paper: false)
         predict_finger_contacts: bool = true;
+        /// write the map of each grasp step slower than this to `grasp-maps/` in the stage's
+        /// output folder (a run's `hist/`), for `cargo bench -p grasper --bench grasp_replay`
+        /// (0 = off; the first 64 of a process; each write takes some milliseconds) [ms]
+        record_steps_over_ms: f64 = 0.0, [0.0, 1e6];
     }
 }
 

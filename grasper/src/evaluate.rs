@@ -18,6 +18,7 @@ use pcag_core::arm::Joints;
 use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
 use std::sync::atomic::AtomicBool;
+use wire::MapSnapshot;
 
 /// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
 /// palm's far corner lies about 0.16 m out).
@@ -239,6 +240,21 @@ impl GraspEvaluator {
             return Some((pose, probability));
         }
         None
+    }
+
+    /// One step on a published map as the grasper process runs it: the transfer checked from
+    /// where the hand was at the map's last frame (the controller starts it close to there, a
+    /// policy period later at most), grasps the arm cannot reach skipped when the map carries
+    /// its joints; a map whose geometry is invalid yields no grasp.
+    pub fn evaluate_snapshot(&mut self, map: &MapSnapshot) -> GraspStep {
+        let hand = map
+            .camera_pose
+            .is_rigid()
+            .then(|| pcag_core::hand::hand_of_camera(&map.camera_pose.to_isometry()));
+        let arm = map.camera_joints.get();
+        MapView::of_snapshot(map)
+            .map(|view| self.evaluate_from(&view, hand.as_ref(), arm.as_ref()))
+            .unwrap_or_default()
     }
 
     /// One step on `map`, without checking the transfer into the pre-grasp pose.

@@ -14,6 +14,7 @@
 //! - [`sample`]: μ̂ interpolated between voxel centres.
 //! - [`evaluate`]: one grasp step on a map: surface → pairs → eq. 20 → collision → best grasp.
 //! - [`process`]: the grasper process.
+//! - [`record`]: the inputs of slow steps written to files, for replay.
 
 pub mod antipodal;
 pub mod approach_check;
@@ -26,5 +27,6 @@ pub mod parallel;
 pub mod probability;
 pub mod process;
 pub mod ranking;
+pub mod record;
 pub mod sample;
 pub mod surface;
