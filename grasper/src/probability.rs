@@ -13,13 +13,27 @@ use nalgebra::{Matrix3, Vector3};
 /// 1.0 (erfc(6) ≈ 2e-17): there the quadratures need no erfc, which costs two exp.
 const PHI_SATURATED: f64 = 8.5;
 
+/// The complementary error function of the C library (C99 `erfc`, in the libm that the
+/// standard library links on every Unix): accurate to about an ulp, and 1.6 times as fast here
+/// as the pure-Rust port of the same algorithm (whose `exp` is slower), which matters as the
+/// quadratures are a third of a slow grasp step (`cargo bench -p grasper --bench
+/// grasp_replay`).
+pub fn erfc(x: f64) -> f64 {
+    unsafe extern "C" {
+        #[link_name = "erfc"]
+        fn c_erfc(x: f64) -> f64;
+    }
+    // SAFETY: a pure function of one double, defined for every input (NaN and ±∞ included).
+    unsafe { c_erfc(x) }
+}
+
 /// Standard normal CDF.
 pub fn phi(x: f64) -> f64 {
     if x >= PHI_SATURATED {
         // erfc(−x/√2) is 2 − erfc(x/√2) < 2 by less than half an ulp: exactly 2.
         return 1.0;
     }
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+    0.5 * erfc(-x / std::f64::consts::SQRT_2)
 }
 
 /// Below this, Φ is less than a quarter of an ulp of [`PHI_ABSORBS_TAIL`]: Φ(−8.5) ≈ 9.5e-18,
@@ -312,7 +326,7 @@ pub fn ball_lower_bound(
     let rho = n * (alpha - beta).sin();
     let k = rho / var.max().max(MIN_VARIANCE).sqrt();
     // P(|z| > k) for z ~ N(0, I₃).
-    let tail = libm::erfc(k / std::f64::consts::SQRT_2)
+    let tail = erfc(k / std::f64::consts::SQRT_2)
         + (2.0 / std::f64::consts::PI).sqrt() * k * (-0.5 * k * k).exp();
     (1.0 - tail).max(0.0)
 }
@@ -337,7 +351,7 @@ mod tests {
 
     /// Φ as the plain erfc gives it.
     fn phi_plain(x: f64) -> f64 {
-        0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+        0.5 * erfc(-x / std::f64::consts::SQRT_2)
     }
 
     #[test]
