@@ -200,9 +200,7 @@ impl ConeProbability {
         }
         (first.min(second) * half_u).clamp(0.0, 1.0)
     }
-}
 
-impl ConeProbability {
     /// An upper bound on [`Self::probability`] from one strip across the disk, the one
     /// perpendicular to the mean's direction in it: where the mean lies off the axis, the rim
     /// it nears is close to that strip's edge, so the bound is near P when the spread is small
@@ -528,24 +526,35 @@ mod tests {
         ));
     }
 
+    /// A random side for the bounds' tests: a mean of length up to about 1 tilted up to about
+    /// 35° (some behind the cone), variances from 1e-4 to 0.3, an axis up to 17° off z: (mean,
+    /// variances, axis).
+    fn random_case(
+        rng: &mut rand_chacha::ChaCha8Rng,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        use rand::Rng;
+        let m = Vector3::new(
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.2..1.0),
+        );
+        let v = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.0..-0.5)));
+        let axis = Vector3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            1.0,
+        );
+        (m, v, axis)
+    }
+
     #[test]
     fn the_radial_strip_bound_never_falls_below_the_quadrature_and_is_tight_off_axis() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let eval = ConeProbability::new(alpha(), 32, 24);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut tighter = 0;
         for _ in 0..300 {
-            let m = Vector3::new(
-                rng.random_range(-0.6..0.6),
-                rng.random_range(-0.6..0.6),
-                rng.random_range(-0.2..1.0),
-            );
-            let v = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.0..-0.5)));
-            let axis = Vector3::new(
-                rng.random_range(-0.3..0.3),
-                rng.random_range(-0.3..0.3),
-                1.0,
-            );
+            let (m, v, axis) = random_case(&mut rng);
             let p = eval.probability(&m, &v, &axis);
             let radial = eval.radial_upper_bound(&m, &v, &axis);
             assert!(
@@ -576,22 +585,12 @@ mod tests {
 
     #[test]
     fn the_strip_bound_never_falls_below_the_quadrature() {
-        use rand::{Rng, SeedableRng};
+        use rand::SeedableRng;
         let eval = ConeProbability::new(alpha(), 32, 24);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let mut tight = 0;
         for _ in 0..200 {
-            let m = Vector3::new(
-                rng.random_range(-0.6..0.6),
-                rng.random_range(-0.6..0.6),
-                rng.random_range(-0.2..1.0),
-            );
-            let v = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-4.0..-0.5)));
-            let axis = Vector3::new(
-                rng.random_range(-0.3..0.3),
-                rng.random_range(-0.3..0.3),
-                1.0,
-            );
+            let (m, v, axis) = random_case(&mut rng);
             let p = eval.probability(&m, &v, &axis);
             let ub = eval.upper_bound(&m, &v, &axis);
             assert!(

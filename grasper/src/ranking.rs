@@ -244,6 +244,28 @@ mod tests {
         }
     }
 
+    /// `n` open pairs along x in start order, told apart by their widths: pair `odd_one` of
+    /// points 0 and 1, the others of points 2 and 3.
+    fn open_pairs(
+        sides: &SideProbability,
+        points: &[SurfacePoint],
+        n: usize,
+        odd_one: usize,
+    ) -> Vec<(Pair, PairBounds)> {
+        (0..n)
+            .map(|k| {
+                let first = if k == odd_one { 0 } else { 2 };
+                let pair = Pair {
+                    first,
+                    second: first + 1,
+                    axis: Vector3::x(),
+                    width: 0.05 + k as f64 * 1e-3,
+                };
+                (pair, sides.bounds(points, &pair).unwrap())
+            })
+            .collect()
+    }
+
     #[test]
     fn a_pair_whose_p_is_one_leaves_before_the_bounds_after_it_are_computed() {
         let sides = SideProbability::new(20f64.to_radians(), 0.6, (32, 24));
@@ -256,17 +278,8 @@ mod tests {
             side(&-axis, 4e-3),
             side(&axis, 4e-3),
         ];
-        let pair = |first: usize, k: usize| Pair {
-            first,
-            second: first + 1,
-            axis,
-            width: 0.05 + k as f64 * 1e-3,
-        };
         // Four noisy pairs, the well-observed one, five noisy ones, in start order.
-        let open: Vec<(Pair, PairBounds)> = (0..10)
-            .map(|k| pair(if k == 4 { 0 } else { 2 }, k))
-            .map(|p| (p, sides.bounds(&points, &p).unwrap()))
-            .collect();
+        let open = open_pairs(&sides, &points, 10, 4);
         assert!(open[4].1.is_exact() && open[4].1.most() == 1.0);
         let noisy = sides.finish(&points, &open[0].0, &open[0].1);
         assert!(!open[0].1.is_exact() && open[0].1.most() + BOUND_SLACK > 1.0 && noisy < 1.0);
@@ -306,17 +319,8 @@ mod tests {
             tilted(-1.0),
             tilted(1.0),
         ];
-        let pair = |first: usize, k: usize| Pair {
-            first,
-            second: first + 1,
-            axis,
-            width: 0.05 + k as f64 * 1e-3,
-        };
         // Three tilted pairs, the well-observed one (P known from its ball bounds), two tilted.
-        let open: Vec<(Pair, PairBounds)> = (0..6)
-            .map(|k| pair(if k == 3 { 0 } else { 2 }, k))
-            .map(|p| (p, sides.bounds(&points, &p).unwrap()))
-            .collect();
+        let open = open_pairs(&sides, &points, 6, 3);
         let known = open[3].1.most();
         assert!(open[3].1.is_exact() && known < 1.0);
         assert!(
