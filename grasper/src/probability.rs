@@ -67,6 +67,12 @@ fn phi_between(a: f64, b: f64) -> f64 {
     phi(b) - phi(a)
 }
 
+/// Quadrature nodes (of u, and of t₁ given u) this many standard deviations or more from their
+/// law's mean are left out of [`ConeProbability::probability`]: the rules span ±8σ, and the
+/// mass beyond ±6σ is 2e-9, so P loses at most that (twice, both rules), 37 % of the nodes
+/// where the range is not cut by the cone, and no node that matters.
+const NEGLIGIBLE_Z: f64 = 6.0;
+
 /// Standard normal density.
 fn density(x: f64) -> f64 {
     (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt()
@@ -127,6 +133,8 @@ pub struct ConeProbability {
     outer: GaussLegendre,
     inner: GaussLegendre,
     tan_alpha: f64,
+    /// Nodes this many σ or more from the mean are skipped ([`NEGLIGIBLE_Z`]).
+    negligible_z: f64,
 }
 
 /// Variances below this are raised to it (a voxel observed with an enormous weight).
@@ -140,7 +148,16 @@ impl ConeProbability {
             outer: GaussLegendre::new(outer),
             inner: GaussLegendre::new(inner),
             tan_alpha: alpha.tan(),
+            negligible_z: NEGLIGIBLE_Z,
         }
+    }
+
+    /// The same rules with every node kept: the quadrature the skipped nodes are measured
+    /// against.
+    #[cfg(test)]
+    fn every_node(mut self) -> Self {
+        self.negligible_z = f64::INFINITY;
+        self
     }
 
     /// P(g in the cone about the unit `axis`), g ~ N(`mean`, diag(`var`)).
@@ -152,7 +169,11 @@ impl ConeProbability {
         let mut total = 0.0;
         for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
             let u = mid_u + half_u * xu;
-            let pu = density((u - q.mu) / q.su) / q.su;
+            let zu = (u - q.mu) / q.su;
+            if zu.abs() >= self.negligible_z {
+                continue;
+            }
+            let pu = density(zu) / q.su;
             let radius = u * self.tan_alpha;
             let m1 = q.m.x + q.k1 * (u - q.mu);
             let m2 = q.m.y + q.k2 * (u - q.mu);
@@ -168,8 +189,12 @@ impl ConeProbability {
             for (xt, wt) in self.inner.x.iter().zip(&self.inner.w) {
                 let (sin, cos) = (mid_th + half_th * xt).sin_cos();
                 let t1 = radius * sin;
+                let z1 = (t1 - m1) / q.s1;
+                if z1.abs() >= self.negligible_z {
+                    continue;
+                }
                 let half_chord = radius * cos;
-                let p1 = density((t1 - m1) / q.s1) / q.s1;
+                let p1 = density(z1) / q.s1;
                 let centre = m2 + q.c21 * (t1 - m1);
                 let p2 = phi_between((-half_chord - centre) / q.s2, (half_chord - centre) / q.s2);
                 // dt₁ = r·cos θ dθ.
@@ -581,6 +606,30 @@ mod tests {
         );
         assert!(strips > 0.9999, "{strips}");
         assert!(p < 0.999 && radial - p < 1e-3, "P {p}, radial {radial}");
+    }
+
+    #[test]
+    fn skipping_the_nodes_beyond_six_sigma_loses_less_than_1e_8() {
+        use rand::SeedableRng;
+        let eval = ConeProbability::new(alpha(), 32, 24);
+        let every = ConeProbability::new(alpha(), 32, 24).every_node();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let mut changed = 0;
+        for _ in 0..500 {
+            let (m, v, axis) = random_case(&mut rng);
+            let (p, full) = (
+                eval.probability(&m, &v, &axis),
+                every.probability(&m, &v, &axis),
+            );
+            // Every term is ≥ 0, so leaving some out can only lower P.
+            assert!(
+                p <= full && full - p < 1e-8,
+                "{p} against {full} for {m:?} {v:?} {axis:?}"
+            );
+            changed += usize::from(p != full);
+        }
+        // The nodes are skipped in practice, not only in principle.
+        assert!(changed > 100, "P changed in {changed} of 500");
     }
 
     #[test]
