@@ -51,7 +51,7 @@ fn bench(c: &mut Criterion) {
     let maps = maps_in(&dir);
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     let mut evaluator = GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach());
-    let mut timed: Vec<(Duration, &str, bool, u32)> = maps
+    let mut timed: Vec<(Duration, &str, bool, u32, u32)> = maps
         .iter()
         .map(|(name, map)| {
             let mut fastest = Duration::MAX;
@@ -67,6 +67,7 @@ fn bench(c: &mut Criterion) {
                 name.as_str(),
                 step.best.is_some(),
                 step.contact_rejected,
+                step.pairs_checked,
             )
         })
         .collect();
@@ -74,13 +75,14 @@ fn bench(c: &mut Criterion) {
     let ms = |k: usize| timed[k].0.as_secs_f64() * 1e3;
     let n = timed.len();
     eprintln!(
-        "{n} maps, one step each (fastest of 5), ms: min {:.2}, p50 {:.2}, p90 {:.2}, max {:.2}, sum {:.1}; {} with a grasp, {} poses rejected at the finger contacts",
+        "{n} maps, one step each (fastest of 5), ms: min {:.2}, p50 {:.2}, p90 {:.2}, max {:.2}, sum {:.1}; {} with a grasp, {} pairs' approaches checked, {} poses rejected at the finger contacts",
         ms(0),
         ms(n / 2),
         ms(n * 9 / 10),
         ms(n - 1),
         timed.iter().map(|t| t.0.as_secs_f64()).sum::<f64>() * 1e3,
         timed.iter().filter(|t| t.2).count(),
+        timed.iter().map(|t| t.4).sum::<u32>(),
         timed.iter().map(|t| t.3).sum::<u32>(),
     );
     c.bench_function(&format!("grasp steps on {n} recorded maps"), |b| {

@@ -21,11 +21,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// as far as their order needs ([`ApproachCheck::next_free`]).
 #[derive(Debug, Clone, Default)]
 pub struct Approaches {
-    /// The poses whose finger contacts and sparse probe passed, in approach order.
+    /// The poses whose sparse probe and finger contacts passed, in approach order.
     open: Vec<OpenPose>,
-    /// Poses whose predicted finger contacts failed P ≥ P_thr: before the collision check where
-    /// the contacts' bounds tell, else once the pose is known to be collision-free and its turn
-    /// has come (a colliding pose, or one never reached, is not counted).
+    /// Poses whose sparse probe passed and whose predicted finger contacts failed P ≥ P_thr:
+    /// before the collision sum where the contacts' bounds tell, else once the pose is known to
+    /// be collision-free and its turn has come (a colliding pose, or one never reached, is not
+    /// counted).
     pub contact_rejected: u32,
 }
 
@@ -79,17 +80,26 @@ pub struct ApproachCheck<'a> {
 
 impl ApproachCheck<'_> {
     /// The approaches of one pair, `None` when `stop` is found set before a pose: the poses
-    /// whose finger contacts may hold and whose sparse probe passes. Their scores and the
+    /// whose sparse probe passes and whose finger contacts may hold. Their scores and the
     /// contacts' quadratures wait for [`Self::next_free`]: most poses of a pair never need
     /// them.
     pub fn of_pair_until(&self, pair: &Pair, stop: &AtomicBool) -> Option<Approaches> {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
         let mut out = Approaches::default();
+        // Approaches 10° apart mostly collide where the last one did: that point is read first.
+        let mut collided = None;
         for (index, approach) in approach_directions(&pair.axis).into_iter().enumerate() {
             if stop.load(Ordering::Relaxed) {
                 return None;
             }
             let pose = grasp_pose(&centre, &pair.axis, &approach);
+            // The probe first: it rules out most poses (nine in ten of the slow steps'), mostly
+            // from points in free-space blocks that need no read, while closing the fingers
+            // reads every voxel a pad point passes.
+            if let Some(k) = self.hand_at(&pose).probe_from(collided) {
+                collided = Some(k);
+                continue;
+            }
             let contacts = if self.config.predict_finger_contacts {
                 let Some(contacts) = self.contacts(&pose, pair) else {
                     out.contact_rejected += 1;
@@ -99,9 +109,6 @@ impl ApproachCheck<'_> {
             } else {
                 None
             };
-            if !self.hand_at(&pose).probe() {
-                continue;
-            }
             out.open.push(OpenPose {
                 pose,
                 index,

@@ -315,10 +315,21 @@ impl<'a> HandAt<'a> {
 
     /// False when one of every [`PROBE_STRIDE`]-th point collides or lies in unknown space.
     pub fn probe(&self) -> bool {
-        self.points
-            .iter()
+        self.probe_from(None).is_none()
+    }
+
+    /// A point that collides or lies in unknown space, `None` when none of every
+    /// [`PROBE_STRIDE`]-th does: point `hint` first (the pose passes or fails as with
+    /// [`Self::probe`], only sooner where the hint collides again).
+    pub fn probe_from(&self, hint: Option<usize>) -> Option<usize> {
+        if let Some(k) = hint.filter(|&k| k < self.points.len()) {
+            if self.mu_at(&self.points[k]).is_none() {
+                return Some(k);
+            }
+        }
+        (0..self.points.len())
             .step_by(PROBE_STRIDE)
-            .all(|p| self.mu_at(p).is_some())
+            .find(|&k| self.mu_at(&self.points[k]).is_none())
     }
 
     /// Carries `score` on over at most `count` more points, `None` when one of them collides
@@ -495,7 +506,7 @@ mod tests {
             sigmas: 2.0,
             free_above_z: f64::INFINITY,
         };
-        let (mut free, mut colliding) = (0, 0);
+        let (mut free, mut colliding, mut hint_held) = (0, 0, 0);
         let blocks = TruncatedBlocks::new(&map);
         for dx in [-0.03, 0.0, 0.02] {
             for dz in [0.02, 0.04] {
@@ -505,11 +516,19 @@ mod tests {
                     Vector3::y(),
                     Vector3::new(1.0, 1.0, 0.2).normalize(),
                 ] {
+                    let mut collided = None;
                     for approach in approach_directions(&axis) {
                         let pose = grasp_pose(&centre, &axis, &approach);
                         let expected = score_in_order(&map, &hand, &pose, &clearance);
                         let got = pose_score(&map, &hand, &pose, &clearance, &blocks);
                         assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits));
+                        // The probe from the last approach's colliding point decides the same.
+                        let at = HandAt::new(&map, &hand, &pose, &clearance, &blocks);
+                        let hinted = at.probe_from(collided);
+                        assert_eq!(hinted.is_none(), at.probe());
+                        assert_eq!(hinted.is_none(), expected.is_some());
+                        hint_held += usize::from(hinted.is_some() && hinted == collided);
+                        collided = hinted.or(collided);
                         match got {
                             Some(_) => free += 1,
                             None => colliding += 1,
@@ -521,6 +540,10 @@ mod tests {
         assert!(
             free >= 4 && colliding >= 4,
             "{free} free, {colliding} colliding"
+        );
+        assert!(
+            hint_held > colliding / 4,
+            "the last colliding point collided again in {hint_held} of {colliding}"
         );
         // The hand swept through blocks both at the truncation throughout and not.
         let (truncated, other) = blocks.classified();

@@ -50,11 +50,15 @@ pub struct GraspStep {
     /// Pairs whose bounds leave P ≥ P_thr open (P is computed only for as many of them, most
     /// probable first, as the step takes; see [`crate::ranking`]).
     pub passing: u32,
+    /// Passing pairs whose approaches the step checked, most probable first, until one had a
+    /// pose to take or the checks ran out.
+    pub pairs_checked: u32,
     /// Passing pairs found with a collision-free pose whose finger contacts pass (checked
     /// best first, stopping at the first: 0 or 1).
     pub collision_free: u32,
-    /// Poses whose predicted finger contacts failed P ≥ P_thr: before the collision check where
-    /// the contacts' bounds tell, else after it (a colliding pose is then not counted).
+    /// Poses that passed the sparse collision probe and whose predicted finger contacts failed
+    /// P ≥ P_thr: before the collision sum where the contacts' bounds tell, else after it (a
+    /// colliding pose is then not counted).
     pub contact_rejected: u32,
     /// Collision-free poses whose transfer from the hand's pose into the pre-grasp pose would
     /// collide or cross unknown space.
@@ -369,6 +373,7 @@ impl GraspEvaluator {
                 let Some(((pair, p), checked)) = queue.get(k, &check) else {
                     break;
                 };
+                step.pairs_checked += 1;
                 if k == 0 {
                     step.highest_probability = p;
                 }

@@ -27,10 +27,7 @@ fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
         // to eq. 20, and none chosen before the fourth, so that the helper takes part.
         assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
         assert!(one.passing >= 4, "seed {seed}: {one:?}");
-        assert!(
-            one.contact_rejected + one.transfer_rejected >= 3 * 19,
-            "seed {seed}: {one:?}"
-        );
+        assert!(one.pairs_checked >= 4, "seed {seed}: {one:?}");
         for threads in [2, 3] {
             assert_eq!(step_with(threads), one, "seed {seed}, {threads} threads");
         }
