@@ -120,7 +120,7 @@ impl Clearance {
 /// What the transfer check needs to know about a map once: the top of everything it has seen
 /// and which 8³ blocks are free space as a whole, so that most hand points cost one lookup in
 /// a thousand flags rather than a voxel read from 8 MB.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct FreeSpace {
     /// The height (world z, m) of the highest observed voxel inside a surface (μ̂ < 0), plus
     /// a truncation; −∞ when nothing is observed inside a surface. The views look down on the
@@ -134,8 +134,9 @@ pub struct FreeSpace {
 impl FreeSpace {
     /// One pass over `map`'s blocks from the top down, stopping below the highest layer of
     /// blocks that holds a surface (the blocks further down are not marked free: their points
-    /// are read one by one).
-    pub fn of(map: &MapView) -> Self {
+    /// are read one by one). Blocks that `known` has found at the truncation throughout are
+    /// free without a read (the swept hand's checks classify most of those up there).
+    pub fn of(map: &MapView, known: &TruncatedBlocks) -> Self {
         let g = map.geometry();
         let free_mu = (FREE_SPACE * g.truncation) as f32;
         let voxels = map.voxels();
@@ -152,6 +153,11 @@ impl FreeSpace {
         let mut top = f64::NEG_INFINITY;
         for block_layer in (0..per_side).rev() {
             for b in block_layer * per_layer..(block_layer + 1) * per_layer {
+                if known.known_at_truncation(b) {
+                    // Observed throughout, at free-space distance, no surface.
+                    summary[b] = (true, f64::INFINITY);
+                    continue;
+                }
                 let block = &voxels[b * BLOCK_VOXELS..(b + 1) * BLOCK_VOXELS];
                 let (mut all_far, mut lowest_unobserved) = (true, f64::INFINITY);
                 for (layer, plane) in block.chunks_exact(BLOCK_SIDE * BLOCK_SIDE).enumerate() {
@@ -396,6 +402,11 @@ impl TruncatedBlocks {
         (count(1), count(2))
     }
 
+    /// Whether block `block` was classified already and found at the truncation throughout.
+    pub fn known_at_truncation(&self, block: usize) -> bool {
+        self.class[block].load(Ordering::Relaxed) == 1
+    }
+
     /// Whether every voxel of block `block` of `map` is observed at exactly the truncation.
     #[inline]
     fn at_truncation(&self, map: &MapView, block: usize) -> bool {
@@ -551,6 +562,37 @@ mod tests {
             truncated > 10 && other > 10,
             "{truncated} at the truncation, {other} not"
         );
+    }
+
+    #[test]
+    fn free_space_is_the_same_with_blocks_known_at_the_truncation() {
+        use crate::surface::tests::boxes_on_table;
+        let size = 0.00375;
+        let target = (
+            Vector3::new(0.15, 0.15, 0.1),
+            Vector3::new(0.025, 0.05, 0.05),
+        );
+        let truncation = (4.0 * size) as f32 as f64;
+        let (g, mut v) = boxes_on_table(size, 0.03, &[target], truncation, 1e8);
+        // Unobserved corners up high, where no view reaches, and a pocket beside the box.
+        let layout = wire::grid::GridLayout::new(80).unwrap();
+        for (x, y, z) in voxels_of_box([0, 0, 70], [12, 80, 80])
+            .into_iter()
+            .chain(voxels_of_box([50, 30, 20], [60, 40, 36]))
+        {
+            v[layout.flat_index(x, y, z)].weight = 0.0;
+        }
+        let map = MapView::new(&g, &v).unwrap();
+        let unknown = TruncatedBlocks::new(&map);
+        let known = TruncatedBlocks::new(&map);
+        for b in 0..layout.block_count() {
+            known.at_truncation(&map, b);
+        }
+        let (truncated, other) = known.classified();
+        assert!(truncated > 100 && other > 100, "{truncated}, {other}");
+        let plain = FreeSpace::of(&map, &unknown);
+        assert_eq!(FreeSpace::of(&map, &known), plain);
+        assert!(plain.free.iter().filter(|&&f| f).count() > truncated / 2);
     }
 
     /// The voxel coordinates of the box `lo..hi`.

@@ -108,6 +108,8 @@ struct PoseChoice<'a> {
     transfers: u32,
     /// The map's free space, computed at the first transfer check.
     space: Option<FreeSpace>,
+    /// The blocks the approach checks found at the truncation throughout.
+    blocks: &'a TruncatedBlocks,
 }
 
 impl GraspEvaluator {
@@ -234,7 +236,9 @@ impl GraspEvaluator {
                     return None;
                 }
                 choice.transfers += 1;
-                let space = choice.space.get_or_insert_with(|| FreeSpace::of(map));
+                let space = choice
+                    .space
+                    .get_or_insert_with(|| FreeSpace::of(map, choice.blocks));
                 let clear = self.transfer_clear(map, start, &pose, &choice.clearance, space);
                 step.transfer_rejected += u32::from(!clear);
                 if !clear {
@@ -360,6 +364,7 @@ impl GraspEvaluator {
                 clearance,
                 transfers: 0,
                 space: None,
+                blocks: &blocks,
             };
             for k in 0..checks {
                 if hand_start.is_some() && choice.transfers >= self.config.max_transfer_checks {
