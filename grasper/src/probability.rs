@@ -69,8 +69,8 @@ fn phi_between(a: f64, b: f64) -> f64 {
 
 /// Quadrature nodes (of u, and of t₁ given u) this many standard deviations or more from their
 /// law's mean are left out of [`ConeProbability::probability`]: the rules span ±8σ, and the
-/// mass beyond ±6σ is 2e-9, so P loses at most that (twice, both rules), 37 % of the nodes
-/// where the range is not cut by the cone, and no node that matters.
+/// mass beyond ±6σ is 2e-9, so P loses at most that for each rule. Where u's range is not cut
+/// at 0, that is 14 of the outer rule's 32 nodes.
 const NEGLIGIBLE_Z: f64 = 6.0;
 
 /// Standard normal density.
