@@ -9,14 +9,16 @@ use crate::report::Histograms;
 use std::fmt::Write;
 
 /// The steps of one policy update: a label and the histogram that measures it.
-pub const STEPS: [(&str, &str); 9] = [
+pub const STEPS: [(&str, &str); 11] = [
     ("frame: sim → integrator", "integrator.frame_latency"),
     ("integration of one frame", "integrator.integrate"),
     ("publish: the map into shared memory", "integrator.publish"),
     ("map: integrator → planner", "planner.map_latency"),
     ("view planning", "planner.plan"),
+    ("of it, the planner off the CPU", "planner.off_cpu"),
     ("map: integrator → grasper", "grasper.map_latency"),
     ("grasp evaluation", "grasper.evaluate"),
+    ("of it, the grasper off the CPU", "grasper.off_cpu"),
     ("the sim waiting for both plans", "sim.policy_wait"),
     (
         "policy update: frame sent → both plans back",

@@ -263,7 +263,9 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
                 "### The policy update, step by step\n\n\
                  In the order the data flows, in ms. Each step's percentiles are its own (they do \
                  not add up); the means roughly do, with each camera frame integrated (two per \
-                 update at the default 10 Hz) and the planner and the grasper in parallel.\n"
+                 update at the default 10 Hz) and the planner and the grasper in parallel. \
+                 \"Off the CPU\" is the part of a stage's computation its thread did not run: \
+                 preempted by other work on the cores, or blocked.\n"
             );
             let _ = writeln!(md, "{table}");
             let period = config::Config::from_file(&dir.join("config.toml"))

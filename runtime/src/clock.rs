@@ -16,6 +16,19 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
 }
 
+/// The CPU time this thread has run (`CLOCK_THREAD_CPUTIME_ID`) in nanoseconds: set against
+/// the wall clock over a computation, the rest is the time the thread spent off the CPU
+/// (preempted by other work on the cores, or blocked).
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * NS_PER_S + ts.tv_nsec as u64
+}
+
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, so periodic loops do not
 /// drift); returns early on a signal.
 pub fn sleep_until_mono_ns(deadline_ns: u64) {
@@ -40,5 +53,30 @@ pub fn set_minimal_timer_slack() {
     // SAFETY: prctl with integer arguments.
     unsafe {
         libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_thread_gains_cpu_time_while_it_computes_and_none_while_it_sleeps() {
+        let (wall, cpu) = (monotonic_ns(), thread_cpu_ns());
+        // Work until this thread has run 20 ms, however often it is preempted.
+        let mut x = 0u64;
+        while thread_cpu_ns() - cpu < 20_000_000 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let (ran, took) = (thread_cpu_ns() - cpu, monotonic_ns() - wall);
+        assert!(
+            ran >= 20_000_000 && ran <= took,
+            "ran {ran} ns in {took} ns"
+        );
+        // Asleep for 100 ms, it runs (waking aside) for none of them.
+        let cpu = thread_cpu_ns();
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        let slept = thread_cpu_ns() - cpu;
+        assert!(slept < 20_000_000, "{slept} ns of CPU while asleep");
     }
 }

@@ -1,7 +1,7 @@
 //! What every stage process shares: its context (prefix, output folder, configuration), a
 //! heartbeat on the status stream, and writing its latency histograms on exit.
 
-use crate::clock::monotonic_ns;
+use crate::clock::{monotonic_ns, thread_cpu_ns};
 use crate::ipc::{Ipc, IpcError, Outbox};
 use crate::latency::LatencyRecorder;
 use config::Config;
@@ -146,7 +146,9 @@ pub trait MapConsumer {
 /// Runs a [`MapConsumer`] as the process `stage` until SIGINT/SIGTERM: waits on maps and
 /// episode starts, rejects maps of another episode or with a bad geometry or pose (counted),
 /// takes the newest map as history at start-up (a restarted process answers the map it missed),
-/// and records `<stage>.map_latency` and `<stage>.<compute_metric>`. With `inject_bad_every`
+/// and records `<stage>.map_latency`, `<stage>.<compute_metric>` and `<stage>.off_cpu` (the part
+/// of each computation the stage's thread spent off the CPU: preempted by other work on the
+/// cores, or blocked, so that a slow plan tells a slow computation from a crowded machine). With `inject_bad_every`
 /// N > 0, the plan of every map whose frame is a multiple of N is followed by a malformed one
 /// ([`MapConsumer::malformed`]).
 pub fn run_map_consumer<C: MapConsumer>(
@@ -170,7 +172,8 @@ pub fn run_map_consumer<C: MapConsumer>(
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _map_guard = ws.attach_notification(maps.listener())?;
-    let mut latency = LatencyRecorder::new(stage.name(), &["map_latency", compute_metric]);
+    let mut latency =
+        LatencyRecorder::new(stage.name(), &["map_latency", compute_metric, "off_cpu"]);
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     // Maps answered by this process (fault injection counts them).
@@ -212,9 +215,14 @@ pub fn run_map_consumer<C: MapConsumer>(
             } else if !map.camera_pose.is_rigid() {
                 rejections.reject(RejectKind::NonFinitePose);
             } else {
-                let start = monotonic_ns();
+                let (start, start_cpu) = (monotonic_ns(), thread_cpu_ns());
                 consumer.consume(&map, &rejections, &plans)?;
-                latency.record_since(1, start);
+                let (wall, cpu) = (
+                    monotonic_ns().saturating_sub(start),
+                    thread_cpu_ns().saturating_sub(start_cpu),
+                );
+                latency.record_us(1, wall / 1000);
+                latency.record_us(2, wall.saturating_sub(cpu) / 1000);
                 consumed += 1;
                 let every = u64::from(inject_bad_every);
                 if every > 0 && consumed.is_multiple_of(every) {
