@@ -15,7 +15,7 @@ use crate::surface::SurfacePoint;
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::MapView;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// What the approaches of one pair gave: the poses still open, whose scores are summed only
 /// as far as their order needs ([`ApproachCheck::next_free`]).
@@ -76,6 +76,9 @@ pub struct ApproachCheck<'a> {
     pub clearance: Clearance,
     /// The map's blocks at the truncation throughout, learnt as the poses are checked.
     pub blocks: &'a TruncatedBlocks,
+    /// Per approach direction (in [`approach_directions`]' order), the hand point that collided
+    /// at the last pair checked with that approach, `usize::MAX` for none yet.
+    pub hints: &'a [AtomicUsize],
 }
 
 impl ApproachCheck<'_> {
@@ -86,7 +89,9 @@ impl ApproachCheck<'_> {
     pub fn of_pair_until(&self, pair: &Pair, stop: &AtomicBool) -> Option<Approaches> {
         let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
         let mut out = Approaches::default();
-        // Approaches 10° apart mostly collide where the last one did: that point is read first.
+        // Approaches 10° apart mostly collide where the last one did, and the same approach of
+        // the pair before (the ranking's neighbours are often alike) where it did: those points
+        // are read first.
         let mut collided = None;
         for (index, approach) in approach_directions(&pair.axis).into_iter().enumerate() {
             if stop.load(Ordering::Relaxed) {
@@ -96,8 +101,21 @@ impl ApproachCheck<'_> {
             // The probe first: it rules out most poses (nine in ten of the slow steps'), mostly
             // from points in free-space blocks that need no read, while closing the fingers
             // reads every voxel a pad point passes.
-            if let Some(k) = self.hand_at(&pose).probe_from(collided) {
+            let last = collided.unwrap_or(usize::MAX);
+            let across = self
+                .hints
+                .get(index)
+                .map_or(usize::MAX, |h| h.load(Ordering::Relaxed));
+            let hints = if across == last {
+                &[last][..]
+            } else {
+                &[last, across][..]
+            };
+            if let Some(k) = self.hand_at(&pose).probe_from(hints) {
                 collided = Some(k);
+                if let Some(h) = self.hints.get(index) {
+                    h.store(k, Ordering::Relaxed);
+                }
                 continue;
             }
             let contacts = if self.config.predict_finger_contacts {
@@ -368,6 +386,9 @@ mod tests {
                 ..GrasperConfig::default()
             };
             let blocks = TruncatedBlocks::new(&map);
+            let hints: Vec<AtomicUsize> = (0..crate::collision::APPROACHES)
+                .map(|_| AtomicUsize::new(usize::MAX))
+                .collect();
             let check = ApproachCheck {
                 map: &map,
                 points: &points,
@@ -378,6 +399,7 @@ mod tests {
                 config: &config,
                 clearance,
                 blocks: &blocks,
+                hints: &hints,
             };
             let never = AtomicBool::new(false);
             for pair in &pairs {

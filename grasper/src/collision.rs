@@ -23,6 +23,9 @@ use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 /// Angle between neighbouring approach directions, degrees (paper: 10).
 pub const APPROACH_STEP_DEG: f64 = 10.0;
 
+/// Approach directions per pair ([`approach_directions`]): both ends of the semicircle.
+pub const APPROACHES: usize = (180.0 / APPROACH_STEP_DEG) as usize + 1;
+
 /// The hand as points in the grasp frame.
 #[derive(Debug, Clone)]
 pub struct HandPoints {
@@ -82,8 +85,7 @@ pub fn approach_directions(axis: &Vector3<f64>) -> Vec<Vector3<f64>> {
     }
     let d = d.normalize();
     let e = p.cross(&d);
-    let n = (180.0 / APPROACH_STEP_DEG).round() as usize;
-    (0..=n)
+    (0..APPROACHES)
         .map(|i| {
             let theta = (-90.0 + APPROACH_STEP_DEG * i as f64).to_radians();
             d * theta.cos() + e * theta.sin()
@@ -321,17 +323,18 @@ impl<'a> HandAt<'a> {
 
     /// False when one of every [`PROBE_STRIDE`]-th point collides or lies in unknown space.
     pub fn probe(&self) -> bool {
-        self.probe_from(None).is_none()
+        self.probe_from(&[]).is_none()
     }
 
     /// A point that collides or lies in unknown space, `None` when none of every
-    /// [`PROBE_STRIDE`]-th does: point `hint` first (the pose passes or fails as with
-    /// [`Self::probe`], only sooner where the hint collides again).
-    pub fn probe_from(&self, hint: Option<usize>) -> Option<usize> {
-        if let Some(k) = hint.filter(|&k| k < self.points.len()) {
-            if self.mu_at(&self.points[k]).is_none() {
-                return Some(k);
-            }
+    /// [`PROBE_STRIDE`]-th does: the points `hints` first (the pose passes or fails as with
+    /// [`Self::probe`], only sooner where a hint collides again).
+    pub fn probe_from(&self, hints: &[usize]) -> Option<usize> {
+        if let Some(&k) = hints
+            .iter()
+            .find(|&&k| k < self.points.len() && self.mu_at(&self.points[k]).is_none())
+        {
+            return Some(k);
         }
         (0..self.points.len())
             .step_by(PROBE_STRIDE)
@@ -517,8 +520,10 @@ mod tests {
             sigmas: 2.0,
             free_above_z: f64::INFINITY,
         };
-        let (mut free, mut colliding, mut hint_held) = (0, 0, 0);
+        let (mut free, mut colliding, mut hint_held, mut across_held) = (0, 0, 0, 0);
         let blocks = TruncatedBlocks::new(&map);
+        // Per approach, the point that collided at the last pair (as the step keeps them).
+        let mut across = [None; APPROACHES];
         for dx in [-0.03, 0.0, 0.02] {
             for dz in [0.02, 0.04] {
                 let centre = target.0 + Vector3::new(dx, 0.0, dz);
@@ -528,17 +533,24 @@ mod tests {
                     Vector3::new(1.0, 1.0, 0.2).normalize(),
                 ] {
                     let mut collided = None;
-                    for approach in approach_directions(&axis) {
+                    for (index, approach) in approach_directions(&axis).into_iter().enumerate() {
                         let pose = grasp_pose(&centre, &axis, &approach);
                         let expected = score_in_order(&map, &hand, &pose, &clearance);
                         let got = pose_score(&map, &hand, &pose, &clearance, &blocks);
                         assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits));
                         // The probe from the last approach's colliding point decides the same.
                         let at = HandAt::new(&map, &hand, &pose, &clearance, &blocks);
-                        let hinted = at.probe_from(collided);
+                        let hinted = at.probe_from(collided.as_slice());
                         assert_eq!(hinted.is_none(), at.probe());
                         assert_eq!(hinted.is_none(), expected.is_some());
                         hint_held += usize::from(hinted.is_some() && hinted == collided);
+                        // And from the point that collided at this approach of the last pair.
+                        let hints: Vec<usize> = across[index].into_iter().collect();
+                        let from_across = at.probe_from(&hints);
+                        assert_eq!(from_across.is_none(), expected.is_some());
+                        across_held +=
+                            usize::from(from_across.is_some() && from_across == across[index]);
+                        across[index] = from_across.or(across[index]);
                         collided = hinted.or(collided);
                         match got {
                             Some(_) => free += 1,
@@ -555,6 +567,10 @@ mod tests {
         assert!(
             hint_held > colliding / 4,
             "the last colliding point collided again in {hint_held} of {colliding}"
+        );
+        assert!(
+            across_held > colliding / 4,
+            "the last pair's colliding point collided again in {across_held} of {colliding}"
         );
         // The hand swept through blocks both at the truncation throughout and not.
         let (truncated, other) = blocks.classified();

@@ -5,7 +5,7 @@ use crate::antipodal::{Pair, PointIndex};
 use crate::approach_check::ApproachCheck;
 use crate::approach_queue::ApproachQueue;
 use crate::collision::{
-    pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, FREE_SPACE,
+    pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, APPROACHES, FREE_SPACE,
 };
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
@@ -17,7 +17,7 @@ use pcag_core::arm::reach::ArmReach;
 use pcag_core::arm::Joints;
 use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
 use wire::MapSnapshot;
 
 /// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
@@ -342,6 +342,9 @@ impl GraspEvaluator {
             free_above_z: f64::INFINITY,
         };
         let blocks = TruncatedBlocks::new(map);
+        let hints: Vec<AtomicUsize> = (0..APPROACHES)
+            .map(|_| AtomicUsize::new(usize::MAX))
+            .collect();
         let approaches = ApproachCheck {
             map,
             points: &self.points,
@@ -352,6 +355,7 @@ impl GraspEvaluator {
             config: &self.config,
             clearance,
             blocks: &blocks,
+            hints: &hints,
         };
         let check = |pair: &Pair, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
         std::thread::scope(|scope| {
