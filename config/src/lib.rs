@@ -258,8 +258,10 @@ config_section! {
         max_start_points: u32 = 600, [1.0, 1e6];
         /// threads that score the start points' pairs (eq. 20), this stage's among them; above 1,
         /// one more checks later pairs' approaches ahead of the step from its second pair on
-        /// (the step's long tail, which checks many pairs); the result is the same for any
-        /// number; with `cpu` set they share that CPU
+        /// (the step's long tail, which checks many pairs), below the stages (one SCHED_FIFO
+        /// priority lower, or SCHED_IDLE) so that it takes only core time they leave idle and
+        /// the step never waits for it; the result is the same for any number; with `cpu` set
+        /// they share that CPU
         threads: u32 = 1, [1.0, 64.0];
         /// passing pairs checked for collision per map at most, most probable first, until one is
         /// collision-free

@@ -3,20 +3,22 @@
 //!
 //! The step reads pair k's approaches only once no earlier pair has yielded a grasp, and it
 //! usually stops at the first or second pair, so one thread checks pair by pair and never one
-//! in vain. A helper ([`ApproachQueue::help`], started from the second pair on) and the step's
-//! thread each check the next pair nobody has claimed; the step's thread reads the pairs in
-//! order, and while the helper checks the one it needs, it checks a later one rather than wait
-//! (the pairs in flight at the end are the waste). The helper gains where a core is
-//! free: in the pipeline, the planner is done long before a step that checks many pairs. What
-//! it checks beyond the pair that yields the grasp is wasted, and it stops within one pose once
-//! the step ends ([`ApproachQueue::stop`]). A pair's approaches are the same whoever checks
-//! them, and the step reads them in pair order, so the step is the same bit for bit with a
-//! helper or without.
+//! in vain. A helper ([`ApproachQueue::help`], started from the second pair on) takes the next
+//! pair nobody has claimed, in turn. The helper runs below the stages
+//! ([`runtime::realtime::demote_to_helper`]): it gains where a core is idle (in the pipeline the
+//! planner is done long before a step that checks many pairs) and never takes a core from a
+//! stage, so it can wait long for a core. The step's thread therefore never waits for it: when
+//! the pair it needs is the helper's and not done, it checks the next unclaimed pair once (the
+//! helper is usually busy on the core beside it), and then the needed pair itself, stopping as
+//! soon as the helper finishes it. What either checks beyond the pair that yields the grasp is
+//! wasted, and the helper stops within one pose once the step ends ([`ApproachQueue::stop`]). A
+//! pair's approaches are the same whoever checks them, and the step reads them in pair order,
+//! so the step is the same bit for bit with a helper or without.
 
 use crate::antipodal::Pair;
 use crate::approach_check::Approaches;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex, OnceLock};
+use std::sync::{Mutex, OnceLock};
 
 /// How a pair's approaches are checked: `(pair, stop)`, `None` when `stop` was found set
 /// (see [`crate::approach_check::ApproachCheck::of_pair_until`]).
@@ -30,15 +32,15 @@ pub struct ApproachQueue<R> {
     ranked: Mutex<Ranked<R>>,
     /// Per candidate: its approaches, or `None` where the ranking had no such candidate.
     results: Vec<OnceLock<Option<Approaches>>>,
+    /// Per candidate: set once its result is (or the step is done), which stops whoever else
+    /// checks it.
+    done: Vec<AtomicBool>,
     /// The next candidate nobody has claimed.
     next: AtomicUsize,
     /// Set when the step is done: the helper stops.
     stop: AtomicBool,
-    /// Set when the helper has returned (or panicked): nobody waits for it any more.
-    helper_gone: AtomicBool,
-    /// Guards the wait for a result of the helper.
-    signal_lock: Mutex<()>,
-    signal: Condvar,
+    /// Pairs the step's thread checked while the helper had them.
+    taken_over: AtomicUsize,
 }
 
 /// The ranking and the candidates taken from it so far.
@@ -58,11 +60,10 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
                 exhausted: false,
             }),
             results: (0..checks).map(|_| OnceLock::new()).collect(),
+            done: (0..checks).map(|_| AtomicBool::new(false)).collect(),
             next: AtomicUsize::new(0),
             stop: AtomicBool::new(false),
-            helper_gone: AtomicBool::new(false),
-            signal_lock: Mutex::new(()),
-            signal: Condvar::new(),
+            taken_over: AtomicUsize::new(0),
         }
     }
 
@@ -79,83 +80,93 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
     }
 
     /// Candidate `k` and its approaches, `None` past the ranking's end or beyond `checks`. The
-    /// step's thread calls it for k = 0, 1, 2, … in turn. While the helper checks k, this
-    /// thread checks the next pair nobody has claimed rather than wait; it waits only when none
-    /// is left.
+    /// step's thread calls it for k = 0, 1, 2, … in turn, and never waits for the helper: when
+    /// the helper has k and is not done, this thread checks the next unclaimed pair once, then
+    /// k itself until either finishes it.
     pub fn get(&self, k: usize, check: &impl CheckPair) -> Option<((Pair, f64), &Approaches)> {
         let slot = self.results.get(k)?;
+        let mut ahead = false;
         while slot.get().is_none() {
-            let j = self.next.fetch_add(1, Ordering::AcqRel);
-            match self.results.get(j) {
-                Some(claimed) => {
-                    let _ = claimed.set(self.check(j, check));
+            // Every pair before k is done, so k is either the next unclaimed one or the helper's.
+            if self
+                .next
+                .compare_exchange(k, k + 1, Ordering::AcqRel, Ordering::Acquire)
+                .is_ok()
+            {
+                let never = AtomicBool::new(false);
+                self.finish(k, self.check(k, check, &never).expect("never stopped"));
+            } else if !ahead {
+                ahead = true;
+                let j = self.next.fetch_add(1, Ordering::AcqRel);
+                if j < self.results.len() {
+                    let never = AtomicBool::new(false);
+                    self.finish(j, self.check(j, check, &never).expect("never stopped"));
                 }
-                None => self.wait_for(k, check),
+            } else {
+                self.taken_over.fetch_add(1, Ordering::Relaxed);
+                if let Some(result) = self.check(k, check, &self.done[k]) {
+                    self.finish(k, result);
+                }
             }
         }
         let approaches = slot.get()?.as_ref()?;
         Some((self.candidate(k)?, approaches))
     }
 
-    /// Candidate `k`'s approaches, checked here.
-    fn check(&self, k: usize, check: &impl CheckPair) -> Option<Approaches> {
-        let never = AtomicBool::new(false);
-        self.candidate(k)
-            .map(|(pair, _)| check(&pair, &never).expect("never stopped"))
-    }
-
-    /// Waits until the helper has checked candidate `k`, which it claimed; checks it here if
-    /// the helper is gone without it.
-    fn wait_for(&self, k: usize, check: &impl CheckPair) {
-        let mut guard = self.signal_lock.lock().unwrap_or_else(|e| e.into_inner());
-        while self.results[k].get().is_none() {
-            if self.helper_gone.load(Ordering::Acquire) {
-                drop(guard);
-                let _ = self.results[k].set(self.check(k, check));
-                return;
-            }
-            guard = self.signal.wait(guard).unwrap_or_else(|e| e.into_inner());
+    /// Candidate `k`'s approaches (`Some(None)` past the ranking's end), checked here; `None`
+    /// when `stop` was found set first.
+    fn check(
+        &self,
+        k: usize,
+        check: &impl CheckPair,
+        stop: &AtomicBool,
+    ) -> Option<Option<Approaches>> {
+        match self.candidate(k) {
+            Some((pair, _)) => check(&pair, stop).map(Some),
+            None => Some(None),
         }
     }
 
-    fn notify(&self) {
-        let _guard = self.signal_lock.lock().unwrap_or_else(|e| e.into_inner());
-        self.signal.notify_all();
+    /// Stores candidate `k`'s result (the same whoever stores it first) and stops any other
+    /// check of it.
+    fn finish(&self, k: usize, result: Option<Approaches>) {
+        let _ = self.results[k].set(result);
+        self.done[k].store(true, Ordering::Release);
+    }
+
+    /// Pairs the step's thread checked while the helper had them (the helper's wait for a core
+    /// did not hold the step up).
+    pub fn taken_over(&self) -> usize {
+        self.taken_over.load(Ordering::Relaxed)
     }
 
     /// The helper's work: checks the next unclaimed candidate, in turn, until the step stops or
-    /// the candidates end.
+    /// the candidates end. Call it from a thread below the stages
+    /// ([`runtime::realtime::demote_to_helper`]).
     pub fn help(&self, check: &impl CheckPair) {
-        /// Tells the step's thread that the helper is gone, however it returns.
-        struct Gone<'q, R: Iterator<Item = (Pair, f64)>>(&'q ApproachQueue<R>);
-        impl<R: Iterator<Item = (Pair, f64)>> Drop for Gone<'_, R> {
-            fn drop(&mut self) {
-                self.0.helper_gone.store(true, Ordering::Release);
-                self.0.notify();
-            }
-        }
-        let _gone = Gone(self);
         while !self.stop.load(Ordering::Acquire) {
             let k = self.next.fetch_add(1, Ordering::AcqRel);
-            let Some(slot) = self.results.get(k) else {
+            if k >= self.results.len() {
                 return;
-            };
-            let Some((pair, _)) = self.candidate(k) else {
-                let _ = slot.set(None);
-                return;
-            };
-            let Some(approaches) = check(&pair, &self.stop) else {
-                // Stopped: the step no longer needs it.
-                return;
-            };
-            let _ = slot.set(Some(approaches));
-            self.notify();
+            }
+            match self.check(k, check, &self.done[k]) {
+                Some(None) => {
+                    self.finish(k, None);
+                    return;
+                }
+                Some(result) => self.finish(k, result),
+                // The step's thread finished it first, or the step is done.
+                None => {}
+            }
         }
     }
 
     /// Ends the helper's work: it returns within one pose.
     pub fn stop(&self) {
         self.stop.store(true, Ordering::Release);
+        for done in &self.done {
+            done.store(true, Ordering::Release);
+        }
     }
 }
 
@@ -207,7 +218,12 @@ mod tests {
                 queue.stop();
                 helper.join().unwrap();
             });
-            assert_eq!(calls.load(Ordering::Relaxed), 20, "round {round}");
+            // Once each, and once more each pair the step took over from the helper.
+            assert_eq!(
+                calls.load(Ordering::Relaxed) as usize,
+                20 + queue.taken_over(),
+                "round {round}"
+            );
         }
     }
 
@@ -245,6 +261,41 @@ mod tests {
         };
         queue.help(&stopping);
         assert!(queue.results[0].get().is_none());
-        assert!(queue.helper_gone.load(Ordering::Acquire));
+    }
+
+    #[test]
+    fn a_helper_that_waits_for_a_core_does_not_hold_the_step_up() {
+        let queue = ApproachQueue::new(ranking(6), 8);
+        let (release, wait) = std::sync::mpsc::channel::<()>();
+        let wait = Mutex::new(wait);
+        let step = std::thread::current().id();
+        // The helper's first pair never ends until the step is done (as if a stage took its
+        // core all along); it then finds the pair done and gives it up.
+        let check = |pair: &Pair, stop: &AtomicBool| {
+            if std::thread::current().id() != step {
+                let _ = wait.lock().unwrap().recv();
+                if stop.load(Ordering::Acquire) {
+                    return None;
+                }
+            }
+            Some(named(pair))
+        };
+        std::thread::scope(|scope| {
+            assert!(queue.get(0, &check).is_some());
+            let helper = scope.spawn(|| queue.help(&check));
+            // Until the helper has claimed pair 1.
+            while queue.next.load(Ordering::Acquire) < 2 {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            for k in 1..6 {
+                let ((pair, _), approaches) = queue.get(k, &check).expect("6 pairs");
+                assert_eq!((pair.first, approaches.contact_rejected), (k, k as u32));
+            }
+            assert!(queue.get(6, &check).is_none());
+            assert_eq!(queue.taken_over(), 1);
+            queue.stop();
+            drop(release);
+            helper.join().unwrap();
+        });
     }
 }

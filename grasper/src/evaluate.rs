@@ -377,7 +377,10 @@ impl GraspEvaluator {
                 }
                 if k == 1 && self.config.threads > 1 {
                     let (queue, check) = (&queue, &check);
-                    scope.spawn(move || queue.help(check));
+                    scope.spawn(move || {
+                        runtime::realtime::demote_to_helper();
+                        queue.help(check)
+                    });
                 }
                 let Some(((pair, p), checked)) = queue.get(k, &check) else {
                     break;

@@ -55,6 +55,28 @@ impl RealtimeOptions {
     }
 }
 
+/// Puts the calling thread below its stage, to help it with time the other stages leave idle
+/// on the cores: a SCHED_FIFO thread one priority lower (still above every normal task), a
+/// thread at the lowest FIFO priority or with normal scheduling `SCHED_IDLE` (it runs only when
+/// nothing else wants the core). Lowering a thread's scheduling needs no permission; false when
+/// the kernel refused anyway.
+pub fn demote_to_helper() -> bool {
+    // SAFETY: sched_getscheduler / sched_getparam / sched_setscheduler on the calling thread
+    // (pid 0) with a parameter we own.
+    unsafe {
+        let mut param = libc::sched_param { sched_priority: 0 };
+        let fifo = libc::sched_getscheduler(0) == libc::SCHED_FIFO
+            && libc::sched_getparam(0, &mut param) == 0
+            && param.sched_priority > 1;
+        if fifo {
+            param.sched_priority -= 1;
+            return libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0;
+        }
+        param.sched_priority = 0;
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) == 0
+    }
+}
+
 /// Applies `config` to the calling thread (and, for the memory lock, the process); what was
 /// applied and what was refused, one line each, printed with `who` in front.
 pub fn apply(who: &str, config: &RealtimeOptions) -> Vec<String> {
@@ -124,5 +146,35 @@ mod tests {
             report[0].starts_with("warning: cannot pin to CPU 1000"),
             "{report:?}"
         );
+    }
+
+    #[test]
+    fn a_helper_runs_below_its_stage() {
+        // SAFETY (all three): the scheduling calls on the calling thread, parameters we own.
+        let policy = || unsafe { libc::sched_getscheduler(0) };
+        let priority = || {
+            let mut param = libc::sched_param { sched_priority: 0 };
+            unsafe { libc::sched_getparam(0, &mut param) };
+            param.sched_priority
+        };
+        // Each in a thread of its own, so that the harness's threads keep their scheduling.
+        std::thread::spawn(move || {
+            assert_eq!(policy(), libc::SCHED_OTHER);
+            assert!(demote_to_helper());
+            assert_eq!(policy(), libc::SCHED_IDLE);
+        })
+        .join()
+        .unwrap();
+        std::thread::spawn(move || {
+            let param = libc::sched_param { sched_priority: 10 };
+            if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+                eprintln!("SCHED_FIFO not permitted here: a FIFO helper's demotion is not tested");
+                return;
+            }
+            assert!(demote_to_helper());
+            assert_eq!((policy(), priority()), (libc::SCHED_FIFO, 9));
+        })
+        .join()
+        .unwrap();
     }
 }
