@@ -69,8 +69,9 @@ mod tests {
             x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
         }
         let (ran, took) = (thread_cpu_ns() - cpu, monotonic_ns() - wall);
+        // (The two clocks come from different sources: a millisecond of slack.)
         assert!(
-            ran >= 20_000_000 && ran <= took,
+            ran >= 20_000_000 && ran <= took + 1_000_000,
             "ran {ran} ns in {took} ns"
         );
         // Asleep for 100 ms, it runs (waking aside) for none of them.
