@@ -7,6 +7,7 @@
 use crate::antipodal::{Pair, PointIndex};
 use crate::collision::{
     approach_directions, grasp_pose, Clearance, HandAt, HandPoints, PartialScore, TruncatedBlocks,
+    APPROACHES,
 };
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::pair_scoring::SideProbability;
@@ -79,6 +80,13 @@ pub struct ApproachCheck<'a> {
     /// Per approach direction (in [`approach_directions`]' order), the hand point that collided
     /// at the last pair checked with that approach, `usize::MAX` for none yet.
     pub hints: &'a [AtomicUsize],
+}
+
+/// [`ApproachCheck::hints`] of a step that has checked no pair yet.
+pub fn no_hints() -> Vec<AtomicUsize> {
+    (0..APPROACHES)
+        .map(|_| AtomicUsize::new(usize::MAX))
+        .collect()
 }
 
 impl ApproachCheck<'_> {
@@ -386,9 +394,7 @@ mod tests {
                 ..GrasperConfig::default()
             };
             let blocks = TruncatedBlocks::new(&map);
-            let hints: Vec<AtomicUsize> = (0..crate::collision::APPROACHES)
-                .map(|_| AtomicUsize::new(usize::MAX))
-                .collect();
+            let hints = no_hints();
             let check = ApproachCheck {
                 map: &map,
                 points: &points,

@@ -545,8 +545,7 @@ mod tests {
                         assert_eq!(hinted.is_none(), expected.is_some());
                         hint_held += usize::from(hinted.is_some() && hinted == collided);
                         // And from the point that collided at this approach of the last pair.
-                        let hints: Vec<usize> = across[index].into_iter().collect();
-                        let from_across = at.probe_from(&hints);
+                        let from_across = at.probe_from(across[index].as_slice());
                         assert_eq!(from_across.is_none(), expected.is_some());
                         across_held +=
                             usize::from(from_across.is_some() && from_across == across[index]);

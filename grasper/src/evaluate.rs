@@ -5,7 +5,7 @@ use crate::antipodal::{Pair, PointIndex};
 use crate::approach_check::ApproachCheck;
 use crate::approach_queue::ApproachQueue;
 use crate::collision::{
-    pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, APPROACHES, FREE_SPACE,
+    pose_nearest, Clearance, FreeSpace, HandPoints, TruncatedBlocks, FREE_SPACE,
 };
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
@@ -17,7 +17,7 @@ use pcag_core::arm::reach::ArmReach;
 use pcag_core::arm::Joints;
 use pcag_core::hand::{transfer_path_length, transfer_pose, PRE_GRASP_M};
 use pcag_core::map_view::{MapView, VoxelRange};
-use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::atomic::AtomicBool;
 use wire::MapSnapshot;
 
 /// Distance from the grasp frame's origin beyond which no part of the hand reaches, m (the
@@ -342,9 +342,7 @@ impl GraspEvaluator {
             free_above_z: f64::INFINITY,
         };
         let blocks = TruncatedBlocks::new(map);
-        let hints: Vec<AtomicUsize> = (0..APPROACHES)
-            .map(|_| AtomicUsize::new(usize::MAX))
-            .collect();
+        let hints = crate::approach_check::no_hints();
         let approaches = ApproachCheck {
             map,
             points: &self.points,

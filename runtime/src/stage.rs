@@ -148,9 +148,9 @@ pub trait MapConsumer {
 /// takes the newest map as history at start-up (a restarted process answers the map it missed),
 /// and records `<stage>.map_latency`, `<stage>.<compute_metric>` and `<stage>.off_cpu` (the part
 /// of each computation the stage's thread spent off the CPU: preempted by other work on the
-/// cores, or blocked, so that a slow plan tells a slow computation from a crowded machine). With `inject_bad_every`
-/// N > 0, the plan of every map whose frame is a multiple of N is followed by a malformed one
-/// ([`MapConsumer::malformed`]).
+/// cores, or blocked, so that a slow plan tells a slow computation from a crowded machine).
+/// With `inject_bad_every` N > 0, the plan of every map whose frame is a multiple of N is
+/// followed by a malformed one ([`MapConsumer::malformed`]).
 pub fn run_map_consumer<C: MapConsumer>(
     ctx: &StageContext,
     stage: Stage,
