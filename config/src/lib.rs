@@ -288,8 +288,12 @@ config_section! {
         predict_finger_contacts: bool = true;
         /// write the map of each grasp step slower than this to `grasp-maps/` in the stage's
         /// output folder (a run's `hist/`), for `cargo bench -p grasper --bench grasp_replay`
-        /// (0 = off; the first 64 of a process; each write takes some milliseconds) [ms]
+        /// (0 = off; the first `record_max_maps` of a process; each write takes some
+        /// milliseconds) [ms]
         record_steps_over_ms: f64 = 0.0, [0.0, 1e6];
+        /// maps one grasper process records at most (8.2 MB each; with a tiny
+        /// `record_steps_over_ms`, every map of a run, for `--bench grasp_sequence`)
+        record_max_maps: u32 = 64, [1.0, 1e6];
     }
 }
 

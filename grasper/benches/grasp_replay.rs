@@ -1,6 +1,8 @@
 //! Grasp steps replayed on maps the pipeline recorded (`[grasper] record_steps_over_ms`): the
 //! slow steps of a run, run again one after another in this process, so that a change to the
 //! step's tail can be timed on the maps that make it, A against B, without the pipeline's noise.
+//! Each step starts as the first of an episode (what a step keeps for the next maps would
+//! flatter a step run again on its own map); `--bench grasp_sequence` times steps in order.
 //!
 //! `PCAG_GRASP_MAPS=<run>/hist/grasp-maps cargo bench -p grasper --bench grasp_replay`; the
 //! run's `config.toml` (two folders up) configures the evaluator when it is there. Each map's
@@ -10,29 +12,8 @@
 use config::Config;
 use criterion::{criterion_group, criterion_main, Criterion};
 use grasper::evaluate::GraspEvaluator;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use wire::MapSnapshot;
-
-/// The recorded maps of `dir`, in name order.
-fn maps_in(dir: &Path) -> Vec<(String, Box<MapSnapshot>)> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|entry| entry.expect("a directory entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "map"))
-        .collect();
-    paths.sort();
-    paths
-        .iter()
-        .map(|p| {
-            let name = p.file_name().unwrap_or_default().to_string_lossy().into();
-            (
-                name,
-                grasper::record::read(p).unwrap_or_else(|e| panic!("{e}")),
-            )
-        })
-        .collect()
-}
 
 fn bench(c: &mut Criterion) {
     let Some(dir) = std::env::var_os("PCAG_GRASP_MAPS").map(PathBuf::from) else {
@@ -48,7 +29,7 @@ fn bench(c: &mut Criterion) {
     } else {
         Config::default()
     };
-    let maps = maps_in(&dir);
+    let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     let mut evaluator = GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach());
     let mut timed: Vec<(Duration, &str, bool, u32, u32)> = maps
@@ -57,6 +38,7 @@ fn bench(c: &mut Criterion) {
             let mut fastest = Duration::MAX;
             let mut step = Default::default();
             for _ in 0..5 {
+                evaluator.forget_earlier_maps();
                 let start = Instant::now();
                 step = evaluator.evaluate_snapshot(map);
                 fastest = fastest.min(start.elapsed());
@@ -88,6 +70,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function(&format!("grasp steps on {n} recorded maps"), |b| {
         b.iter(|| {
             for (_, map) in &maps {
+                evaluator.forget_earlier_maps();
                 std::hint::black_box(evaluator.evaluate_snapshot(map));
             }
         })

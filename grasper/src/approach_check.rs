@@ -12,6 +12,7 @@ use crate::collision::{
 use crate::contact::{first_touch, Pad, Touch, SAME_CONTACT_VOXELS};
 use crate::pair_scoring::SideProbability;
 use crate::probability::mean_in_cone;
+use crate::probe_memory::{Collided, PairKey, ProbeMemory};
 use crate::surface::SurfacePoint;
 use config::GrasperConfig;
 use nalgebra::{Isometry3, Vector3};
@@ -29,6 +30,11 @@ pub struct Approaches {
     /// be collision-free and its turn has come (a colliding pose, or one never reached, is not
     /// counted).
     pub contact_rejected: u32,
+    /// Per approach, the hand point at which the probe found the pose colliding: for the
+    /// [`ProbeMemory`] of the next maps.
+    pub collided: Collided,
+    /// Poses found colliding at the point remembered from an earlier map.
+    pub recalled: u32,
 }
 
 /// A pose about a pair not ruled out yet.
@@ -80,6 +86,8 @@ pub struct ApproachCheck<'a> {
     /// Per approach direction (in [`approach_directions`]' order), the hand point that collided
     /// at the last pair checked with that approach, `usize::MAX` for none yet.
     pub hints: &'a [AtomicUsize],
+    /// What the probes of the pairs checked at earlier maps found.
+    pub memory: &'a ProbeMemory,
 }
 
 /// [`ApproachCheck::hints`] of a step that has checked no pair yet.
@@ -95,11 +103,12 @@ impl ApproachCheck<'_> {
     /// contacts' quadratures wait for [`Self::next_free`]: most poses of a pair never need
     /// them.
     pub fn of_pair_until(&self, pair: &Pair, stop: &AtomicBool) -> Option<Approaches> {
-        let centre = (self.points[pair.first].position + self.points[pair.second].position) * 0.5;
+        let centre = self.centre(pair);
+        let remembered = self.memory.recall(&self.key(pair));
         let mut out = Approaches::default();
-        // Approaches 10° apart mostly collide where the last one did, and the same approach of
-        // the pair before (the ranking's neighbours are often alike) where it did: those points
-        // are read first.
+        // Approaches 10° apart mostly collide where the last one did, the same approach of the
+        // pair before (the ranking's neighbours are often alike) where it did, and the same
+        // approach of this pair where it did at the last maps: those points are read first.
         let mut collided = None;
         for (index, approach) in approach_directions(&pair.axis).into_iter().enumerate() {
             if stop.load(Ordering::Relaxed) {
@@ -109,18 +118,20 @@ impl ApproachCheck<'_> {
             // The probe first: it rules out most poses (nine in ten of the slow steps'), mostly
             // from points in free-space blocks that need no read, while closing the fingers
             // reads every voxel a pad point passes.
-            let last = collided.unwrap_or(usize::MAX);
-            let across = self
-                .hints
-                .get(index)
-                .map_or(usize::MAX, |h| h.load(Ordering::Relaxed));
-            let hints = if across == last {
-                &[last][..]
-            } else {
-                &[last, across][..]
-            };
-            if let Some(k) = self.hand_at(&pose).probe_from(hints) {
+            let mut hints = [usize::MAX; 3];
+            let mut count = 0;
+            let across = self.hints.get(index).map(|h| h.load(Ordering::Relaxed));
+            let before = remembered.and_then(|r| r[index]).map(usize::from);
+            for hint in [before, collided, across].into_iter().flatten() {
+                if hint != usize::MAX && !hints[..count].contains(&hint) {
+                    hints[count] = hint;
+                    count += 1;
+                }
+            }
+            if let Some(k) = self.hand_at(&pose).probe_from(&hints[..count]) {
                 collided = Some(k);
+                out.collided[index] = u16::try_from(k).ok();
+                out.recalled += u32::from(before == Some(k));
                 if let Some(h) = self.hints.get(index) {
                     h.store(k, Ordering::Relaxed);
                 }
@@ -194,6 +205,20 @@ impl ApproachCheck<'_> {
             }
             return Some((top.pose, top.score.sum, probability));
         }
+    }
+
+    /// The centre of `pair`'s grasp: halfway between its points.
+    fn centre(&self, pair: &Pair) -> Vector3<f64> {
+        (self.points[pair.first].position + self.points[pair.second].position) * 0.5
+    }
+
+    /// How the [`ProbeMemory`] knows `pair`.
+    pub fn key(&self, pair: &Pair) -> PairKey {
+        PairKey::new(
+            &self.centre(pair),
+            &pair.axis,
+            self.map.geometry().voxel_size,
+        )
     }
 
     /// The swept hand at `pose`.
@@ -388,14 +413,19 @@ mod tests {
             free_above_z: f64::INFINITY,
         };
         let (mut compared, mut pairs_with_many) = (0, 0);
-        for predict in [false, true] {
+        // The memory of earlier maps: none, the right one (this map's own first check), and a
+        // mistaken one (each pair given the next pair's points).
+        for (predict, memory) in [false, true]
+            .into_iter()
+            .flat_map(|p| (0..3).map(move |m| (p, m)))
+        {
             let config = GrasperConfig {
                 predict_finger_contacts: predict,
                 ..GrasperConfig::default()
             };
             let blocks = TruncatedBlocks::new(&map);
             let hints = no_hints();
-            let check = ApproachCheck {
+            let mut check = ApproachCheck {
                 map: &map,
                 points: &points,
                 index: &index,
@@ -406,11 +436,32 @@ mod tests {
                 clearance,
                 blocks: &blocks,
                 hints: &hints,
+                memory: &ProbeMemory::default(),
             };
             let never = AtomicBool::new(false);
+            let mut earlier = ProbeMemory::default();
+            let (mut colliding, mut recalled) = (0, 0);
+            if memory > 0 {
+                let first: Vec<_> = pairs
+                    .iter()
+                    .map(|pair| check.of_pair_until(pair, &never).unwrap().collided)
+                    .collect();
+                colliding = first.iter().flatten().filter(|c| c.is_some()).count() as u32;
+                assert!(colliding > 0, "no pose collided");
+                for (k, pair) in pairs.iter().enumerate() {
+                    let from = if memory == 1 {
+                        k
+                    } else {
+                        (k + 1) % pairs.len()
+                    };
+                    earlier.remember(check.key(pair), first[from]);
+                }
+            }
+            check.memory = &earlier;
             for pair in &pairs {
                 let expected = every_pose_sorted(&check, pair, 0.9);
                 let mut approaches = check.of_pair_until(pair, &never).unwrap();
+                recalled += approaches.recalled;
                 let mut got = Vec::new();
                 while let Some(free) = check.next_free(&mut approaches, 0.9) {
                     got.push(free);
@@ -430,14 +481,19 @@ mod tests {
                 assert_eq!(
                     bits(&got),
                     bits(&expected),
-                    "pair {pair:?}, contacts {predict}"
+                    "pair {pair:?}, contacts {predict}, memory {memory}"
                 );
                 compared += got.len();
                 pairs_with_many += usize::from(got.len() >= 3);
             }
+            // On the map remembered, every colliding pose collides at its remembered point,
+            // which is read first.
+            if memory == 1 {
+                assert_eq!(recalled, colliding, "contacts {predict}");
+            }
         }
         assert!(
-            compared >= 40 && pairs_with_many >= 4,
+            compared >= 120 && pairs_with_many >= 12,
             "{compared} poses, {pairs_with_many} pairs with three or more"
         );
     }

@@ -9,6 +9,7 @@ use crate::collision::{
 };
 use crate::contact::Pad;
 use crate::pair_scoring::{PairScoring, SideProbability};
+use crate::probe_memory::ProbeMemory;
 use crate::ranking::Ranking;
 use crate::surface::{SurfacePoint, SurfaceScan};
 use config::GrasperConfig;
@@ -65,6 +66,9 @@ pub struct GraspStep {
     pub transfer_rejected: u32,
     /// Collision-free poses the arm cannot take the hand through (pre-grasp, grasp, lift).
     pub unreachable: u32,
+    /// Poses whose probe found them colliding at the point where the same pair's pose
+    /// collided at an earlier map ([`crate::probe_memory`]).
+    pub recalled: u32,
     /// P of the most probable pair passing eq. 20 (collision not checked), or, when none
     /// passes, the highest bound of a pair ruled out.
     pub highest_probability: f64,
@@ -93,6 +97,7 @@ pub struct GraspEvaluator {
     starts: Vec<usize>,
     index: PointIndex,
     reach: Option<ArmReach>,
+    memory: ProbeMemory,
 }
 
 /// What the choice of a pose reads in one step, and what its transfer checks carry from pair
@@ -128,7 +133,14 @@ impl GraspEvaluator {
             starts: Vec::new(),
             index: PointIndex::default(),
             reach: None,
+            memory: ProbeMemory::default(),
         }
+    }
+
+    /// Forgets what the probes found at earlier maps ([`crate::probe_memory`]): the next step
+    /// runs as the first of an episode would.
+    pub fn forget_earlier_maps(&mut self) {
+        self.memory = ProbeMemory::default();
     }
 
     /// The same evaluator that also skips grasps the arm cannot reach.
@@ -260,6 +272,7 @@ impl GraspEvaluator {
             .is_rigid()
             .then(|| pcag_core::hand::hand_of_camera(&map.camera_pose.to_isometry()));
         let arm = map.camera_joints.get();
+        self.memory.start(map.header.episode);
         MapView::of_snapshot(map)
             .map(|view| self.evaluate_from(&view, hand.as_ref(), arm.as_ref()))
             .unwrap_or_default()
@@ -354,7 +367,9 @@ impl GraspEvaluator {
             clearance,
             blocks: &blocks,
             hints: &hints,
+            memory: &self.memory,
         };
+        let mut checked_pairs = Vec::new();
         let check = |pair: &Pair, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
         std::thread::scope(|scope| {
             // The first pair alone; a helper from the second on (see `approach_queue`), joined
@@ -391,6 +406,8 @@ impl GraspEvaluator {
                 // collision-free one with the best score (eq. 21) whose transfer is clear; the
                 // first pair that has one is the most probable, so stop there.
                 let mut checked = checked.clone();
+                checked_pairs.push((approaches.key(&pair), checked.collided));
+                step.recalled += checked.recalled;
                 let next = || {
                     approaches
                         .next_free(&mut checked, p)
@@ -410,6 +427,9 @@ impl GraspEvaluator {
             }
             queue.stop();
         });
+        for (key, collided) in checked_pairs {
+            self.memory.remember(key, collided);
+        }
         step
     }
 }

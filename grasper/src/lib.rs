@@ -8,6 +8,7 @@
 //! - [`approach_check`]: the approaches of a passing pair (contacts, collision).
 //! - [`approach_queue`]: the ranked pairs' approaches in order, with a helper thread checking
 //!   ahead.
+//! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
 //! - [`parallel`]: work over a slice in contiguous runs, one per thread.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
@@ -25,6 +26,7 @@ pub mod evaluate;
 pub mod pair_scoring;
 pub mod parallel;
 pub mod probability;
+pub mod probe_memory;
 pub mod process;
 pub mod ranking;
 pub mod record;

@@ -15,9 +15,6 @@ struct Grasper {
     recorder: Option<Recorder>,
 }
 
-/// Most maps one process records.
-const MAX_RECORDED: u32 = 64;
-
 /// Writes the maps of slow steps ([`crate::record`]).
 struct Recorder {
     dir: PathBuf,
@@ -38,7 +35,7 @@ impl Recorder {
             over_ns: (over_ms * 1e6) as u64,
             restart: ctx.restart,
             written: 0,
-            max: MAX_RECORDED,
+            max: ctx.config.grasper.record_max_maps,
         })
     }
 

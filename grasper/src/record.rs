@@ -102,6 +102,29 @@ pub fn read(path: &Path) -> Result<Box<MapSnapshot>, String> {
     Ok(map)
 }
 
+/// The maps of folder `dir` (its `.map` files) in the order they were recorded: by the numbers
+/// in their names (restart, episode, update, sequence), then by name.
+pub fn read_dir(dir: &Path) -> Result<Vec<(String, Box<MapSnapshot>)>, String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|entry| entry.ok())
+        .map(|entry| entry.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.ends_with(".map"))
+        .collect();
+    names.sort_by_key(|name| (numbers_in(name), name.clone()));
+    names
+        .into_iter()
+        .map(|name| read(&dir.join(&name)).map(|map| (name, map)))
+        .collect()
+}
+
+/// The decimal numbers in `name`, in turn.
+fn numbers_in(name: &str) -> Vec<u64> {
+    name.split(|c: char| !c.is_ascii_digit())
+        .filter_map(|digits| digits.parse().ok())
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,6 +161,31 @@ mod tests {
         let back = read(&path).unwrap();
         assert!(bytes_of(&map) == bytes_of(&back));
         assert_eq!(back.geometry.side, 16);
+    }
+
+    #[test]
+    fn a_folder_of_maps_comes_back_in_the_order_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = ["r0-e2-u9-s9.map", "r0-e10-u1-s1.map", "r0-e2-u10-s10.map"];
+        for (k, name) in names.iter().enumerate() {
+            let mut map = sample();
+            map.update_index = k as u32;
+            write(&dir.path().join(name), &map).unwrap();
+        }
+        std::fs::write(dir.path().join("notes.txt"), "not a map").unwrap();
+        let maps = read_dir(dir.path()).unwrap();
+        let order: Vec<(&str, u32)> = maps
+            .iter()
+            .map(|(name, map)| (name.as_str(), map.update_index))
+            .collect();
+        assert_eq!(
+            order,
+            [
+                ("r0-e2-u9-s9.map", 0),
+                ("r0-e2-u10-s10.map", 2),
+                ("r0-e10-u1-s1.map", 1)
+            ]
+        );
     }
 
     #[test]

@@ -1,0 +1,107 @@
+//! Grasp steps on every map of a recorded run, in the order the grasper met them: what a step
+//! keeps from the maps before it counts as it does in the pipeline.
+//!
+//! Record every map of a lockstep run (`[grasper] record_steps_over_ms = 0.001`,
+//! `record_max_maps` above the run's steps), then
+//! `PCAG_GRASP_MAPS=<run>/hist/grasp-maps cargo bench -p grasper --bench grasp_sequence`. The
+//! run's `config.toml` (two folders up) configures the evaluator when it is there. A pass runs a
+//! fresh evaluator over the maps in turn, and passes alternate between steps that keep what they
+//! learn for the next maps ([`grasper::probe_memory`]) and steps that forget it;
+//! `PCAG_PASSES` passes of each (3 unless set) give each step's fastest time. Printed: the
+//! spread of both, and the ratio of their sums.
+
+use config::Config;
+use grasper::evaluate::GraspEvaluator;
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn main() {
+    // `cargo bench` passes `--bench`; a plain `cargo test` builds the target and runs it with
+    // no arguments, where there is nothing to time.
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let Some(dir) = std::env::var_os("PCAG_GRASP_MAPS").map(PathBuf::from) else {
+        eprintln!(
+            "grasp_sequence: nothing to replay; set PCAG_GRASP_MAPS to a folder of maps recorded \
+             with [grasper] record_steps_over_ms"
+        );
+        return;
+    };
+    let passes: usize = std::env::var("PCAG_PASSES")
+        .ok()
+        .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
+        .unwrap_or(3);
+    let run_config = dir.join("../../config.toml");
+    let config = if run_config.exists() {
+        Config::from_file(&run_config).unwrap_or_else(|e| panic!("{}: {e}", run_config.display()))
+    } else {
+        Config::default()
+    };
+    let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!maps.is_empty(), "no .map files in {}", dir.display());
+    // Passes alternate between steps that keep what the probes found for the next maps (as
+    // the pipeline's do) and steps that each start as an episode's first: one process, so
+    // the machine's drift falls on both alike.
+    let mut fastest = [
+        vec![f64::INFINITY; maps.len()],
+        vec![f64::INFINITY; maps.len()],
+    ];
+    let mut found = [(0, 0, 0); 2];
+    for pass in 0..2 * passes.max(1) {
+        let forget = pass % 2 == 1;
+        let mut evaluator = GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach());
+        let mut counts = (0, 0, 0);
+        for ((_, map), fastest) in maps.iter().zip(&mut fastest[pass % 2]) {
+            if forget {
+                evaluator.forget_earlier_maps();
+            }
+            let start = Instant::now();
+            let step = evaluator.evaluate_snapshot(map);
+            *fastest = fastest.min(start.elapsed().as_secs_f64() * 1e3);
+            counts.0 += usize::from(step.best.is_some());
+            counts.1 += step.pairs_checked;
+            counts.2 += step.recalled;
+        }
+        found[pass % 2] = counts;
+    }
+    for (fastest, (grasps, pairs_checked, recalled), how) in [
+        (&fastest[0], found[0], "remembering earlier maps"),
+        (&fastest[1], found[1], "each step as an episode's first"),
+    ] {
+        let mut sorted = fastest.clone();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        let at = |q: f64| sorted[((n as f64 * q) as usize).min(n - 1)];
+        eprintln!(
+            "{n} maps in sequence, {how}, each step's fastest of {passes} passes, ms: p50 {:.2}, \
+             p90 {:.2}, p99 {:.2}, max {:.2}, sum {:.1}; {grasps} with a grasp, {pairs_checked} \
+             pairs' approaches checked, {recalled} poses collided where they had",
+            at(0.5),
+            at(0.9),
+            at(0.99),
+            sorted[n - 1],
+            sorted.iter().sum::<f64>(),
+        );
+    }
+    let ratios: Vec<f64> = fastest[0]
+        .iter()
+        .zip(&fastest[1])
+        .map(|(a, b)| a / b)
+        .collect();
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    let sum = |v: &[f64]| v.iter().sum::<f64>();
+    eprintln!(
+        "remembering against not: sum {:.3}, median step {:.3}, slowest tenth (by not) {:.3}",
+        sum(&fastest[0]) / sum(&fastest[1]),
+        sorted[sorted.len() / 2],
+        {
+            let mut order: Vec<usize> = (0..ratios.len()).collect();
+            order.sort_by(|&a, &b| fastest[1][b].total_cmp(&fastest[1][a]));
+            let tenth = &order[..order.len().div_ceil(10)];
+            tenth.iter().map(|&k| fastest[0][k]).sum::<f64>()
+                / tenth.iter().map(|&k| fastest[1][k]).sum::<f64>()
+        }
+    );
+}
