@@ -346,8 +346,11 @@ impl GraspEvaluator {
         step.passing = scored.open.len() as u32;
         step.highest_probability = scored.highest_ruled_out;
         let checks = self.config.max_collision_checks as usize;
-        let queue =
-            ApproachQueue::new(Ranking::new(&self.sides, &self.points, scored.open), checks);
+        let queue = ApproachQueue::new(
+            Ranking::new(&self.sides, &self.points, scored.open),
+            checks,
+            self.config.threads > 1,
+        );
         let hand_model = self.hand.as_ref().expect("built above");
         let clearance = Clearance {
             base: self.config.collision_clearance_m,
