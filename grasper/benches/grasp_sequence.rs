@@ -5,10 +5,10 @@
 //! `record_max_maps` above the run's steps), then
 //! `PCAG_GRASP_MAPS=<run>/hist/grasp-maps cargo bench -p grasper --bench grasp_sequence`. The
 //! run's `config.toml` (two folders up) configures the evaluator when it is there. A pass runs a
-//! fresh evaluator over the maps in turn, and passes alternate between steps that keep what they
-//! learn for the next maps ([`grasper::probe_memory`]) and steps that forget it;
-//! `PCAG_PASSES` passes of each (3 unless set) give each step's fastest time. Printed: the
-//! spread of both, and the ratio of their sums.
+//! pair of fresh evaluators over the maps in turn: one keeps what it learns for the next maps
+//! ([`grasper::probe_memory`]), the other forgets it, and they take turns on each map;
+//! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
+//! both, and the ratios of their sums.
 
 use config::Config;
 use grasper::evaluate::GraspEvaluator;
@@ -40,30 +40,34 @@ fn main() {
     };
     let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
-    // Passes alternate between steps that keep what the probes found for the next maps (as
-    // the pipeline's do) and steps that each start as an episode's first: one process, so
-    // the machine's drift falls on both alike.
+    // Two evaluators step through the maps side by side: one keeps what the probes found for
+    // the next maps (as the pipeline's does), the other starts each step as an episode's first.
+    // They take turns on each map, first one then the other, so the machine's drift falls on
+    // both alike.
     let mut fastest = [
         vec![f64::INFINITY; maps.len()],
         vec![f64::INFINITY; maps.len()],
     ];
     let mut found = [(0, 0, 0); 2];
-    for pass in 0..2 * passes.max(1) {
-        let forget = pass % 2 == 1;
-        let mut evaluator = GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach());
-        let mut counts = (0, 0, 0);
-        for ((_, map), fastest) in maps.iter().zip(&mut fastest[pass % 2]) {
-            if forget {
-                evaluator.forget_earlier_maps();
+    for _ in 0..passes.max(1) {
+        let mut evaluators =
+            [0, 1].map(|_| GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach()));
+        found = [(0, 0, 0); 2];
+        for (k, (_, map)) in maps.iter().enumerate() {
+            for turn in 0..2 {
+                let e = (k + turn) % 2;
+                let evaluator = &mut evaluators[e];
+                if e == 1 {
+                    evaluator.forget_earlier_maps();
+                }
+                let start = Instant::now();
+                let step = evaluator.evaluate_snapshot(map);
+                fastest[e][k] = fastest[e][k].min(start.elapsed().as_secs_f64() * 1e3);
+                found[e].0 += usize::from(step.best.is_some());
+                found[e].1 += step.pairs_checked;
+                found[e].2 += step.recalled;
             }
-            let start = Instant::now();
-            let step = evaluator.evaluate_snapshot(map);
-            *fastest = fastest.min(start.elapsed().as_secs_f64() * 1e3);
-            counts.0 += usize::from(step.best.is_some());
-            counts.1 += step.pairs_checked;
-            counts.2 += step.recalled;
         }
-        found[pass % 2] = counts;
     }
     for (fastest, (grasps, pairs_checked, recalled), how) in [
         (&fastest[0], found[0], "remembering earlier maps"),
