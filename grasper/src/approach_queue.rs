@@ -216,6 +216,12 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
         }
     }
 
+    /// A guard that stops the helper ([`Self::stop`]) when dropped: also when the step's thread
+    /// unwinds, so that a helper asleep for a candidate never holds the join up.
+    pub fn stop_when_dropped(&self) -> StopWhenDropped<'_, R> {
+        StopWhenDropped(self)
+    }
+
     /// Ends the helper's work: it returns within one pose, or at once if it sleeps.
     pub fn stop(&self) {
         self.stop.store(true, Ordering::Release);
@@ -225,6 +231,15 @@ impl<R: Iterator<Item = (Pair, f64)>> ApproachQueue<R> {
         // Under the lock, so that a helper between its look and its sleep cannot miss it.
         drop(self.ranked());
         self.more.notify_all();
+    }
+}
+
+/// Stops the queue's helper when dropped ([`ApproachQueue::stop_when_dropped`]).
+pub struct StopWhenDropped<'a, R: Iterator<Item = (Pair, f64)>>(&'a ApproachQueue<R>);
+
+impl<R: Iterator<Item = (Pair, f64)>> Drop for StopWhenDropped<'_, R> {
+    fn drop(&mut self) {
+        self.0.stop();
     }
 }
 
@@ -336,6 +351,23 @@ mod tests {
             helper.join().unwrap();
         });
         assert!(queue.results[0].get().is_none());
+    }
+
+    #[test]
+    fn a_step_that_panics_still_wakes_its_sleeping_helper() {
+        let queue = ApproachQueue::new(ranking(4), 4, true);
+        let check = |pair: &Pair, _stop: &AtomicBool| Some(named(pair));
+        // Without the guard the scope would wait for the helper for ever.
+        let step = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            std::thread::scope(|scope| {
+                let _stop = queue.stop_when_dropped();
+                scope.spawn(|| queue.help(&check));
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                panic!("the step fails before it ranks a candidate");
+            })
+        }));
+        assert!(step.is_err());
+        assert!(queue.stop.load(Ordering::Acquire));
     }
 
     #[test]

@@ -376,7 +376,8 @@ impl GraspEvaluator {
         let check = |pair: &Pair, stop: &AtomicBool| approaches.of_pair_until(pair, stop);
         std::thread::scope(|scope| {
             // The first pair alone; a helper from the second on (see `approach_queue`), joined
-            // when the scope ends, after the stop.
+            // when the scope ends, after the stop (on unwinding too).
+            let _stop = queue.stop_when_dropped();
             let mut choice = PoseChoice {
                 map,
                 hand_start,
@@ -428,7 +429,6 @@ impl GraspEvaluator {
                     break;
                 }
             }
-            queue.stop();
         });
         for (key, collided) in checked_pairs {
             self.memory.remember(key, collided);
