@@ -9,7 +9,6 @@
 //! step is first timed alone (the fastest of five) and the spread printed with what the step
 //! found; then one iteration is a step on every map in turn.
 
-use config::Config;
 use criterion::{criterion_group, criterion_main, Criterion};
 use grasper::evaluate::GraspEvaluator;
 use std::path::PathBuf;
@@ -23,12 +22,7 @@ fn bench(c: &mut Criterion) {
         );
         return;
     };
-    let run_config = dir.join("../../config.toml");
-    let config = if run_config.exists() {
-        Config::from_file(&run_config).unwrap_or_else(|e| panic!("{}: {e}", run_config.display()))
-    } else {
-        Config::default()
-    };
+    let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     let mut evaluator = GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach());

@@ -10,7 +10,6 @@
 //! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
 //! both, and the ratios of their sums.
 
-use config::Config;
 use grasper::evaluate::GraspEvaluator;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -32,12 +31,7 @@ fn main() {
         .ok()
         .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
         .unwrap_or(3);
-    let run_config = dir.join("../../config.toml");
-    let config = if run_config.exists() {
-        Config::from_file(&run_config).unwrap_or_else(|e| panic!("{}: {e}", run_config.display()))
-    } else {
-        Config::default()
-    };
+    let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     // Two evaluators step through the maps side by side: one keeps what the probes found for

@@ -321,7 +321,7 @@ mod tests {
         pair: &Pair,
         p: f64,
     ) -> Vec<(Isometry3<f64>, f64, f64)> {
-        let centre = (check.points[pair.first].position + check.points[pair.second].position) * 0.5;
+        let centre = check.centre(pair);
         let mut free = Vec::new();
         for approach in approach_directions(&pair.axis) {
             let pose = grasp_pose(&centre, &pair.axis, &approach);

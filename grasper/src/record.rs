@@ -6,6 +6,7 @@
 //! A file is the magic, the message type's name and size, then the message's bytes. It is
 //! read back only by a build whose MapSnapshot has the same name and size.
 
+use config::Config;
 use iceoryx2::prelude::ZeroCopySend;
 use std::io::{Read, Write};
 use std::path::Path;
@@ -118,6 +119,16 @@ pub fn read_dir(dir: &Path) -> Result<Vec<(String, Box<MapSnapshot>)>, String> {
         .collect()
 }
 
+/// The configuration of the run whose recorded maps are in `dir` (`<run>/hist/grasp-maps`):
+/// the run's `config.toml`, two folders up, or the defaults where it has none.
+pub fn run_config(dir: &Path) -> Result<Config, String> {
+    let path = dir.join("../../config.toml");
+    if !path.exists() {
+        return Ok(Config::default());
+    }
+    Config::from_file(&path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// The decimal numbers in `name`, in turn.
 fn numbers_in(name: &str) -> Vec<u64> {
     name.split(|c: char| !c.is_ascii_digit())
@@ -186,6 +197,25 @@ mod tests {
                 ("r0-e10-u1-s1.map", 1)
             ]
         );
+    }
+
+    #[test]
+    fn the_maps_of_a_run_are_evaluated_with_its_configuration() {
+        let run = tempfile::tempdir().unwrap();
+        let maps = run.path().join("hist/grasp-maps");
+        std::fs::create_dir_all(&maps).unwrap();
+        assert_eq!(
+            run_config(&maps).unwrap().grasper.threads,
+            Config::default().grasper.threads
+        );
+        std::fs::write(run.path().join("config.toml"), "[grasper]\nthreads = 3\n").unwrap();
+        assert_eq!(run_config(&maps).unwrap().grasper.threads, 3);
+        std::fs::write(
+            run.path().join("config.toml"),
+            "[grasper]\nthreads = \"x\"\n",
+        )
+        .unwrap();
+        assert!(run_config(&maps).unwrap_err().contains("config.toml"));
     }
 
     #[test]
