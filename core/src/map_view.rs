@@ -2,15 +2,18 @@
 //! block layout and the voxels together, with world ↔ grid conversions.
 
 use wire::grid::{GridLayout, Voxel};
+use wire::truncated::TruncatedBlocks;
 use wire::MapGeometry;
 use wire::MapSnapshot;
 
-/// A borrowed map: geometry, layout and the flat block-ordered voxel slice.
+/// A borrowed map: geometry, layout and the flat block-ordered voxel slice, with its blocks'
+/// classes where its producer computed them.
 #[derive(Debug, Clone, Copy)]
 pub struct MapView<'a> {
     geometry: &'a MapGeometry,
     layout: GridLayout,
     voxels: &'a [Voxel],
+    truncated: Option<&'a TruncatedBlocks>,
 }
 
 /// Half-open voxel index ranges `lo[a]..hi[a]` per axis.
@@ -48,12 +51,29 @@ impl<'a> MapView<'a> {
                 geometry,
                 layout,
                 voxels: &voxels[..layout.voxel_count()],
+                truncated: None,
             })
     }
 
-    /// A view of a snapshot, `None` if its geometry is invalid.
+    /// A view of a snapshot, `None` if its geometry is invalid; with the blocks' classes it
+    /// carries when they are complete.
     pub fn of_snapshot(map: &'a MapSnapshot) -> Option<Self> {
-        Self::new(&map.geometry, map.voxels()?)
+        let view = Self::new(&map.geometry, map.voxels()?)?;
+        Some(view.with_truncated(&map.truncated))
+    }
+
+    /// The same view with the blocks' classes `truncated` (ignored unless complete), which
+    /// must be those of its voxels under its truncation ([`wire::truncated`]).
+    pub fn with_truncated(mut self, truncated: &'a TruncatedBlocks) -> Self {
+        self.truncated = (truncated.complete == 1).then_some(truncated);
+        self
+    }
+
+    /// Whether block `block` is at the truncation throughout, as the map's producer found,
+    /// `None` when the view has no classes.
+    #[inline]
+    pub fn truncated_block(&self, block: usize) -> Option<bool> {
+        self.truncated.and_then(|t| t.get(block))
     }
 
     /// The geometry.

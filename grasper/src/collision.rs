@@ -19,6 +19,7 @@ use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::{floor_index, MapView};
 use std::sync::atomic::{AtomicU8, Ordering};
 use wire::grid::{Voxel, BLOCK_SIDE, BLOCK_VOXELS};
+use wire::truncated::block_at_truncation;
 
 /// Angle between neighbouring approach directions, degrees (paper: 10).
 pub const APPROACH_STEP_DEG: f64 = 10.0;
@@ -376,20 +377,29 @@ impl<'a> HandAt<'a> {
 /// hand point in such a block has μ̂ = the truncation and collides with nothing, whatever its
 /// clearance, so the collision sum need not read its voxel: most of the swept hand lies in
 /// free space above and beside the target, and those reads were a quarter of a grasp step.
-/// Each block is classified the first time a point falls in it. The step's threads share the
-/// classes; classifying is deterministic, so two threads that classify a block at once store
-/// the same class.
+/// The integrator classifies every block it publishes as it copies it ([`wire::truncated`]), so
+/// on its maps no block is read to be classified. On a map without classes, each block is
+/// classified the first time a point falls in it. The step's threads share the classes;
+/// classifying is deterministic, so two threads that classify a block at once store the same
+/// class.
 pub struct TruncatedBlocks {
     /// Per block: 0 not classified yet, 1 at the truncation throughout, 2 not.
     class: Vec<AtomicU8>,
 }
 
 impl TruncatedBlocks {
-    /// Nothing classified yet, for a map of `map`'s layout.
+    /// The blocks of `map` classified as its producer found them ([`MapView::truncated_block`],
+    /// the integrator's maps), else nothing classified yet.
     pub fn new(map: &MapView) -> Self {
         Self {
             class: (0..map.layout().block_count())
-                .map(|_| AtomicU8::new(0))
+                .map(|b| {
+                    AtomicU8::new(match map.truncated_block(b) {
+                        Some(true) => 1,
+                        Some(false) => 2,
+                        None => 0,
+                    })
+                })
                 .collect(),
         }
     }
@@ -417,11 +427,8 @@ impl TruncatedBlocks {
             1 => true,
             2 => false,
             _ => {
-                let truncation = map.geometry().truncation;
                 let voxels = &map.voxels()[block * BLOCK_VOXELS..(block + 1) * BLOCK_VOXELS];
-                let all = voxels
-                    .iter()
-                    .all(|v| v.is_observed() && v.mu as f64 == truncation);
+                let all = block_at_truncation(voxels, map.geometry().truncation);
                 self.class[block].store(if all { 1 } else { 2 }, Ordering::Relaxed);
                 all
             }
@@ -608,6 +615,43 @@ mod tests {
         let plain = FreeSpace::of(&map, &unknown);
         assert_eq!(FreeSpace::of(&map, &known), plain);
         assert!(plain.free.iter().filter(|&&f| f).count() > truncated / 2);
+    }
+
+    #[test]
+    fn the_classes_a_map_carries_are_those_its_blocks_get_when_read() {
+        use crate::surface::tests::boxes_on_table;
+        let size = 0.00375;
+        let target = (
+            Vector3::new(0.15, 0.15, 0.1),
+            Vector3::new(0.025, 0.05, 0.05),
+        );
+        let truncation = (4.0 * size) as f32 as f64;
+        let (g, mut v) = boxes_on_table(size, 0.03, &[target], truncation, 1e8);
+        let layout = wire::grid::GridLayout::new(80).unwrap();
+        for (x, y, z) in voxels_of_box([0, 0, 70], [12, 80, 80]) {
+            v[layout.flat_index(x, y, z)].weight = 0.0;
+        }
+        let plain = MapView::new(&g, &v).unwrap();
+        let read = TruncatedBlocks::new(&plain);
+        assert_eq!(read.classified(), (0, 0), "a plain view carries no classes");
+        for b in 0..layout.block_count() {
+            read.at_truncation(&plain, b);
+        }
+        let classes = wire::truncated::TruncatedBlocks::of_voxels(&v, truncation);
+        let carried = TruncatedBlocks::new(&plain.with_truncated(&classes));
+        let (truncated, other) = read.classified();
+        assert!(truncated > 100 && other > 100, "{truncated}, {other}");
+        assert_eq!(carried.classified(), (truncated, other));
+        for b in 0..layout.block_count() {
+            assert_eq!(carried.known_at_truncation(b), read.known_at_truncation(b));
+        }
+        // Classes not marked complete are not used.
+        let incomplete = wire::truncated::TruncatedBlocks {
+            complete: 0,
+            ..classes
+        };
+        let ignored = TruncatedBlocks::new(&plain.with_truncated(&incomplete));
+        assert_eq!(ignored.classified(), (0, 0));
     }
 
     /// The voxel coordinates of the box `lo..hi`.

@@ -501,6 +501,32 @@ mod tests {
     }
 
     #[test]
+    fn a_step_with_the_classes_the_map_carries_is_the_step_without_bit_for_bit() {
+        let half = Vector3::new(0.025, 0.06, 0.05);
+        let wall_c = Vector3::new(0.15 + half.x + 0.01 + 0.005, 0.15, TABLE_Z + 0.075);
+        let wall_h = Vector3::new(0.005, 0.1, 0.075);
+        // A truncation that is an f32 value, as the integrator's: blocks can be at it.
+        let truncation = (4.0 * SIZE) as f32 as f64;
+        let mut grasped = 0;
+        for extra in [vec![], vec![(wall_c, wall_h)]] {
+            let target = (Vector3::new(0.15, 0.15, TABLE_Z + half.z), half);
+            let boxes: Vec<_> = std::iter::once(target).chain(extra).collect();
+            let (g, v) = boxes_on_table(SIZE, TABLE_Z, &boxes, truncation, 1e8);
+            let classes = wire::truncated::TruncatedBlocks::of_voxels(&v, truncation);
+            assert!(classes.bits.iter().any(|&w| w != 0), "blocks at the truncation");
+            let plain = MapView::new(&g, &v).unwrap();
+            let carried = plain.with_truncated(&classes);
+            let config = GrasperConfig::default();
+            let without = GraspEvaluator::new(&config).evaluate(&plain);
+            let with = GraspEvaluator::new(&config).evaluate(&carried);
+            assert!(without.pairs_checked > 0, "{without:?}");
+            assert_eq!(with, without);
+            grasped += usize::from(without.best.is_some());
+        }
+        assert!(grasped > 0, "a scene with a grasp");
+    }
+
+    #[test]
     fn no_pose_puts_a_finger_into_a_wall_beside_the_box() {
         let half = Vector3::new(0.025, 0.06, 0.05);
         // A wall 1 cm thick, 1 cm beside the box's +x face, as tall and long as the box and more.

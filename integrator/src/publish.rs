@@ -5,7 +5,9 @@
 //! publisher last wrote into it: subscribers map the segment read-only and iceoryx2 keeps its
 //! own bookkeeping outside the payload. So [`MapWriter`] remembers, per sample address, the map
 //! version it last wrote there, and on reuse copies only the blocks whose version is newer
-//! (every field besides the blocks is rewritten each time). A sample it has not written in this
+//! (every field besides the blocks and their classes is rewritten each time). Each block copied
+//! is classified as it lands ([`wire::truncated`]: at the truncation throughout or not), so the
+//! sample's classes always describe its blocks. A sample it has not written in this
 //! process's life (a fresh pool, a restarted integrator) is written whole, including the zero
 //! tail beyond the used blocks. The result is the full map, bit for bit, in every sample sent:
 //! `tests/map_exchange.rs` checks that through iceoryx2 on every publication, with subscribers
@@ -19,6 +21,7 @@ use crate::parallel::join;
 use crate::volume::TsdfVolume;
 use runtime::clock::monotonic_ns;
 use wire::grid::{VoxelBlock, MAX_BLOCKS};
+use wire::truncated::{block_at_truncation, TruncatedBlocks, TRUNCATED_WORDS};
 use wire::{MapSnapshot, Pose};
 
 /// Everything of a MapSnapshot but its voxels.
@@ -59,6 +62,8 @@ struct Written {
     address: usize,
     volume: u64,
     version: u64,
+    /// The truncation the blocks were classified under (its bits).
+    truncation: u64,
 }
 
 /// Remembers what it wrote into each sample of a publisher's pool (see the module docs).
@@ -107,7 +112,10 @@ impl MapWriter {
             .iter()
             .position(|w| w.address == address)
             .map(|i| self.written.swap_remove(i))
-            .filter(|w| w.volume == volume.id());
+            .filter(|w| {
+                w.volume == volume.id()
+                    && w.truncation == volume.geometry().truncation.to_bits()
+            });
         let blocks = volume.blocks();
         // SAFETY: the caller's contract; `m` is valid for writes of a whole MapSnapshot.
         let stats = unsafe {
@@ -115,11 +123,18 @@ impl MapWriter {
             let dst = core::ptr::addr_of_mut!((*m).blocks).cast::<VoxelBlock>();
             let since = known.map(|w| w.version);
             let versions = volume.block_versions();
-            let blocks_copied = copy_newer(dst, blocks, versions, since, self.two_threads);
+            let truncation = volume.geometry().truncation;
+            let (blocks_copied, classes) =
+                copy_newer(dst, blocks, versions, since, truncation, self.two_threads);
+            let truncated = core::ptr::addr_of_mut!((*m).truncated);
             if since.is_none() {
                 let tail = MAX_BLOCKS - blocks.len();
                 core::ptr::write_bytes(dst.add(blocks.len()), 0, tail);
+                truncated.write(TruncatedBlocks::default());
             }
+            // The blocks not copied keep the classes written with them.
+            classes.apply(&mut (*truncated).bits);
+            core::ptr::addr_of_mut!((*truncated).complete).write(1);
             let stats = WriteStats {
                 blocks_copied,
                 whole: since.is_none(),
@@ -132,6 +147,7 @@ impl MapWriter {
             address,
             volume: volume.id(),
             version: volume.version(),
+            truncation: volume.geometry().truncation.to_bits(),
         });
         stats
     }
@@ -149,8 +165,42 @@ impl Destination {
     }
 }
 
+/// The classes of the blocks one copy wrote ([`wire::truncated`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Classes {
+    /// Bit per block: written.
+    written: [u64; TRUNCATED_WORDS],
+    /// Bit per block: written and at the truncation throughout.
+    truncated: [u64; TRUNCATED_WORDS],
+}
+
+impl Classes {
+    fn add(&mut self, block: usize, truncated: bool) {
+        let (word, bit) = (block / 64, block % 64);
+        self.written[word] |= 1 << bit;
+        self.truncated[word] |= u64::from(truncated) << bit;
+    }
+
+    /// The sample's bits with these blocks' classes replacing what it held for them.
+    fn apply(&self, bits: &mut [u64; TRUNCATED_WORDS]) {
+        for ((bits, written), truncated) in bits.iter_mut().zip(&self.written).zip(&self.truncated)
+        {
+            *bits = *bits & !written | truncated;
+        }
+    }
+
+    fn merge(mut self, other: &Self) -> Self {
+        for w in 0..TRUNCATED_WORDS {
+            self.written[w] |= other.written[w];
+            self.truncated[w] |= other.truncated[w];
+        }
+        self
+    }
+}
+
 /// Copies the blocks whose version is above `since` (all of them with `None`), on two
-/// threads or one; returns how many.
+/// threads or one, each classified ([`block_at_truncation`] under `truncation`) as it lands;
+/// returns how many and their classes.
 ///
 /// # Safety
 /// `dst` is valid for writes of `blocks.len()` blocks and does not overlap `blocks`.
@@ -159,13 +209,14 @@ unsafe fn copy_newer(
     blocks: &[VoxelBlock],
     versions: &[u64],
     since: Option<u64>,
+    truncation: f64,
     two_threads: bool,
-) -> usize {
+) -> (usize, Classes) {
     let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
     let n = blocks.len();
     if !two_threads {
         // SAFETY: the caller's contract.
-        return unsafe { copy_runs(dst, blocks, 0..n, newer) };
+        return unsafe { copy_runs(dst, blocks, 0..n, newer, truncation) };
     }
     // Where half of the blocks to copy lie before.
     let total = (0..n).filter(|&i| newer(i)).count();
@@ -173,14 +224,15 @@ unsafe fn copy_newer(
     let dst = Destination(dst);
     let (upper, lower) = join(
         // SAFETY: the caller's contract; the two ranges are disjoint.
-        || unsafe { copy_runs(dst.get(), blocks, split..n, newer) },
-        || unsafe { copy_runs(dst.get(), blocks, 0..split, newer) },
+        || unsafe { copy_runs(dst.get(), blocks, split..n, newer, truncation) },
+        || unsafe { copy_runs(dst.get(), blocks, 0..split, newer, truncation) },
     );
-    upper + lower
+    (upper.0 + lower.0, upper.1.merge(&lower.1))
 }
 
-/// Copies the blocks of `range` for which `newer` holds, merging runs of them into one copy
-/// each; returns how many.
+/// Copies the blocks of `range` for which `newer` holds, one at a time, and classifies each
+/// in the destination while it is in the cache (a block is 8 KB); returns how many and their
+/// classes.
 ///
 /// # Safety
 /// `dst` is valid for writes of `blocks.len()` blocks and does not overlap `blocks`; nobody
@@ -190,25 +242,22 @@ unsafe fn copy_runs(
     blocks: &[VoxelBlock],
     range: std::ops::Range<usize>,
     newer: impl Fn(usize) -> bool,
-) -> usize {
+    truncation: f64,
+) -> (usize, Classes) {
+    let mut classes = Classes::default();
     let mut copied = 0;
-    let mut i = range.start;
-    while i < range.end {
-        if !newer(i) {
-            i += 1;
-            continue;
-        }
-        let start = i;
-        while i < range.end && newer(i) {
-            i += 1;
-        }
-        // SAFETY: start..i lies within both; the caller guarantees no overlap.
-        unsafe {
-            core::ptr::copy_nonoverlapping(blocks.as_ptr().add(start), dst.add(start), i - start)
+    for i in range.filter(|&i| newer(i)) {
+        // SAFETY: i lies within both; the caller guarantees no overlap and that nobody else
+        // touches block i of `dst`, which is initialised once written.
+        let written = unsafe {
+            let to = dst.add(i);
+            core::ptr::copy_nonoverlapping(blocks.as_ptr().add(i), to, 1);
+            &*to
         };
-        copied += i - start;
+        classes.add(i, block_at_truncation(&written.voxels, truncation));
+        copied += 1;
     }
-    copied
+    (copied, classes)
 }
 
 /// Writes every field of the snapshot but the blocks (the send time is stamped after them).
@@ -241,27 +290,40 @@ unsafe fn write_fields(m: *mut MapSnapshot, h: &MapHeader, volume: &TsdfVolume) 
 mod tests {
     use super::*;
 
-    /// A block whose voxels all carry `tag` as their weight.
-    fn block(tag: f32) -> VoxelBlock {
+    /// A block whose voxels all carry `tag` as their weight, at the truncation throughout when
+    /// `free` (μ̂ = `TRUNCATION`, observed).
+    fn block(tag: f32, free: bool) -> VoxelBlock {
         let mut b = VoxelBlock::default();
         for v in &mut b.voxels {
             v.weight = tag;
+            v.mu = if free { TRUNCATION as f32 } else { 0.0 };
         }
         b
     }
 
+    const TRUNCATION: f64 = 0.015f32 as f64;
+
     #[test]
-    fn both_thread_counts_copy_exactly_the_newer_blocks() {
+    fn both_thread_counts_copy_and_classify_exactly_the_newer_blocks() {
         let n = 97;
-        let source: Vec<VoxelBlock> = (0..n).map(|i| block(i as f32 + 1.0)).collect();
+        let free = |i: usize| i % 4 == 1;
+        let source: Vec<VoxelBlock> = (0..n).map(|i| block(i as f32 + 1.0, free(i))).collect();
         // Versions in runs and singletons, some at the boundary `since` itself.
         let versions: Vec<u64> = (0..n as u64).map(|i| (i * 7919 + i / 5) % 13).collect();
         for since in [None, Some(0), Some(6), Some(12)] {
             for two_threads in [false, true] {
-                let mut dst: Vec<VoxelBlock> = (0..n).map(|_| block(-1.0)).collect();
+                let mut dst: Vec<VoxelBlock> = (0..n).map(|_| block(-1.0, false)).collect();
                 // SAFETY: `dst` holds n blocks and is a separate allocation.
-                let copied =
-                    unsafe { copy_newer(dst.as_mut_ptr(), &source, &versions, since, two_threads) };
+                let (copied, classes) = unsafe {
+                    copy_newer(
+                        dst.as_mut_ptr(),
+                        &source,
+                        &versions,
+                        since,
+                        TRUNCATION,
+                        two_threads,
+                    )
+                };
                 let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
                 assert_eq!(copied, (0..n).filter(|&i| newer(i)).count());
                 for (i, b) in dst.iter().enumerate() {
@@ -270,6 +332,14 @@ mod tests {
                         b.voxels.iter().all(|v| v.weight == expected),
                         "block {i}, since {since:?}, two threads {two_threads}"
                     );
+                }
+                // Applied to bits that call every block at the truncation: the copied ones
+                // take their own class, the others keep theirs.
+                let mut bits = [u64::MAX; TRUNCATED_WORDS];
+                classes.apply(&mut bits);
+                for i in 0..n {
+                    let bit = bits[i / 64] >> (i % 64) & 1 == 1;
+                    assert_eq!(bit, !newer(i) || free(i), "block {i}, since {since:?}");
                 }
             }
         }

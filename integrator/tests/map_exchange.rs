@@ -1,6 +1,8 @@
 //! The map exchange through iceoryx2: every MapSnapshot a subscriber receives is the full map at
 //! its publication, bit for bit, although the writer copies only the blocks a reused sample
-//! lacks; also after the publisher is replaced (a restarted integrator) and after a reset.
+//! lacks; also after the publisher is replaced (a restarted integrator) and after a reset. The
+//! blocks' classes that come with it (at the truncation throughout or not) are those of its
+//! blocks.
 
 use config::Config;
 use integrator::{FrameView, MapHeader, MapWriter, SigmaTable, TsdfVolume};
@@ -10,6 +12,7 @@ use runtime::ipc::{DomainCleanup, Inbox, Ipc, Outbox};
 use std::collections::VecDeque;
 use wire::grid::{blocks_as_voxels, MAX_BLOCKS};
 use wire::services::MAP_SNAPSHOT;
+use wire::truncated::TruncatedBlocks;
 use wire::{MapSnapshot, Pose, Setup};
 
 /// The maps published so far that a subscriber may still receive: (seq, voxel bits).
@@ -57,7 +60,18 @@ fn check(sample: &MapSnapshot, published: &Published, volume: &TsdfVolume) -> u6
     let used = volume.blocks().len();
     let tail = blocks_as_voxels(&sample.blocks[used..MAX_BLOCKS]);
     assert!(tail.iter().all(|v| bits_of(&[*v]).iter().all(|&b| b == 0)));
+    // Each block's class is that of the full map's block, and no block beyond is classed.
+    assert_eq!(
+        sample.truncated,
+        TruncatedBlocks::of_voxels(voxels, sample.geometry.truncation),
+        "map {seq}'s block classes differ from its blocks'"
+    );
     seq
+}
+
+/// How many blocks of `sample` are at the truncation throughout.
+fn truncated_count(sample: &MapSnapshot) -> u32 {
+    sample.truncated.bits.iter().map(|w| w.count_ones()).sum()
 }
 
 /// Camera poses circling the target, a few degrees apart (a moving camera).
@@ -137,6 +151,7 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
         maps: VecDeque::new(),
     };
     let (mut received, mut partial, mut copied, mut whole) = (0, 0, 0, 0);
+    let mut truncated_seen = 0;
     let frames = 36;
     for (i, pose) in poses(centre, frames).into_iter().enumerate() {
         let seq = i as u64 + 1;
@@ -180,6 +195,7 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
         if let Some(s) = eager.receive_newest().expect("receive") {
             assert_eq!(check(&s, &published, &volume), seq);
             received += 1;
+            truncated_seen = truncated_seen.max(truncated_count(&s));
         }
         if i % 3 == 2 {
             if let Some(s) = lazy.receive_newest().expect("receive") {
@@ -206,4 +222,9 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
         "partial writes copied {copied} blocks, as many as whole ones"
     );
     assert!(whole < frames / 2, "{whole} whole writes");
+    // The classes were tested on maps with blocks of both kinds.
+    assert!(
+        truncated_seen > 0 && (truncated_seen as usize) < blocks,
+        "{truncated_seen} of {blocks} blocks at the truncation"
+    );
 }

@@ -124,9 +124,9 @@ impl VoxelEntropy {
 /// free space (μ̂ at or above the free-space margin) and no voxel outside it a surface crossing
 /// (observed, μ̂ ≤ 0). Such a voxel is neither counted nor stops a ray, for every kind of gain,
 /// so the raycast need not read it. Most of a ray's steps lie on its way to the target, and
-/// reading those voxels from the 8 MB map was most of the planner's time. Each block is
-/// classified the first time a ray enters it, and the classes are kept for every view of the
-/// plan. Borrows the map's voxels, so it cannot outlive them.
+/// reading those voxels from the 8 MB map was most of the planner's time. A block the map's
+/// producer found at the truncation throughout passes; any other block is classified the first
+/// time a ray enters it, and the classes are kept for every view of the plan. Borrows the map's voxels, so it cannot outlive them.
 pub struct FreeBlocks<'m> {
     voxels: &'m [Voxel],
     layout: GridLayout,
@@ -137,15 +137,23 @@ pub struct FreeBlocks<'m> {
 }
 
 impl<'m> FreeBlocks<'m> {
-    /// Nothing classified yet of `map`; `scratch` holds the classes (reused between plans).
+    /// The blocks of `map` that its producer found at the truncation throughout
+    /// ([`MapView::truncated_block`]) classified as passed without effect (observed, μ̂ above
+    /// both the free-space margin and 0), the others not classified yet; `scratch` holds the
+    /// classes (reused between plans).
     pub fn new(map: &MapView<'m>, params: &GainParams, scratch: &'m mut Vec<u8>) -> Self {
+        let truncation = map.geometry().truncation;
+        let free_mu = VoxelEntropy::new(params, truncation).free_mu;
+        let passes_at_truncation = truncation as f32 >= free_mu && truncation > 0.0;
         scratch.clear();
-        scratch.resize(map.layout().block_count(), 0);
+        scratch.extend((0..map.layout().block_count()).map(|b| {
+            u8::from(passes_at_truncation && map.truncated_block(b) == Some(true))
+        }));
         Self {
             voxels: map.voxels(),
             layout: map.layout(),
             target: map.target_range(),
-            free_mu: VoxelEntropy::new(params, map.geometry().truncation).free_mu,
+            free_mu,
             class: scratch,
         }
     }

@@ -4,6 +4,7 @@
 
 use super::*;
 use crate::grid::{Voxel, VoxelBlock, BLOCK_VOXELS, MAX_BLOCKS};
+use crate::truncated::{TruncatedBlocks, TRUNCATED_WORDS};
 use crate::Pose;
 use core::mem::{align_of, offset_of, size_of};
 
@@ -114,7 +115,13 @@ fn map_snapshot_layout_holds_80_cubed_voxels_in_blocks() {
         camera_joints: ArmJoints,
         geometry: MapGeometry,
         rejections: Rejections,
+        truncated: TruncatedBlocks,
         blocks: [VoxelBlock; MAX_BLOCKS],
+    });
+    let _ = assert_packed!(TruncatedBlocks {
+        complete: u32,
+        reserved: u32,
+        bits: [u64; TRUNCATED_WORDS],
     });
     const { assert!(MAX_BLOCKS * BLOCK_VOXELS >= 80 * 80 * 80) };
     assert!(size > 8_192_000 && size < 8_200_000, "size {size}");

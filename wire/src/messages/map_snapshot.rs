@@ -1,5 +1,6 @@
 use super::{Header, Rejections, ZeroValid};
 use crate::grid::{blocks_as_voxels, GridLayout, Voxel, VoxelBlock, MAX_BLOCKS};
+use crate::truncated::TruncatedBlocks;
 use crate::Pose;
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -47,7 +48,7 @@ impl MapGeometry {
 
 /// The fused map, published by the integrator at the policy rate and read in place.
 #[derive(Debug, ZeroCopySend)]
-#[type_name("pcag.MapSnapshot.v2")]
+#[type_name("pcag.MapSnapshot.v3")]
 #[repr(C)]
 pub struct MapSnapshot {
     /// Episode; `seq` = publication count; world time of the newest frame included.
@@ -69,6 +70,9 @@ pub struct MapSnapshot {
     pub geometry: MapGeometry,
     /// The integrator's rejection counters for this episode.
     pub rejections: Rejections,
+    /// Which of the used blocks are at the truncation throughout, as the integrator found them
+    /// when it wrote them ([`crate::truncated`]).
+    pub truncated: TruncatedBlocks,
     /// Voxel blocks; the first `(side / 8)³` are used.
     pub blocks: [VoxelBlock; MAX_BLOCKS],
 }
