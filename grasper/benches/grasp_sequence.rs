@@ -5,8 +5,13 @@
 //! `record_max_maps` above the run's steps), then
 //! `PCAG_GRASP_MAPS=<run>/hist/grasp-maps cargo bench -p grasper --bench grasp_sequence`. The
 //! run's `config.toml` (two folders up) configures the evaluator when it is there. A pass runs a
-//! pair of fresh evaluators over the maps in turn: one keeps what it learns for the next maps
-//! ([`grasper::probe_memory`]), the other forgets it, and they take turns on each map;
+//! pair of fresh evaluators over the maps in turn, and they take turns on each map; the first
+//! runs as the pipeline's does, the second without one thing (`PCAG_AGAINST`):
+//! - `forgetting` (the default): it forgets what it learnt for the next maps
+//!   ([`grasper::probe_memory`]);
+//! - `unclassified`: it reads each map without the blocks' classes the map carries
+//!   ([`wire::truncated`]), classifying the blocks itself as it meets them.
+//!
 //! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
 //! both, and the ratios of their sums.
 
@@ -31,8 +36,13 @@ fn main() {
         .ok()
         .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
         .unwrap_or(3);
+    let unclassified = match std::env::var("PCAG_AGAINST").as_deref() {
+        Err(_) | Ok("forgetting") => false,
+        Ok("unclassified") => true,
+        Ok(other) => panic!("PCAG_AGAINST: forgetting or unclassified, not {other:?}"),
+    };
     let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
-    let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let mut maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     // Two evaluators step through the maps side by side: one keeps what the probes found for
     // the next maps (as the pipeline's does), the other starts each step as an episode's first.
@@ -47,25 +57,43 @@ fn main() {
         let mut evaluators =
             [0, 1].map(|_| GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach()));
         found = [(0, 0, 0); 2];
-        for (k, (_, map)) in maps.iter().enumerate() {
+        for (k, (_, map)) in maps.iter_mut().enumerate() {
+            let complete = map.truncated.complete;
             for turn in 0..2 {
                 let e = (k + turn) % 2;
                 let evaluator = &mut evaluators[e];
-                if e == 1 {
+                map.truncated.complete = complete;
+                if e == 1 && unclassified {
+                    map.truncated.complete = 0;
+                } else if e == 1 {
                     evaluator.forget_earlier_maps();
                 }
                 let start = Instant::now();
                 let step = evaluator.evaluate_snapshot(map);
                 fastest[e][k] = fastest[e][k].min(start.elapsed().as_secs_f64() * 1e3);
+                map.truncated.complete = complete;
                 found[e].0 += usize::from(step.best.is_some());
                 found[e].1 += step.pairs_checked;
                 found[e].2 += step.recalled;
             }
         }
     }
+    let (first, second, against) = if unclassified {
+        (
+            "with the map's block classes",
+            "classifying the blocks itself",
+            "with the classes against without",
+        )
+    } else {
+        (
+            "remembering earlier maps",
+            "each step as an episode's first",
+            "remembering against not",
+        )
+    };
     for (fastest, (grasps, pairs_checked, recalled), how) in [
-        (&fastest[0], found[0], "remembering earlier maps"),
-        (&fastest[1], found[1], "each step as an episode's first"),
+        (&fastest[0], found[0], first),
+        (&fastest[1], found[1], second),
     ] {
         let mut sorted = fastest.clone();
         sorted.sort_by(f64::total_cmp);
@@ -91,7 +119,7 @@ fn main() {
     sorted.sort_by(f64::total_cmp);
     let sum = |v: &[f64]| v.iter().sum::<f64>();
     eprintln!(
-        "remembering against not: sum {:.3}, median step {:.3}, slowest tenth (by not) {:.3}",
+        "{against}: sum {:.3}, median step {:.3}, slowest tenth (by the second) {:.3}",
         sum(&fastest[0]) / sum(&fastest[1]),
         sorted[sorted.len() / 2],
         {

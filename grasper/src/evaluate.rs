@@ -513,7 +513,10 @@ mod tests {
             let boxes: Vec<_> = std::iter::once(target).chain(extra).collect();
             let (g, v) = boxes_on_table(SIZE, TABLE_Z, &boxes, truncation, 1e8);
             let classes = wire::truncated::TruncatedBlocks::of_voxels(&v, truncation);
-            assert!(classes.bits.iter().any(|&w| w != 0), "blocks at the truncation");
+            assert!(
+                classes.bits.iter().any(|&w| w != 0),
+                "blocks at the truncation"
+            );
             let plain = MapView::new(&g, &v).unwrap();
             let carried = plain.with_truncated(&classes);
             let config = GrasperConfig::default();

@@ -1,6 +1,7 @@
 //! Integration of one fixed depth frame of a clutter scene into an 80³ volume, at 640×480 and
 //! 320×240, and the cost of copying the map into a MapSnapshot-sized buffer (what publishing
-//! adds to iceoryx2's send).
+//! adds to iceoryx2's send): a plain copy, and the writer's, which classifies each block as it
+//! copies it (`wire::truncated`).
 
 use config::{Config, NoiseModel};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -58,7 +59,16 @@ fn bench(c: &mut Criterion) {
             });
         });
     }
-    let volume = TsdfVolume::new(&config.integrator, [0.0; 3], [0.1; 3]);
+    // A clutter map fused from four views: free space at the truncation, surfaces and unseen
+    // blocks, as the writer's classification meets them in an episode.
+    let volume = pcag_tests::fixtures::fused_clutter_map(&config, 1, 3);
+    let g = volume.geometry();
+    let classes = wire::truncated::TruncatedBlocks::of_voxels(volume.voxels(), g.truncation);
+    let truncated: u32 = classes.bits.iter().map(|w| w.count_ones()).sum();
+    eprintln!(
+        "the map written: {} blocks, {truncated} at the truncation throughout",
+        volume.blocks().len()
+    );
     let mut target = vec![wire::grid::VoxelBlock::default(); volume.blocks().len()];
     c.bench_function("copy 80^3 map into a snapshot buffer", |b| {
         b.iter(|| target.copy_from_slice(volume.blocks()));

@@ -113,8 +113,7 @@ impl MapWriter {
             .position(|w| w.address == address)
             .map(|i| self.written.swap_remove(i))
             .filter(|w| {
-                w.volume == volume.id()
-                    && w.truncation == volume.geometry().truncation.to_bits()
+                w.volume == volume.id() && w.truncation == volume.geometry().truncation.to_bits()
             });
         let blocks = volume.blocks();
         // SAFETY: the caller's contract; `m` is valid for writes of a whole MapSnapshot.

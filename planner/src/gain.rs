@@ -146,9 +146,10 @@ impl<'m> FreeBlocks<'m> {
         let free_mu = VoxelEntropy::new(params, truncation).free_mu;
         let passes_at_truncation = truncation as f32 >= free_mu && truncation > 0.0;
         scratch.clear();
-        scratch.extend((0..map.layout().block_count()).map(|b| {
-            u8::from(passes_at_truncation && map.truncated_block(b) == Some(true))
-        }));
+        scratch.extend(
+            (0..map.layout().block_count())
+                .map(|b| u8::from(passes_at_truncation && map.truncated_block(b) == Some(true))),
+        );
         Self {
             voxels: map.voxels(),
             layout: map.layout(),

@@ -61,11 +61,18 @@ fn blocks_a_map_carries_at_the_truncation_pass_and_change_no_gain() {
     let at_truncation = (0..plain.layout().block_count())
         .filter(|&b| classes.get(b) == Some(true))
         .count();
-    assert!(at_truncation > 20, "{at_truncation} blocks at the truncation");
+    assert!(
+        at_truncation > 20,
+        "{at_truncation} blocks at the truncation"
+    );
     assert_eq!(prefilled, (at_truncation, 0));
     let mut read = Vec::new();
     let mut by_reading = FreeBlocks::new(&plain, &params, &mut read);
-    assert_eq!(by_reading.classified(), (0, 0), "a plain view carries no classes");
+    assert_eq!(
+        by_reading.classified(),
+        (0, 0),
+        "a plain view carries no classes"
+    );
     let sphere = ViewSphere::around_box(g.target_min, g.target_max, config.planner.radius_margin_m);
     let candidates = sphere.candidates(&config.planner);
     let mut scratch = Vec::new();
@@ -82,7 +89,10 @@ fn blocks_a_map_carries_at_the_truncation_pass_and_change_no_gain() {
     assert!(by_reading.classified().0 > 20);
     for (b, class) in read.iter().enumerate() {
         if classes.get(b) == Some(true) {
-            assert_ne!(*class, 2, "block {b} at the truncation classified as not passed");
+            assert_ne!(
+                *class, 2,
+                "block {b} at the truncation classified as not passed"
+            );
         }
     }
 }

@@ -104,11 +104,8 @@ mod tests {
             weight: 3.0,
             ..Voxel::default()
         };
-        let plain = |voxels: &[Voxel], t: f64| {
-            voxels
-                .iter()
-                .all(|v| v.weight > 0.0 && v.mu as f64 == t)
-        };
+        let plain =
+            |voxels: &[Voxel], t: f64| voxels.iter().all(|v| v.weight > 0.0 && v.mu as f64 == t);
         let odd = [
             (t, 0.0),
             (t, -1.0),
