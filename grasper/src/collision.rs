@@ -586,8 +586,11 @@ mod tests {
         );
     }
 
-    #[test]
-    fn free_space_is_the_same_with_blocks_known_at_the_truncation() {
+    /// A box on a table in an 80³ map whose truncation is an f32 value (as the integrator's),
+    /// with the voxels of the boxes `unseen` (lo, hi) unobserved: (geometry, voxels, layout).
+    fn box_with_unseen(
+        unseen: &[([usize; 3], [usize; 3])],
+    ) -> (wire::MapGeometry, Vec<Voxel>, wire::grid::GridLayout) {
         use crate::surface::tests::boxes_on_table;
         let size = 0.00375;
         let target = (
@@ -596,14 +599,20 @@ mod tests {
         );
         let truncation = (4.0 * size) as f32 as f64;
         let (g, mut v) = boxes_on_table(size, 0.03, &[target], truncation, 1e8);
-        // Unobserved corners up high, where no view reaches, and a pocket beside the box.
         let layout = wire::grid::GridLayout::new(80).unwrap();
-        for (x, y, z) in voxels_of_box([0, 0, 70], [12, 80, 80])
-            .into_iter()
-            .chain(voxels_of_box([50, 30, 20], [60, 40, 36]))
-        {
-            v[layout.flat_index(x, y, z)].weight = 0.0;
+        for &(lo, hi) in unseen {
+            for (x, y, z) in voxels_of_box(lo, hi) {
+                v[layout.flat_index(x, y, z)].weight = 0.0;
+            }
         }
+        (g, v, layout)
+    }
+
+    #[test]
+    fn free_space_is_the_same_with_blocks_known_at_the_truncation() {
+        // Unobserved corners up high, where no view reaches, and a pocket beside the box.
+        let (g, v, layout) =
+            box_with_unseen(&[([0, 0, 70], [12, 80, 80]), ([50, 30, 20], [60, 40, 36])]);
         let map = MapView::new(&g, &v).unwrap();
         let unknown = TruncatedBlocks::new(&map);
         let known = TruncatedBlocks::new(&map);
@@ -619,18 +628,8 @@ mod tests {
 
     #[test]
     fn the_classes_a_map_carries_are_those_its_blocks_get_when_read() {
-        use crate::surface::tests::boxes_on_table;
-        let size = 0.00375;
-        let target = (
-            Vector3::new(0.15, 0.15, 0.1),
-            Vector3::new(0.025, 0.05, 0.05),
-        );
-        let truncation = (4.0 * size) as f32 as f64;
-        let (g, mut v) = boxes_on_table(size, 0.03, &[target], truncation, 1e8);
-        let layout = wire::grid::GridLayout::new(80).unwrap();
-        for (x, y, z) in voxels_of_box([0, 0, 70], [12, 80, 80]) {
-            v[layout.flat_index(x, y, z)].weight = 0.0;
-        }
+        let (g, v, layout) = box_with_unseen(&[([0, 0, 70], [12, 80, 80])]);
+        let truncation = g.truncation;
         let plain = MapView::new(&g, &v).unwrap();
         let read = TruncatedBlocks::new(&plain);
         assert_eq!(read.classified(), (0, 0), "a plain view carries no classes");
