@@ -44,10 +44,10 @@ fn main() {
     let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let mut maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
-    // Two evaluators step through the maps side by side: one keeps what the probes found for
-    // the next maps (as the pipeline's does), the other starts each step as an episode's first.
-    // They take turns on each map, first one then the other, so the machine's drift falls on
-    // both alike.
+    // Two evaluators step through the maps side by side: the first as the pipeline's does, the
+    // second without what `PCAG_AGAINST` names (the memory of earlier maps, or the map's block
+    // classes, hidden for its turn only). They take turns on each map, first one then the
+    // other, so the machine's drift falls on both alike.
     let mut fastest = [
         vec![f64::INFINITY; maps.len()],
         vec![f64::INFINITY; maps.len()],
@@ -62,7 +62,6 @@ fn main() {
             for turn in 0..2 {
                 let e = (k + turn) % 2;
                 let evaluator = &mut evaluators[e];
-                map.truncated.complete = complete;
                 if e == 1 && unclassified {
                     map.truncated.complete = 0;
                 } else if e == 1 {

@@ -458,11 +458,29 @@ mod tests {
         half: Vector3<f64>,
         extra: &[(Vector3<f64>, Vector3<f64>)],
     ) -> (MapGeometry, Vec<Voxel>) {
+        scene_truncated_at(half, extra, 4.0 * SIZE)
+    }
+
+    /// [`scene`] with the map's truncation `truncation`, m.
+    fn scene_truncated_at(
+        half: Vector3<f64>,
+        extra: &[(Vector3<f64>, Vector3<f64>)],
+        truncation: f64,
+    ) -> (MapGeometry, Vec<Voxel>) {
         let target = (Vector3::new(0.15, 0.15, TABLE_Z + half.z), half);
         let boxes: Vec<_> = std::iter::once(target)
             .chain(extra.iter().copied())
             .collect();
-        boxes_on_table(SIZE, TABLE_Z, &boxes, 4.0 * SIZE, 1e8)
+        boxes_on_table(SIZE, TABLE_Z, &boxes, truncation, 1e8)
+    }
+
+    /// A wall 1 cm thick, 1 cm beside the +x face of the box of half extents `half`, as tall and
+    /// long as the box and more: (centre, half extents).
+    fn wall_beside(half: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        (
+            Vector3::new(0.15 + half.x + 0.01 + 0.005, 0.15, TABLE_Z + 0.075),
+            Vector3::new(0.005, 0.1, 0.075),
+        )
     }
 
     fn evaluate(g: &MapGeometry, v: &[Voxel]) -> GraspStep {
@@ -503,15 +521,11 @@ mod tests {
     #[test]
     fn a_step_with_the_classes_the_map_carries_is_the_step_without_bit_for_bit() {
         let half = Vector3::new(0.025, 0.06, 0.05);
-        let wall_c = Vector3::new(0.15 + half.x + 0.01 + 0.005, 0.15, TABLE_Z + 0.075);
-        let wall_h = Vector3::new(0.005, 0.1, 0.075);
         // A truncation that is an f32 value, as the integrator's: blocks can be at it.
         let truncation = (4.0 * SIZE) as f32 as f64;
         let mut grasped = 0;
-        for extra in [vec![], vec![(wall_c, wall_h)]] {
-            let target = (Vector3::new(0.15, 0.15, TABLE_Z + half.z), half);
-            let boxes: Vec<_> = std::iter::once(target).chain(extra).collect();
-            let (g, v) = boxes_on_table(SIZE, TABLE_Z, &boxes, truncation, 1e8);
+        for extra in [vec![], vec![wall_beside(&half)]] {
+            let (g, v) = scene_truncated_at(half, &extra, truncation);
             let classes = wire::truncated::TruncatedBlocks::of_voxels(&v, truncation);
             assert!(
                 classes.bits.iter().any(|&w| w != 0),
@@ -532,9 +546,7 @@ mod tests {
     #[test]
     fn no_pose_puts_a_finger_into_a_wall_beside_the_box() {
         let half = Vector3::new(0.025, 0.06, 0.05);
-        // A wall 1 cm thick, 1 cm beside the box's +x face, as tall and long as the box and more.
-        let wall_c = Vector3::new(0.15 + half.x + 0.01 + 0.005, 0.15, TABLE_Z + 0.075);
-        let wall_h = Vector3::new(0.005, 0.1, 0.075);
+        let (wall_c, wall_h) = wall_beside(&half);
         let (g, v) = scene(half, &[(wall_c, wall_h)]);
         let step = evaluate(&g, &v);
         assert!(step.passing > 0, "pairs across x pass eq. 20: {step:?}");

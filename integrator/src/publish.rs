@@ -107,14 +107,13 @@ impl MapWriter {
         volume: &TsdfVolume,
     ) -> WriteStats {
         let address = m as usize;
+        let truncation = volume.geometry().truncation;
         let known = self
             .written
             .iter()
             .position(|w| w.address == address)
             .map(|i| self.written.swap_remove(i))
-            .filter(|w| {
-                w.volume == volume.id() && w.truncation == volume.geometry().truncation.to_bits()
-            });
+            .filter(|w| w.volume == volume.id() && w.truncation == truncation.to_bits());
         let blocks = volume.blocks();
         // SAFETY: the caller's contract; `m` is valid for writes of a whole MapSnapshot.
         let stats = unsafe {
@@ -122,7 +121,6 @@ impl MapWriter {
             let dst = core::ptr::addr_of_mut!((*m).blocks).cast::<VoxelBlock>();
             let since = known.map(|w| w.version);
             let versions = volume.block_versions();
-            let truncation = volume.geometry().truncation;
             let (blocks_copied, classes) =
                 copy_newer(dst, blocks, versions, since, truncation, self.two_threads);
             let truncated = core::ptr::addr_of_mut!((*m).truncated);
@@ -146,7 +144,7 @@ impl MapWriter {
             address,
             volume: volume.id(),
             version: volume.version(),
-            truncation: volume.geometry().truncation.to_bits(),
+            truncation: truncation.to_bits(),
         });
         stats
     }

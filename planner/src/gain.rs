@@ -126,7 +126,8 @@ impl VoxelEntropy {
 /// so the raycast need not read it. Most of a ray's steps lie on its way to the target, and
 /// reading those voxels from the 8 MB map was most of the planner's time. A block the map's
 /// producer found at the truncation throughout passes; any other block is classified the first
-/// time a ray enters it, and the classes are kept for every view of the plan. Borrows the map's voxels, so it cannot outlive them.
+/// time a ray enters it, and the classes are kept for every view of the plan. Borrows the
+/// map's voxels, so it cannot outlive them.
 pub struct FreeBlocks<'m> {
     voxels: &'m [Voxel],
     layout: GridLayout,
