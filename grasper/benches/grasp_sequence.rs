@@ -10,7 +10,9 @@
 //! - `forgetting` (the default): it forgets what it learnt for the next maps
 //!   ([`grasper::probe_memory`]);
 //! - `unclassified`: it reads each map without the blocks' classes the map carries
-//!   ([`wire::truncated`]), classifying the blocks itself as it meets them.
+//!   ([`wire::truncated`]), classifying the blocks itself as it meets them;
+//! - `point_by_point`: it reads every hand point of the collision checks one by one, without
+//!   passing runs of points in free blocks as a whole ([`grasper::point_runs`]).
 //!
 //! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
 //! both, and the ratios of their sums.
@@ -36,17 +38,20 @@ fn main() {
         .ok()
         .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
         .unwrap_or(3);
-    let unclassified = match std::env::var("PCAG_AGAINST").as_deref() {
-        Err(_) | Ok("forgetting") => false,
-        Ok("unclassified") => true,
-        Ok(other) => panic!("PCAG_AGAINST: forgetting or unclassified, not {other:?}"),
+    let against = match std::env::var("PCAG_AGAINST").as_deref() {
+        Err(_) | Ok("forgetting") => Against::Forgetting,
+        Ok("unclassified") => Against::Unclassified,
+        Ok("point_by_point") => Against::PointByPoint,
+        Ok(other) => {
+            panic!("PCAG_AGAINST: forgetting, unclassified or point_by_point, not {other:?}")
+        }
     };
     let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let mut maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
     // Two evaluators step through the maps side by side: the first as the pipeline's does, the
-    // second without what `PCAG_AGAINST` names (the memory of earlier maps, or the map's block
-    // classes, hidden for its turn only). They take turns on each map, first one then the
+    // second without what `PCAG_AGAINST` names (the memory of earlier maps, the map's block
+    // classes, hidden for its turn only, or the runs of hand points). They take turns on each map, first one then the
     // other, so the machine's drift falls on both alike.
     let mut fastest = [
         vec![f64::INFINITY; maps.len()],
@@ -56,16 +61,20 @@ fn main() {
     for _ in 0..passes.max(1) {
         let mut evaluators =
             [0, 1].map(|_| GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach()));
+        if against == Against::PointByPoint {
+            evaluators[1].read_every_point();
+        }
         found = [(0, 0, 0); 2];
         for (k, (_, map)) in maps.iter_mut().enumerate() {
             let complete = map.truncated.complete;
             for turn in 0..2 {
                 let e = (k + turn) % 2;
                 let evaluator = &mut evaluators[e];
-                if e == 1 && unclassified {
-                    map.truncated.complete = 0;
-                } else if e == 1 {
-                    evaluator.forget_earlier_maps();
+                match against {
+                    _ if e == 0 => {}
+                    Against::Forgetting => evaluator.forget_earlier_maps(),
+                    Against::Unclassified => map.truncated.complete = 0,
+                    Against::PointByPoint => {}
                 }
                 let start = Instant::now();
                 let step = evaluator.evaluate_snapshot(map);
@@ -77,18 +86,22 @@ fn main() {
             }
         }
     }
-    let (first, second, against) = if unclassified {
-        (
+    let (first, second, versus) = match against {
+        Against::Unclassified => (
             "with the map's block classes",
             "classifying the blocks itself",
             "with the classes against without",
-        )
-    } else {
-        (
+        ),
+        Against::Forgetting => (
             "remembering earlier maps",
             "each step as an episode's first",
             "remembering against not",
-        )
+        ),
+        Against::PointByPoint => (
+            "passing runs of hand points in free blocks",
+            "reading every hand point",
+            "runs against every point",
+        ),
     };
     for (fastest, (grasps, pairs_checked, recalled), how) in [
         (&fastest[0], found[0], first),
@@ -118,7 +131,7 @@ fn main() {
     sorted.sort_by(f64::total_cmp);
     let sum = |v: &[f64]| v.iter().sum::<f64>();
     eprintln!(
-        "{against}: sum {:.3}, median step {:.3}, slowest tenth (by the second) {:.3}",
+        "{versus}: sum {:.3}, median step {:.3}, slowest tenth (by the second) {:.3}",
         sum(&fastest[0]) / sum(&fastest[1]),
         sorted[sorted.len() / 2],
         {
@@ -129,4 +142,12 @@ fn main() {
                 / tenth.iter().map(|&k| fastest[1][k]).sum::<f64>()
         }
     );
+}
+
+/// What the second evaluator goes without.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Against {
+    Forgetting,
+    Unclassified,
+    PointByPoint,
 }

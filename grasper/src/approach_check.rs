@@ -52,6 +52,8 @@ struct OpenPose {
 /// Points summed at a time when poses compete for the best score: the first pieces (the
 /// fingers, nearest the object) decide most orders.
 const SUM_PIECE: usize = 256;
+// Pieces of whole runs, which the sum passes where they lie in free blocks.
+const _: () = assert!(SUM_PIECE.is_multiple_of(crate::point_runs::RUN));
 
 /// One finger contact's side of P.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,6 +14,7 @@
 //! part plus a multiple of the surface's standard deviation where the point lies, so that a
 //! gap seen with high variance is too narrow and the same gap seen clean is not.
 
+use crate::point_runs::{PointRuns, RUN};
 use crate::sample::{refine_at_grid, GridPose};
 use nalgebra::{Isometry3, Vector3};
 use pcag_core::map_view::{floor_index, MapView};
@@ -31,6 +32,8 @@ pub const APPROACHES: usize = (180.0 / APPROACH_STEP_DEG) as usize + 1;
 #[derive(Debug, Clone)]
 pub struct HandPoints {
     points: Vec<Vector3<f64>>,
+    /// Their runs' boxes.
+    runs: PointRuns,
 }
 
 impl HandPoints {
@@ -52,12 +55,24 @@ impl HandPoints {
         let in_palm =
             |p: &Vector3<f64>| (0..3).all(|a| (p[a] - palm.centre[a]).abs() <= palm.half[a] + 1e-9);
         points.sort_by_key(|p| in_palm(p));
-        Self { points }
+        let runs = PointRuns::new(&points);
+        Self { points, runs }
     }
 
     /// The points.
     pub fn points(&self) -> &[Vector3<f64>] {
         &self.points
+    }
+
+    /// Their runs of [`RUN`] consecutive points (none: [`Self::without_runs`]).
+    pub fn runs(&self) -> &PointRuns {
+        &self.runs
+    }
+
+    /// The same points without runs: every check reads them one by one.
+    pub fn without_runs(mut self) -> Self {
+        self.runs = PointRuns::default();
+        self
     }
 }
 
@@ -197,6 +212,11 @@ impl FreeSpace {
         let (block, _) = map
             .layout()
             .locate(g[0] as usize, g[1] as usize, g[2] as usize);
+        self.is_free_block(block)
+    }
+
+    /// True when block `block` is free space as a whole.
+    fn is_free_block(&self, block: usize) -> bool {
         self.free.get(block).copied().unwrap_or(false)
     }
 }
@@ -229,10 +249,20 @@ pub fn pose_nearest(
     let truncation = map.geometry().truncation;
     let to_grid = GridPose::new(map, pose);
     let mut nearest = truncation;
-    for p in hand.points() {
-        let g = to_grid.apply(p);
-        if !space.is_free_at_grid(map, g) {
-            nearest = nearest.min(point_mu(map, g, to_grid.world_z(p), clearance)?);
+    for (run, points) in hand.points().chunks(RUN).enumerate() {
+        // A run in free blocks has no point to read.
+        if !hand.runs().is_empty()
+            && hand
+                .runs()
+                .all_in_blocks(run, map, &to_grid, |b| space.is_free_block(b))
+        {
+            continue;
+        }
+        for p in points {
+            let g = to_grid.apply(p);
+            if !space.is_free_at_grid(map, g) {
+                nearest = nearest.min(point_mu(map, g, to_grid.world_z(p), clearance)?);
+            }
         }
     }
     Some(nearest)
@@ -299,6 +329,7 @@ impl PartialScore {
 pub struct HandAt<'a> {
     map: &'a MapView<'a>,
     points: &'a [Vector3<f64>],
+    runs: &'a PointRuns,
     to_grid: GridPose,
     clearance: &'a Clearance,
     blocks: &'a TruncatedBlocks,
@@ -316,6 +347,7 @@ impl<'a> HandAt<'a> {
         Self {
             map,
             points: hand.points(),
+            runs: hand.runs(),
             to_grid: GridPose::new(map, pose),
             clearance,
             blocks,
@@ -344,14 +376,42 @@ impl<'a> HandAt<'a> {
 
     /// Carries `score` on over at most `count` more points, `None` when one of them collides
     /// or lies in unknown space. Summed in the points' order, in pieces or at once: the same
-    /// sum bit for bit.
+    /// sum bit for bit. A whole run of points in blocks at the truncation (or outside the
+    /// grid) adds the truncation once per point without reading them: the value each point's
+    /// read would give.
     pub fn sum(&self, score: &mut PartialScore, count: usize) -> Option<()> {
         let end = score.points.saturating_add(count).min(self.points.len());
-        for p in &self.points[score.points..end] {
-            score.sum += self.mu_at(p)?;
+        let truncation = self.map.geometry().truncation;
+        let mut k = score.points;
+        while k < end {
+            let run = k / RUN;
+            let run_end = ((run + 1) * RUN).min(self.points.len());
+            let stop = run_end.min(end);
+            if k == run * RUN
+                && stop == run_end
+                && !self.runs.is_empty()
+                && self.run_at_truncation(run)
+            {
+                for _ in k..stop {
+                    score.sum += truncation;
+                }
+            } else {
+                for p in &self.points[k..stop] {
+                    score.sum += self.mu_at(p)?;
+                }
+            }
+            k = stop;
         }
         score.points = end;
         Some(())
+    }
+
+    /// True when every point of run `run` lies in a block at the truncation throughout or
+    /// outside the grid.
+    fn run_at_truncation(&self, run: usize) -> bool {
+        self.runs.all_in_blocks(run, self.map, &self.to_grid, |b| {
+            self.blocks.at_truncation(self.map, b)
+        })
     }
 
     /// μ̂ at hand point `p` (see [`point_mu`]); a point in a block that `blocks` knows to hold
@@ -528,6 +588,7 @@ mod tests {
             free_above_z: f64::INFINITY,
         };
         let (mut free, mut colliding, mut hint_held, mut across_held) = (0, 0, 0, 0);
+        let mut passed_runs = 0;
         let blocks = TruncatedBlocks::new(&map);
         // Per approach, the point that collided at the last pair (as the step keeps them).
         let mut across = [None; APPROACHES];
@@ -545,6 +606,24 @@ mod tests {
                         let expected = score_in_order(&map, &hand, &pose, &clearance);
                         let got = pose_score(&map, &hand, &pose, &clearance, &blocks);
                         assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits));
+                        // Summed in pieces that keep to the runs and in pieces that cut them:
+                        // the same sum.
+                        let at = HandAt::new(&map, &hand, &pose, &clearance, &blocks);
+                        for piece in [8 * RUN, 100] {
+                            let mut score = PartialScore::default();
+                            let whole = loop {
+                                if at.sum(&mut score, piece).is_none() {
+                                    break None;
+                                }
+                                if score.points == hand.points().len() {
+                                    break Some(score.sum);
+                                }
+                            };
+                            assert_eq!(whole.map(f64::to_bits), expected.map(f64::to_bits));
+                        }
+                        passed_runs += (0..hand.runs().len())
+                            .filter(|&r| at.run_at_truncation(r))
+                            .count();
                         // The probe from the last approach's colliding point decides the same.
                         let at = HandAt::new(&map, &hand, &pose, &clearance, &blocks);
                         let hinted = at.probe_from(collided.as_slice());
@@ -578,6 +657,8 @@ mod tests {
             across_held > colliding / 4,
             "the last pair's colliding point collided again in {across_held} of {colliding}"
         );
+        // Many runs were passed whole.
+        assert!(passed_runs > 1000, "{passed_runs} runs passed");
         // The hand swept through blocks both at the truncation throughout and not.
         let (truncated, other) = blocks.classified();
         assert!(
@@ -606,6 +687,62 @@ mod tests {
             }
         }
         (g, v, layout)
+    }
+
+    #[test]
+    fn the_nearest_mu_passing_runs_in_free_blocks_is_the_nearest_point_by_point() {
+        // Unobserved corners up high, where no view reaches, and a pocket beside the box.
+        let (g, v, _) =
+            box_with_unseen(&[([0, 0, 70], [12, 80, 80]), ([50, 30, 20], [60, 40, 36])]);
+        let map = MapView::new(&g, &v).unwrap();
+        let blocks = TruncatedBlocks::new(&map);
+        let space = FreeSpace::of(&map, &blocks);
+        let hand = HandPoints::new(0.08, 2.0 * g.voxel_size);
+        // Every point in order, as the transfer check read them before runs.
+        let point_by_point = |pose: &Isometry3<f64>, clearance: &Clearance| {
+            let to_grid = GridPose::new(&map, pose);
+            let mut nearest = g.truncation;
+            for p in hand.points() {
+                let at = to_grid.apply(p);
+                if !space.is_free_at_grid(&map, at) {
+                    nearest = nearest.min(point_mu(&map, at, to_grid.world_z(p), clearance)?);
+                }
+            }
+            Some(nearest)
+        };
+        let clearance = Clearance {
+            base: 0.006,
+            sigmas: 2.0,
+            free_above_z: space.top,
+        };
+        let (mut clear, mut near, mut colliding) = (0, 0, 0);
+        for k in 0..400 {
+            let t = k as f64 / 400.0;
+            // From above the scene down past the box, turning as it goes.
+            let at = Vector3::new(0.05 + 0.25 * t, 0.3 - 0.2 * t, 0.32 - 0.25 * t);
+            let turn = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(
+                std::f64::consts::PI + 0.3 * t,
+                0.4 * t,
+                2.0 * t,
+            ));
+            let pose = Isometry3::from_parts(at.into(), turn);
+            let expected = point_by_point(&pose, &clearance);
+            let got = pose_nearest(&map, &hand, &pose, &clearance, &space);
+            assert_eq!(
+                got.map(f64::to_bits),
+                expected.map(f64::to_bits),
+                "pose {k}"
+            );
+            match got {
+                None => colliding += 1,
+                Some(m) if m < FREE_SPACE * g.truncation => near += 1,
+                Some(_) => clear += 1,
+            }
+        }
+        assert!(
+            clear > 50 && near > 10 && colliding > 50,
+            "{clear} {near} {colliding}"
+        );
     }
 
     #[test]

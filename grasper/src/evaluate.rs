@@ -98,6 +98,8 @@ pub struct GraspEvaluator {
     index: PointIndex,
     reach: Option<ArmReach>,
     memory: ProbeMemory,
+    /// Whether the collision checks pass runs of hand points in free blocks as a whole.
+    point_runs: bool,
 }
 
 /// What the choice of a pose reads in one step, and what its transfer checks carry from pair
@@ -134,6 +136,7 @@ impl GraspEvaluator {
             index: PointIndex::default(),
             reach: None,
             memory: ProbeMemory::default(),
+            point_runs: true,
         }
     }
 
@@ -141,6 +144,14 @@ impl GraspEvaluator {
     /// runs as the first of an episode would.
     pub fn forget_earlier_maps(&mut self) {
         self.memory = ProbeMemory::default();
+    }
+
+    /// From now on reads every hand point one by one, without passing runs of points in free
+    /// blocks as a whole ([`crate::point_runs`]): the same results, by the reads that the runs
+    /// spare (for benches that measure the runs).
+    pub fn read_every_point(&mut self) {
+        self.point_runs = false;
+        self.hand = None;
     }
 
     /// The same evaluator that also skips grasps the arm cannot reach.
@@ -301,10 +312,16 @@ impl GraspEvaluator {
                 0.0
             };
             let opening = self.config.max_opening_m;
+            let mut swept = HandPoints::swept(opening, size, back);
+            let mut transfer = HandPoints::new(opening, 2.0 * size);
+            if !self.point_runs {
+                swept = swept.without_runs();
+                transfer = transfer.without_runs();
+            }
             self.hand = Some(HandModel {
                 voxel_size: size,
-                swept: HandPoints::swept(opening, size, back),
-                transfer: HandPoints::new(opening, 2.0 * size),
+                swept,
+                transfer,
                 pad: Pad::new(size),
             });
         }

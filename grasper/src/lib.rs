@@ -11,6 +11,8 @@
 //! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
 //! - [`parallel`]: work over a slice in contiguous runs, one per thread.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
+//! - [`point_runs`]: runs of consecutive hand points, passed as a whole where they lie in free
+//!   blocks.
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
 //! - [`sample`]: μ̂ interpolated between voxel centres.
 //! - [`evaluate`]: one grasp step on a map: surface → pairs → eq. 20 → collision → best grasp.
@@ -25,6 +27,7 @@ pub mod contact;
 pub mod evaluate;
 pub mod pair_scoring;
 pub mod parallel;
+pub mod point_runs;
 pub mod probability;
 pub mod probe_memory;
 pub mod process;

@@ -37,6 +37,15 @@ impl GridPose {
         (self.scaled * p + self.origin).into()
     }
 
+    /// The grid-coordinate box that holds the hand-frame box of `centre` and `half` extents at
+    /// this pose: its centre and half extents (the rotated box's axis-aligned bounds).
+    pub fn bounds(&self, centre: &Vector3<f64>, half: &Vector3<f64>) -> ([f64; 3], [f64; 3]) {
+        (
+            (self.scaled * centre + self.origin).into(),
+            (self.scaled.abs() * half).into(),
+        )
+    }
+
     /// World height of hand point `p`, m.
     #[inline]
     pub fn world_z(&self, p: &Vector3<f64>) -> f64 {
