@@ -414,21 +414,24 @@ impl<'a> HandAt<'a> {
         })
     }
 
-    /// μ̂ at hand point `p` (see [`point_mu`]); a point in a block that `blocks` knows to hold
-    /// the truncation throughout gets it without a read (the value its voxel would give).
+    /// μ̂ at hand point `p` (see [`point_mu`]): the truncation outside the grid, and without a
+    /// read in a block that `blocks` knows to hold the truncation throughout (the value its
+    /// voxel would give).
     #[inline]
     fn mu_at(&self, p: &Vector3<f64>) -> Option<f64> {
         let map = self.map;
         let g = self.to_grid.apply(p);
         let [x, y, z] = g.map(floor_index);
         let n = map.side() as isize;
-        if x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n {
-            let (block, _) = map.layout().locate(x as usize, y as usize, z as usize);
-            if self.blocks.at_truncation(map, block) {
-                return Some(map.geometry().truncation);
-            }
+        if !(x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n) {
+            return Some(map.geometry().truncation);
         }
-        point_mu(map, g, self.to_grid.world_z(p), self.clearance)
+        let (block, inner) = map.layout().locate(x as usize, y as usize, z as usize);
+        if self.blocks.at_truncation(map, block) {
+            return Some(map.geometry().truncation);
+        }
+        let voxel = &map.voxels()[block * BLOCK_VOXELS + inner];
+        voxel_mu(map, g, voxel, self.to_grid.world_z(p), self.clearance)
     }
 }
 
@@ -501,11 +504,24 @@ impl TruncatedBlocks {
 /// μ̂ is capped at the truncation (a voxel's μ̂ can end a rounding above it), so that each
 /// point adds at most the truncation to the sum ([`PartialScore::bound`]).
 fn point_mu(map: &MapView, g: [f64; 3], z: f64, clearance: &Clearance) -> Option<f64> {
-    let truncation = map.geometry().truncation;
     let voxel = map.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2]));
     let Some(voxel) = voxel else {
-        return Some(truncation);
+        return Some(map.geometry().truncation);
     };
+    voxel_mu(map, g, voxel, z, clearance)
+}
+
+/// [`point_mu`] at grid coordinates `g` inside the grid, from `voxel`, the voxel containing
+/// them.
+#[inline]
+fn voxel_mu(
+    map: &MapView,
+    g: [f64; 3],
+    voxel: &Voxel,
+    z: f64,
+    clearance: &Clearance,
+) -> Option<f64> {
+    let truncation = map.geometry().truncation;
     if !voxel.is_observed() {
         return (z > clearance.free_above_z).then_some(truncation);
     }
