@@ -230,6 +230,11 @@ config_section! {
         unobserved_std_m: f64 = 0.015 / 3f64.sqrt(), [0.0, 1.0];
         /// observed voxels with μ̂ ≥ this fraction of the truncation are free space, not counted
         free_space_margin: f64 = 0.98, [0.5, 1.0];
+        /// threads that raycast the candidates' gains, 1..=2; with 2, one more takes candidates
+        /// below the stages (one SCHED_FIFO priority lower, or SCHED_IDLE), so that it takes
+        /// only core time they leave idle and the plan never waits for it; the plan is the same
+        /// for either number; with `cpu` set they share that CPU
+        threads: u32 = 1, [1.0, 2.0];
     }
 }
 

@@ -24,6 +24,7 @@
 
 use crate::raycast::{intersect_box, traverse};
 use core::ops::ControlFlow;
+use core::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::map_view::{MapView, VoxelRange};
 use wire::grid::{GridLayout, Voxel, BLOCK_SIDE, BLOCK_VOXELS};
@@ -241,6 +242,22 @@ impl GainEvaluator {
         kind: GainKind,
         params: &GainParams,
     ) -> ViewGain {
+        let never = AtomicBool::new(false);
+        let gain = self.evaluate_until(map, blocks, pose, kind, params, &never);
+        gain.expect("a raycast that is never stopped ends")
+    }
+
+    /// [`GainEvaluator::evaluate_with`], `None` once `stop` is found set before a ray (a
+    /// helper that another thread no longer needs).
+    pub fn evaluate_until(
+        &mut self,
+        map: &MapView,
+        blocks: &mut FreeBlocks,
+        pose: &Isometry3<f64>,
+        kind: GainKind,
+        params: &GainParams,
+        stop: &AtomicBool,
+    ) -> Option<ViewGain> {
         assert!(
             core::ptr::eq(blocks.voxels, map.voxels()),
             "the free blocks of another map"
@@ -267,6 +284,9 @@ impl GainEvaluator {
         let voxels = map.voxels();
         for v in v_range.0..v_range.1 {
             for u in u_range.0..u_range.1 {
+                if stop.load(Ordering::Relaxed) {
+                    return None;
+                }
                 let cam = Vector3::new((u as f64 + 0.5 - cx) / f, (v as f64 + 0.5 - cy) / f, 1.0);
                 let d = pose.rotation * cam.normalize();
                 let dir = [d.x, d.y, d.z];
@@ -321,7 +341,7 @@ impl GainEvaluator {
             GainKind::SummedEntropy => sum,
             GainKind::RearSide => out.voxels as f64,
         };
-        out
+        Some(out)
     }
 }
 

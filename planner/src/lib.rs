@@ -4,6 +4,7 @@
 //!   looking at its centre, and the central-angle motion cost (eq. 9).
 //! - [`raycast`]: voxel-exact ray traversal of the grid.
 //! - [`gain`]: information gain of a candidate by raycasting the map (eq. 7 and ablations).
+//! - [`raycasts`]: the candidates' raycasts of one plan, on one thread or with a helper.
 //! - [`utility`]: utility (eq. 8) and the next-best view (eq. 10).
 //! - [`circular`]: the circular-trajectory baseline.
 //! - [`nbv`]: the policies, one plan per map.
@@ -15,4 +16,5 @@ pub mod gain;
 pub mod nbv;
 pub mod process;
 pub mod raycast;
+pub mod raycasts;
 pub mod utility;

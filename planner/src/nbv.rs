@@ -8,7 +8,8 @@
 
 use crate::candidates::ViewSphere;
 use crate::circular::Circular;
-use crate::gain::{FreeBlocks, GainEvaluator, GainKind, GainParams, ViewGain};
+use crate::gain::{GainKind, GainParams, ViewGain};
+use crate::raycasts::Raycasts;
 use crate::utility::{argmax, argmax_where, utilities};
 use config::{Config, PlannerConfig, PlannerPolicy};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -60,7 +61,7 @@ struct EpisodeViews {
 pub struct NextBestView {
     config: PlannerConfig,
     params: GainParams,
-    evaluator: GainEvaluator,
+    raycasts: Raycasts,
     circular: Circular,
     episode: Option<EpisodeViews>,
     scored: Vec<ScoredView>,
@@ -70,8 +71,6 @@ pub struct NextBestView {
     reach: Option<ArmReach>,
     reachable: Vec<bool>,
     poses: Vec<Isometry3<f64>>,
-    /// The classes of [`FreeBlocks`], reused between plans.
-    block_classes: Vec<u8>,
 }
 
 impl NextBestView {
@@ -88,14 +87,13 @@ impl NextBestView {
                 free_space_margin: p.free_space_margin,
             },
             config: p.clone(),
-            evaluator: GainEvaluator::default(),
+            raycasts: Raycasts::new(p.threads as usize),
             circular: Circular::default(),
             episode: None,
             scored: Vec::new(),
             gains: Vec::new(),
             costs: Vec::new(),
             utilities: Vec::new(),
-            block_classes: Vec::new(),
             reach: config.robot.reach(),
             reachable: Vec::new(),
             poses: Vec::new(),
@@ -164,20 +162,17 @@ impl NextBestView {
             self.reachable.push(reached.is_some());
             self.poses.push(reached.unwrap_or(*pose));
         }
+        let view_gains = match kind {
+            Some(kind) => self.raycasts.cast(map, &self.poses, &self.params, kind),
+            None => &[],
+        };
         let mut totals = ViewGain::default();
-        let mut free_blocks = FreeBlocks::new(map, &self.params, &mut self.block_classes);
         self.gains.clear();
         self.costs.clear();
-        for pose in &self.poses {
+        for (i, pose) in self.poses.iter().enumerate() {
             let gain = match kind {
-                Some(kind) => {
-                    let g = self.evaluator.evaluate_with(
-                        map,
-                        &mut free_blocks,
-                        pose,
-                        kind,
-                        &self.params,
-                    );
+                Some(_) => {
+                    let g = &view_gains[i];
                     totals.rays += g.rays;
                     totals.voxels += g.voxels;
                     totals.steps += g.steps;

@@ -8,8 +8,10 @@
 //! - [`signals`]: SIGINT/SIGTERM as a flag, death with the parent.
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps, timer slack.
 //! - [`realtime`]: locked memory, SCHED_FIFO and CPU pinning, each degrading with a warning.
+//! - [`helper`]: a computation's items shared with a helper thread below the stages.
 
 pub mod clock;
+pub mod helper;
 pub mod ipc;
 pub mod latency;
 pub mod realtime;
