@@ -251,10 +251,9 @@ pub fn pose_nearest(
     let mut nearest = truncation;
     for (run, points) in hand.points().chunks(RUN).enumerate() {
         // A run in free blocks has no point to read.
-        if !hand.runs().is_empty()
-            && hand
-                .runs()
-                .all_in_blocks(run, map, &to_grid, |b| space.is_free_block(b))
+        if hand
+            .runs()
+            .all_in_blocks(run, map, &to_grid, |b| space.is_free_block(b))
         {
             continue;
         }
@@ -387,11 +386,7 @@ impl<'a> HandAt<'a> {
             let run = k / RUN;
             let run_end = ((run + 1) * RUN).min(self.points.len());
             let stop = run_end.min(end);
-            if k == run * RUN
-                && stop == run_end
-                && !self.runs.is_empty()
-                && self.run_at_truncation(run)
-            {
+            if k == run * RUN && stop == run_end && self.run_at_truncation(run) {
                 for _ in k..stop {
                     score.sum += truncation;
                 }

@@ -67,7 +67,11 @@ impl PointRuns {
 
     /// True when every point of run `run`, transformed by `to_grid`, lies outside `map`'s grid
     /// or in a block for which `free` holds (it is asked of each block the run's box overlaps
-    /// inside the grid, until one fails). False for a pose whose transform is not finite.
+    /// inside the grid, until one fails). False for a pose whose transform is not finite, and
+    /// for a run there is no box of (points without runs: [`HandPoints::without_runs`]), whose
+    /// points are then read one by one.
+    ///
+    /// [`HandPoints::without_runs`]: crate::collision::HandPoints::without_runs
     pub fn all_in_blocks(
         &self,
         run: usize,
@@ -75,7 +79,9 @@ impl PointRuns {
         to_grid: &GridPose,
         mut free: impl FnMut(usize) -> bool,
     ) -> bool {
-        let (centre, half) = &self.boxes[run];
+        let Some((centre, half)) = self.boxes.get(run) else {
+            return false;
+        };
         let (middle, reach) = to_grid.bounds(centre, half);
         let n = map.side();
         let mut range = [(0usize, 0usize); 3];
