@@ -98,10 +98,15 @@ impl GridLayout {
     /// coordinates below `side`.
     #[inline]
     pub fn locate(&self, x: usize, y: usize, z: usize) -> (usize, usize) {
-        let b = self.blocks_per_side;
-        let block = ((z / BLOCK_SIDE) * b + y / BLOCK_SIDE) * b + x / BLOCK_SIDE;
+        let block = self.block_index([x / BLOCK_SIDE, y / BLOCK_SIDE, z / BLOCK_SIDE]);
         let inner = ((z % BLOCK_SIDE) * BLOCK_SIDE + y % BLOCK_SIDE) * BLOCK_SIDE + x % BLOCK_SIDE;
         (block, inner)
+    }
+
+    /// Index of the block at block coordinates `b` (voxel coordinates over `BLOCK_SIDE`).
+    #[inline]
+    pub fn block_index(&self, b: [usize; 3]) -> usize {
+        (b[2] * self.blocks_per_side + b[1]) * self.blocks_per_side + b[0]
     }
 
     /// Linear index of voxel `(x, y, z)` into a flat slice of blocks' voxels.
