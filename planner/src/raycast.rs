@@ -45,20 +45,16 @@ pub fn traverse(
     traverse_blocks(origin, dir, t0, t1, side, |_| false, visit);
 }
 
-/// All ones where `on`, else zero.
-#[inline(always)]
-fn mask(on: bool) -> u64 {
-    (on as u64).wrapping_neg()
-}
-
 /// [`traverse`] over blocks of `BLOCK_SIDE³` voxels: each time the ray enters a block,
 /// `passes` is asked once (with the block's coordinates, in blocks), and the voxels of a block
 /// it passes are stepped over without `visit`. The steps are those of [`traverse`], in the same
 /// order and with the same arithmetic, so the voxels visited are exactly its voxels outside
 /// passed blocks. Returns how many voxels the ray crossed, passed ones included.
 ///
-/// Each step picks its axis and advances without a branch: which axis comes next is as good as
-/// random along a ray, and a mispredicted branch per voxel was most of a step's time.
+/// A ray without a direction, or with a NaN origin, crosses only its first voxel.
+///
+/// A passed block costs a few sums per axis instead of a step per voxel (see [`leave_block`]):
+/// most of a ray's voxels lie in free space on its way to the target.
 pub fn traverse_blocks(
     origin: [f64; 3],
     dir: [f64; 3],
@@ -88,46 +84,148 @@ pub fn traverse_blocks(
             t_max[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
         }
     }
-    let [mut x, mut y, mut z] = voxel;
-    let [mut tx, mut ty, mut tz] = t_max;
-    let [dx, dy, dz] = t_delta;
-    let [sx, sy, sz] = step;
+    let mut voxel = voxel;
     let b = |c: i64| c as usize / BLOCK_SIDE;
-    let (mut bx, mut by, mut bz) = (b(x), b(y), b(z));
-    let mut pass = passes([bx, by, bz]);
+    let mut block = voxel.map(b);
+    let mut pass = passes(block);
+    // A NaN parameter (from a NaN origin) would break the order `leave_block` relies on;
+    // such a ray takes the voxel path, which ends it at its first voxel.
+    let skip = !t_max.iter().any(|t| t.is_nan());
     let mut crossed = 0u64;
     loop {
         crossed += 1;
-        if !pass && visit([x as usize, y as usize, z as usize]).is_break() {
+        if pass && skip {
+            match leave_block(&mut voxel, &mut t_max, block, step, t_delta, t1) {
+                Err(inside) => return crossed + inside,
+                Ok(inside) => crossed += inside,
+            }
+            if voxel.iter().any(|&c| c < 0 || c >= n) {
+                return crossed;
+            }
+            block = voxel.map(b);
+            pass = passes(block);
+            continue;
+        }
+        if !pass && visit(voxel.map(|c| c as usize)).is_break() {
             return crossed;
         }
-        // The axis of the nearest boundary, ties to the later axis.
-        let x_lt_y = tx < ty;
-        let on_x = x_lt_y & (tx < tz);
-        let on_y = !x_lt_y & (ty < tz);
-        let on_z = !(on_x | on_y);
-        let (mx, my, mz) = (mask(on_x), mask(on_y), mask(on_z));
-        let t_next =
-            f64::from_bits((tx.to_bits() & mx) | (ty.to_bits() & my) | (tz.to_bits() & mz));
-        if t_next > t1 {
+        // The axis of the nearest boundary, ties to the later axis. Branches, not masks: the
+        // steps near a surface read voxels, and a predicted branch lets the CPU run ahead to
+        // the next voxels' reads while the last ones miss the cache (masks were faster on a
+        // map in cache and slower in the pipeline).
+        let axis = if t_max[0] < t_max[1] {
+            if t_max[0] < t_max[2] {
+                0
+            } else {
+                2
+            }
+        } else if t_max[1] < t_max[2] {
+            1
+        } else {
+            2
+        };
+        // Not only `t_max > t1`: a ray without a direction (every t infinite) or with a NaN
+        // parameter ends here instead of stepping in place for ever.
+        let next = t_max[axis];
+        if next > t1 || next.is_nan() || next == f64::INFINITY {
             return crossed;
         }
-        x += sx & mx as i64;
-        y += sy & my as i64;
-        z += sz & mz as i64;
-        if (x | y | z) < 0 || x >= n || y >= n || z >= n {
+        voxel[axis] += step[axis];
+        if voxel[axis] < 0 || voxel[axis] >= n {
             return crossed;
         }
-        // The axis's step added, +0.0 (which changes no t) to the others.
-        tx += f64::from_bits(dx.to_bits() & mx);
-        ty += f64::from_bits(dy.to_bits() & my);
-        tz += f64::from_bits(dz.to_bits() & mz);
-        // Compared coordinate by coordinate: an array compared whole went through memory.
-        if (b(x) != bx) | (b(y) != by) | (b(z) != bz) {
-            (bx, by, bz) = (b(x), b(y), b(z));
-            pass = passes([bx, by, bz]);
+        t_max[axis] += t_delta[axis];
+        // Only the stepped axis can have entered another block.
+        let entered = b(voxel[axis]);
+        if entered != block[axis] {
+            block[axis] = entered;
+            pass = passes(block);
         }
     }
+}
+
+/// The steps of [`traverse_blocks`] from voxel `c` (with boundary parameters `t`) in block
+/// `block` to the first voxel past the block, at once: `Ok(voxels)` with `c` and `t` moved
+/// there (`c` may lie outside the grid) and `voxels` the block's voxels crossed after `c`, or
+/// `Err(voxels)` if the ray ends (`t1`) inside the block.
+///
+/// Stepping picks the axis of the smallest `t`, ties to the later axis: a total order on the
+/// pairs (t, axis). Each axis's parameters are its own running sums `t + δ + δ + …`, the same
+/// floats stepping would add, so the steps are these sequences merged in that order, and where
+/// the ray leaves the block (and how far each axis got) follows from comparing them with the
+/// first axis to reach its block boundary, without taking the steps one by one.
+fn leave_block(
+    c: &mut [i64; 3],
+    t: &mut [f64; 3],
+    block: [usize; 3],
+    step: [i64; 3],
+    delta: [f64; 3],
+    t1: f64,
+) -> Result<u64, u64> {
+    let side = BLOCK_SIDE as i64;
+    // Steps on each axis to its block boundary (the last one crosses it), and the parameter
+    // at which it takes that last step; 0 steps for an axis the ray does not move along.
+    let mut to_leave = [0i64; 3];
+    let mut crossing = [f64::INFINITY; 3];
+    let mut exit: Option<usize> = None;
+    for a in 0..3 {
+        if step[a] == 0 {
+            continue;
+        }
+        let first = block[a] as i64 * side;
+        to_leave[a] = if step[a] > 0 {
+            first + side - c[a]
+        } else {
+            c[a] - first + 1
+        };
+        let mut s = t[a];
+        for _ in 1..to_leave[a] {
+            s += delta[a];
+        }
+        crossing[a] = s;
+        // Ties go to the later axis: `<=` against an earlier one.
+        if exit.is_none_or(|e| s <= crossing[e]) {
+            exit = Some(a);
+        }
+    }
+    let Some(e) = exit else {
+        // Moving along no axis: stepping would end at the first step.
+        return Err(0);
+    };
+    if crossing[e] > t1 {
+        // The ray ends inside: every step at a parameter up to `t1` comes first, and the one
+        // out of the block is not among them.
+        let mut inside = 0;
+        for a in 0..3 {
+            let (mut s, mut taken) = (t[a], 0);
+            while taken < to_leave[a] && s <= t1 {
+                s += delta[a];
+                taken += 1;
+            }
+            inside += taken as u64;
+        }
+        return Err(inside);
+    }
+    let out = crossing[e];
+    let mut inside = to_leave[e] as u64 - 1;
+    for a in 0..3 {
+        if a == e || step[a] == 0 {
+            continue;
+        }
+        // Steps of axis a before the crossing: at a smaller parameter, or at the same one if
+        // a comes later (ties to the later axis); fewer than its own `to_leave`, as e's
+        // crossing comes first.
+        let mut taken = 0;
+        while taken < to_leave[a] && (t[a] < out || (t[a] == out && a > e)) {
+            t[a] += delta[a];
+            taken += 1;
+        }
+        inside += taken as u64;
+        c[a] += step[a] * taken;
+    }
+    c[e] += step[e] * to_leave[e];
+    t[e] = out + delta[e];
+    Ok(inside)
 }
 
 #[cfg(test)]
@@ -191,7 +289,7 @@ mod tests {
     }
 
     #[test]
-    fn passing_blocks_skips_their_voxels_and_steps_as_the_textbook_loop() {
+    fn passed_blocks_are_left_at_once_and_the_rest_steps_as_the_textbook_loop() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let side = 32;
@@ -200,7 +298,7 @@ mod tests {
         for case in 0..3000 {
             // Rays from outside and inside the grid, some along an axis or a face diagonal
             // (zero components and ties between the axes' boundaries).
-            let origin: [f64; 3] = if case % 3 == 0 {
+            let mut origin: [f64; 3] = if case % 3 == 0 {
                 core::array::from_fn(|_| rng.random_range(0.0..side as f64))
             } else {
                 core::array::from_fn(|_| rng.random_range(-20.0..side as f64 + 20.0))
@@ -210,6 +308,16 @@ mod tests {
                 0 => dir[case % 3] = 0.0,
                 1 => dir[1] = dir[0],
                 2 => dir = [0.0, 0.0, if case % 2 == 0 { 1.0 } else { -1.0 }],
+                // From a voxel corner along a cube diagonal: every boundary is a three-way tie.
+                3 => {
+                    origin = origin.map(f64::round);
+                    dir = dir.map(|d| if d < 0.0 { -1.0 } else { 1.0 });
+                }
+                // Along a face diagonal from a voxel edge: two-way ties throughout.
+                4 => {
+                    origin = origin.map(f64::round);
+                    dir = [dir[0].signum(), dir[1].signum(), 0.0];
+                }
                 _ => {}
             }
             let Some((t0, t1)) = intersect_box(origin, dir, [0.0; 3], [side as f64; 3]) else {
@@ -258,6 +366,35 @@ mod tests {
             skipped > 10_000 && visited > 10_000,
             "{skipped} skipped, {visited} visited"
         );
+    }
+
+    #[test]
+    fn a_ray_without_a_direction_or_with_a_nan_origin_crosses_one_voxel() {
+        for pass in [false, true] {
+            for (origin, dir) in [
+                ([3.5, 3.5, 3.5], [0.0; 3]),
+                ([3.5, 3.5, f64::NAN], [0.0, 0.0, 1.0]),
+            ] {
+                let mut visits = 0;
+                let crossed = traverse_blocks(
+                    origin,
+                    dir,
+                    0.0,
+                    f64::INFINITY,
+                    16,
+                    |_| pass,
+                    |_| {
+                        visits += 1;
+                        ControlFlow::Continue(())
+                    },
+                );
+                assert_eq!(
+                    (crossed, visits),
+                    (1, u32::from(!pass)),
+                    "{origin:?} {dir:?}"
+                );
+            }
+        }
     }
 
     #[test]
