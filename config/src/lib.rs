@@ -261,13 +261,13 @@ config_section! {
         /// start points of antipodal pairs per map at most; beyond it every k-th surface point
         /// (deterministic)
         max_start_points: u32 = 600, [1.0, 1e6];
-        /// threads that score the start points' pairs (eq. 20), this stage's among them; above 1,
-        /// one more checks later pairs' approaches ahead of the step from its second pair on
-        /// (the step's long tail, which checks many pairs), below the stages (one SCHED_FIFO
-        /// priority lower, or SCHED_IDLE) so that it takes only core time they leave idle and
-        /// the step never waits for it; the result is the same for any number; with `cpu` set
-        /// they share that CPU
-        threads: u32 = 1, [1.0, 64.0];
+        /// threads of the grasp step, 1..=2; with 2, a helper below the stages (one SCHED_FIFO
+        /// priority lower, or SCHED_IDLE) scores the start points' pairs (eq. 20) that the step
+        /// has not taken and checks later pairs' approaches ahead of the step from its second
+        /// pair on (the step's long tail, which checks many pairs), so that it takes only core
+        /// time the stages leave idle and the step never waits for it; the result is the same
+        /// for either number; with `cpu` set they share that CPU
+        threads: u32 = 1, [1.0, 2.0];
         /// passing pairs checked for collision per map at most, most probable first, until one is
         /// collision-free
         max_collision_checks: u32 = 64, [1.0, 1e4];

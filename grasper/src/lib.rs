@@ -3,13 +3,12 @@
 //! - [`surface`]: surface points and their gradient distributions (eqs. 11–13).
 //! - [`probability`]: the Gaussian mass of a gradient inside a friction cone (NOTES.md §5).
 //! - [`antipodal`]: antipodal pairs by marching into the object.
-//! - [`pair_scoring`]: the pairs of many start points and the bounds of eq. 20, split over threads.
+//! - [`pair_scoring`]: the pairs of many start points and the bounds of eq. 20, shared with a helper thread.
 //! - [`ranking`]: the pairs that may pass in order of P, each P computed when the order needs it.
 //! - [`approach_check`]: the approaches of a passing pair (contacts, collision).
 //! - [`approach_queue`]: the ranked pairs' approaches in order, with a helper thread checking
 //!   ahead.
 //! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
-//! - [`parallel`]: work over a slice in contiguous runs, one per thread.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`point_runs`]: runs of consecutive hand points, passed as a whole where they lie in free
 //!   blocks.
@@ -26,7 +25,6 @@ pub mod collision;
 pub mod contact;
 pub mod evaluate;
 pub mod pair_scoring;
-pub mod parallel;
 pub mod point_runs;
 pub mod probability;
 pub mod probe_memory;

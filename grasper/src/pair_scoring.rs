@@ -1,20 +1,21 @@
-//! The force-closure test of eq. 20 for the pairs of many start points, split over threads.
+//! The force-closure test of eq. 20 for the pairs of many start points, shared with a helper.
 //!
 //! Each start point's pair and probability depend on the map and the surface points only, so
-//! the start points are cut into contiguous runs, one per thread, and the runs' results are
-//! joined in order: the same pairs in the same order, the same counts, bit for bit, whatever the
-//! number of threads.
+//! the start points are cut into runs of 32 that the step's thread and a helper
+//! take in turn, and the runs' results are joined in order: the same pairs in the same order,
+//! the same counts, bit for bit, with one thread or two.
 
 use crate::antipodal::{march, Pair, PointIndex};
-use crate::parallel::in_runs;
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
 use pcag_core::map_view::MapView;
+use runtime::helper::with_helper;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Start points below which one thread scores them all: a thread's start costs more than it
-/// would save.
-const MIN_STARTS_PER_THREAD: usize = 32;
+/// Start points a thread takes at a time when two score them, and below twice which one thread
+/// scores them all (a thread's start costs more than it would save).
+const STARTS_PER_ITEM: usize = 32;
 
 /// P of one contact side and of a pair (eq. 20), with the bounds that rule most out cheaply.
 #[derive(Debug, Clone)]
@@ -215,13 +216,22 @@ pub struct PairScoring<'a> {
 }
 
 impl PairScoring<'_> {
-    /// The pair of every start point (indices into `points`) and its bounds, on up to
-    /// `threads` threads (this one among them).
+    /// The pair of every start point (indices into `points`) and its bounds; with `threads`
+    /// above 1, a helper thread below the stages scores runs of start points that this thread
+    /// has not taken ([`runtime::helper::with_helper`]: this thread never waits for it). The
+    /// runs' results are joined in order, so the result is the same for any number of threads.
     pub fn score(&self, starts: &[usize], threads: usize) -> Scored {
+        if threads < 2 || starts.len() < 2 * STARTS_PER_ITEM {
+            return self
+                .score_run(starts, &AtomicBool::new(false))
+                .expect("never stopped");
+        }
+        let runs: Vec<&[usize]> = starts.chunks(STARTS_PER_ITEM).collect();
+        let parts = with_helper(runs.len(), &mut (), &mut (), |_, k, stop| {
+            self.score_run(runs[k], stop)
+        });
         let mut all = Scored::default();
-        for part in in_runs(starts, threads, MIN_STARTS_PER_THREAD, |r| {
-            self.score_run(r)
-        }) {
+        for part in parts {
             all.pairs += part.pairs;
             all.highest_ruled_out = all.highest_ruled_out.max(part.highest_ruled_out);
             all.open.extend(part.open);
@@ -229,9 +239,13 @@ impl PairScoring<'_> {
         all
     }
 
-    fn score_run(&self, starts: &[usize]) -> Scored {
+    /// The pairs of `starts`, or `None` once `stop` is found set before a start point.
+    fn score_run(&self, starts: &[usize], stop: &AtomicBool) -> Option<Scored> {
         let mut out = Scored::default();
         for &i in starts {
+            if stop.load(Ordering::Relaxed) {
+                return None;
+            }
             let Some(pair) = march(self.map, self.points, self.index, i, self.max_opening) else {
                 continue;
             };
@@ -241,7 +255,7 @@ impl PairScoring<'_> {
                 Err(most) => out.highest_ruled_out = out.highest_ruled_out.max(most),
             }
         }
-        out
+        Some(out)
     }
 }
 

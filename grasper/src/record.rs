@@ -208,8 +208,8 @@ mod tests {
             run_config(&maps).unwrap().grasper.threads,
             Config::default().grasper.threads
         );
-        std::fs::write(run.path().join("config.toml"), "[grasper]\nthreads = 3\n").unwrap();
-        assert_eq!(run_config(&maps).unwrap().grasper.threads, 3);
+        std::fs::write(run.path().join("config.toml"), "[grasper]\nthreads = 2\n").unwrap();
+        assert_eq!(run_config(&maps).unwrap().grasper.threads, 2);
         std::fs::write(
             run.path().join("config.toml"),
             "[grasper]\nthreads = \"x\"\n",

@@ -23,13 +23,11 @@ fn the_grasp_step_does_not_depend_on_the_number_of_threads() {
             GraspEvaluator::new(&grasper).evaluate_from(&map, Some(&hand), None)
         };
         let one = step_with(1);
-        // Enough start points for three threads of at least 32 each, at least four pairs open
-        // to eq. 20, and none chosen before the fourth, so that the helper takes part.
+        // Enough start points for several runs of 32, at least four pairs open to eq. 20, and
+        // none chosen before the fourth, so that the helper takes part.
         assert!(one.surface_points >= 96, "seed {seed}: {one:?}");
         assert!(one.passing >= 4, "seed {seed}: {one:?}");
         assert!(one.pairs_checked >= 4, "seed {seed}: {one:?}");
-        for threads in [2, 3] {
-            assert_eq!(step_with(threads), one, "seed {seed}, {threads} threads");
-        }
+        assert_eq!(step_with(2), one, "seed {seed}, 2 threads");
     }
 }

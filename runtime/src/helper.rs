@@ -15,7 +15,7 @@ use std::sync::Mutex;
 /// thread has every result. So results must not depend on which state or thread computed them.
 /// The helper is joined before this returns (at once: it stops at its next look at `stop`), so
 /// `work` may borrow what the caller holds, such as a map in shared memory.
-pub fn with_helper<S: Send, R: Copy + Send>(
+pub fn with_helper<S: Send, R: Send>(
     count: usize,
     mine: &mut S,
     helpers: &mut S,
@@ -28,7 +28,7 @@ pub fn with_helper<S: Send, R: Copy + Send>(
 }
 
 /// [`with_helper`] with the helper running `helper_start` before it takes an item.
-fn with_helper_after<S: Send, R: Copy + Send>(
+fn with_helper_after<S: Send, R: Send>(
     count: usize,
     mine: &mut S,
     helpers: &mut S,
@@ -55,7 +55,7 @@ fn with_helper_after<S: Send, R: Copy + Send>(
                 }
             }
         });
-        let mut results: Vec<Option<R>> = vec![None; count];
+        let mut results: Vec<Option<R>> = (0..count).map(|_| None).collect();
         loop {
             let item = next.fetch_add(1, Ordering::Relaxed);
             if item >= count {
@@ -67,7 +67,10 @@ fn with_helper_after<S: Send, R: Copy + Send>(
             if result.is_none() {
                 // Taken by the helper: its result if it is there (and not being stored right
                 // now), else this thread's own.
-                let theirs = finished[item].try_lock().ok().and_then(|slot| *slot);
+                let theirs = finished[item]
+                    .try_lock()
+                    .ok()
+                    .and_then(|mut slot| slot.take());
                 *result = theirs.or_else(|| work(mine, item, &never));
             }
         }
