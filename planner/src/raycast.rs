@@ -68,23 +68,12 @@ pub fn traverse_blocks(
         return 0;
     }
     let n = side as i64;
-    let start: [f64; 3] = core::array::from_fn(|a| origin[a] + dir[a] * t0);
-    let voxel: [i64; 3] = core::array::from_fn(|a| (start[a].floor() as i64).clamp(0, n - 1));
-    let mut step = [0i64; 3];
-    let mut t_max = [f64::INFINITY; 3];
-    let mut t_delta = [f64::INFINITY; 3];
-    for a in 0..3 {
-        if dir[a] > 0.0 {
-            step[a] = 1;
-            t_delta[a] = 1.0 / dir[a];
-            t_max[a] = t0 + ((voxel[a] + 1) as f64 - start[a]) / dir[a];
-        } else if dir[a] < 0.0 {
-            step[a] = -1;
-            t_delta[a] = -1.0 / dir[a];
-            t_max[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
-        }
-    }
-    let mut voxel = voxel;
+    let Start {
+        mut voxel,
+        step,
+        mut t_max,
+        t_delta,
+    } = Start::of(origin, dir, t0, n);
     let b = |c: i64| c as usize / BLOCK_SIDE;
     let mut block = voxel.map(b);
     let mut pass = passes(block);
@@ -141,6 +130,41 @@ pub fn traverse_blocks(
             block[axis] = entered;
             pass = passes(block);
         }
+    }
+}
+
+/// Where a traversal starts: the voxel at `t0`, the step along each axis (−1, 0, 1), the
+/// parameter of the next boundary on each axis and the parameter between two boundaries.
+struct Start {
+    voxel: [i64; 3],
+    step: [i64; 3],
+    t_max: [f64; 3],
+    t_delta: [f64; 3],
+}
+
+impl Start {
+    /// The start of the ray `origin + t·dir` at `t0` in a grid of `n` voxels a side.
+    fn of(origin: [f64; 3], dir: [f64; 3], t0: f64, n: i64) -> Self {
+        let start: [f64; 3] = core::array::from_fn(|a| origin[a] + dir[a] * t0);
+        let voxel: [i64; 3] = core::array::from_fn(|a| (start[a].floor() as i64).clamp(0, n - 1));
+        let mut out = Self {
+            voxel,
+            step: [0; 3],
+            t_max: [f64::INFINITY; 3],
+            t_delta: [f64::INFINITY; 3],
+        };
+        for a in 0..3 {
+            if dir[a] > 0.0 {
+                out.step[a] = 1;
+                out.t_delta[a] = 1.0 / dir[a];
+                out.t_max[a] = t0 + ((voxel[a] + 1) as f64 - start[a]) / dir[a];
+            } else if dir[a] < 0.0 {
+                out.step[a] = -1;
+                out.t_delta[a] = -1.0 / dir[a];
+                out.t_max[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
+            }
+        }
+        out
     }
 }
 
@@ -243,26 +267,16 @@ mod tests {
         out
     }
 
-    /// The textbook loop (Amanatides & Woo) that [`traverse_blocks`] must step exactly as.
+    /// The textbook loop (Amanatides & Woo) that [`traverse_blocks`] must step exactly as,
+    /// from the same start.
     fn reference(origin: [f64; 3], dir: [f64; 3], t0: f64, t1: f64, side: usize) -> Vec<[i64; 3]> {
         let n = side as i64;
-        let start: [f64; 3] = core::array::from_fn(|a| origin[a] + dir[a] * t0);
-        let mut voxel: [i64; 3] =
-            core::array::from_fn(|a| (start[a].floor() as i64).clamp(0, n - 1));
-        let mut step = [0i64; 3];
-        let mut t_max = [f64::INFINITY; 3];
-        let mut t_delta = [f64::INFINITY; 3];
-        for a in 0..3 {
-            if dir[a] > 0.0 {
-                step[a] = 1;
-                t_delta[a] = 1.0 / dir[a];
-                t_max[a] = t0 + ((voxel[a] + 1) as f64 - start[a]) / dir[a];
-            } else if dir[a] < 0.0 {
-                step[a] = -1;
-                t_delta[a] = -1.0 / dir[a];
-                t_max[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
-            }
-        }
+        let Start {
+            mut voxel,
+            step,
+            mut t_max,
+            t_delta,
+        } = Start::of(origin, dir, t0, n);
         let mut out = Vec::new();
         loop {
             out.push(voxel);
