@@ -100,8 +100,8 @@ pub fn traverse_blocks(
         }
         // The axis of the nearest boundary, ties to the later axis. Branches, not masks: the
         // steps near a surface read voxels, and a predicted branch lets the CPU run ahead to
-        // the next voxels' reads while the last ones miss the cache (masks were faster on a
-        // map in cache and slower in the pipeline).
+        // the next voxels' reads while the last ones miss the cache (masks were faster on
+        // maps replayed from the heap and slower in the pipeline).
         let axis = if t_max[0] < t_max[1] {
             if t_max[0] < t_max[2] {
                 0
