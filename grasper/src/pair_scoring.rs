@@ -219,7 +219,7 @@ impl PairScoring<'_> {
     /// The pair of every start point (indices into `points`) and its bounds; with `threads`
     /// above 1, a helper thread below the stages scores runs of start points that this thread
     /// has not taken ([`runtime::helper::with_helper`]: this thread never waits for it). The
-    /// runs' results are joined in order, so the result is the same for any number of threads.
+    /// runs' results are joined in order, so the result is the same with one thread or two.
     pub fn score(&self, starts: &[usize], threads: usize) -> Scored {
         if threads < 2 || starts.len() < 2 * STARTS_PER_ITEM {
             return self
