@@ -22,7 +22,7 @@
 //! unobserved voxel has the prior variance `unobserved_std_m`² (**ours**: the paper does not say
 //! how unknown space counts; with a prior as wide as the truncation band it attracts views).
 
-use crate::raycast::{intersect_box, traverse_blocks};
+use crate::raycast::{intersect_box, traverse};
 use core::ops::ControlFlow;
 use core::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -299,37 +299,36 @@ impl GainEvaluator {
                 out.rays += 1;
                 let mut behind = false;
                 let passes = |b: [usize; 3]| blocks.passes(layout.block_index(b));
-                out.steps +=
-                    traverse_blocks(origin, dir, t0, t1.min(t_box_exit), side, passes, |p| {
-                        let i = layout.flat_index(p[0], p[1], p[2]);
-                        let voxel: &Voxel = &voxels[i];
-                        let observed = voxel.is_observed();
-                        let surface = observed && voxel.mu <= 0.0;
-                        let in_box = box_range.contains(p);
-                        match kind {
-                            GainKind::AverageEntropy | GainKind::SummedEntropy => {
-                                if in_box && self.stamps[i] != view {
-                                    if let Some(h) = rule.of(voxel) {
-                                        self.stamps[i] = view;
-                                        out.voxels += 1;
-                                        sum += h;
-                                    }
-                                }
-                                if surface || (in_box && !observed) {
-                                    return ControlFlow::Break(());
-                                }
-                            }
-                            GainKind::RearSide => {
-                                if surface {
-                                    behind = true;
-                                } else if behind && !observed && in_box && self.stamps[i] != view {
+                out.steps += traverse(origin, dir, t0, t1.min(t_box_exit), side, passes, |p| {
+                    let i = layout.flat_index(p[0], p[1], p[2]);
+                    let voxel: &Voxel = &voxels[i];
+                    let observed = voxel.is_observed();
+                    let surface = observed && voxel.mu <= 0.0;
+                    let in_box = box_range.contains(p);
+                    match kind {
+                        GainKind::AverageEntropy | GainKind::SummedEntropy => {
+                            if in_box && self.stamps[i] != view {
+                                if let Some(h) = rule.of(voxel) {
                                     self.stamps[i] = view;
                                     out.voxels += 1;
+                                    sum += h;
                                 }
                             }
+                            if surface || (in_box && !observed) {
+                                return ControlFlow::Break(());
+                            }
                         }
-                        ControlFlow::Continue(())
-                    });
+                        GainKind::RearSide => {
+                            if surface {
+                                behind = true;
+                            } else if behind && !observed && in_box && self.stamps[i] != view {
+                                self.stamps[i] = view;
+                                out.voxels += 1;
+                            }
+                        }
+                    }
+                    ControlFlow::Continue(())
+                });
             }
         }
         out.gain = match kind {

@@ -32,30 +32,19 @@ pub fn intersect_box(
 }
 
 /// Visits, in order, every voxel of a `side³` grid that the ray `origin + t·dir` crosses for
-/// `t` in `[t0, t1]`, until `visit` breaks. The caller clips `[t0, t1]` to the grid (see
-/// [`intersect_box`]); voxels outside it are never visited.
-pub fn traverse(
-    origin: [f64; 3],
-    dir: [f64; 3],
-    t0: f64,
-    t1: f64,
-    side: usize,
-    visit: impl FnMut([usize; 3]) -> ControlFlow<()>,
-) {
-    traverse_blocks(origin, dir, t0, t1, side, |_| false, visit);
-}
-
-/// [`traverse`] over blocks of `BLOCK_SIDE³` voxels: each time the ray enters a block,
-/// `passes` is asked once (with the block's coordinates, in blocks), and the voxels of a block
-/// it passes are stepped over without `visit`. The steps are those of [`traverse`], in the same
-/// order and with the same arithmetic, so the voxels visited are exactly its voxels outside
-/// passed blocks. Returns how many voxels the ray crossed, passed ones included.
+/// `t` in `[t0, t1]`, until `visit` breaks, but for the voxels of blocks the ray passes. The
+/// caller clips `[t0, t1]` to the grid (see [`intersect_box`]); voxels outside it are never
+/// visited. Each time the ray enters a block of `BLOCK_SIDE³` voxels, `passes` is asked once
+/// (with the block's coordinates, in blocks); the voxels of a block it passes are stepped over
+/// without `visit`, with the same arithmetic, so the voxels visited are exactly the others, in
+/// the same order (`|_| false` visits every voxel). Returns how many voxels the ray crossed,
+/// passed ones included.
 ///
 /// A ray without a direction, or with a NaN origin, crosses only its first voxel.
 ///
 /// A passed block costs a few sums per axis instead of a step per voxel (see [`leave_block`]):
 /// most of a ray's voxels lie in free space on its way to the target.
-pub fn traverse_blocks(
+pub fn traverse(
     origin: [f64; 3],
     dir: [f64; 3],
     t0: f64,
@@ -168,7 +157,7 @@ impl Start {
     }
 }
 
-/// The steps of [`traverse_blocks`] from voxel `c` (with boundary parameters `t`) in block
+/// The steps of [`traverse`] from voxel `c` (with boundary parameters `t`) in block
 /// `block` to the first voxel past the block, at once: `Ok(voxels)` with `c` and `t` moved
 /// there (`c` may lie outside the grid) and `voxels` the block's voxels crossed after `c`, or
 /// `Err(voxels)` if the ray ends (`t1`) inside the block.
@@ -260,14 +249,22 @@ mod tests {
         let n = side as f64;
         let (t0, t1) = intersect_box(origin, dir, [0.0; 3], [n; 3]).unwrap();
         let mut out = Vec::new();
-        traverse(origin, dir, t0, t1, side, |v| {
-            out.push(v);
-            ControlFlow::Continue(())
-        });
+        traverse(
+            origin,
+            dir,
+            t0,
+            t1,
+            side,
+            |_| false,
+            |v| {
+                out.push(v);
+                ControlFlow::Continue(())
+            },
+        );
         out
     }
 
-    /// The textbook loop (Amanatides & Woo) that [`traverse_blocks`] must step exactly as,
+    /// The textbook loop (Amanatides & Woo) that [`traverse`] must step exactly as,
     /// from the same start.
     fn reference(origin: [f64; 3], dir: [f64; 3], t0: f64, t1: f64, side: usize) -> Vec<[i64; 3]> {
         let n = side as i64;
@@ -347,7 +344,7 @@ mod tests {
             let expected = reference(origin, dir, t0, t1, side);
             let mut asked = Vec::new();
             let mut got = Vec::new();
-            let crossed = traverse_blocks(
+            let crossed = traverse(
                 origin,
                 dir,
                 t0,
@@ -390,7 +387,7 @@ mod tests {
                 ([3.5, 3.5, f64::NAN], [0.0, 0.0, 1.0]),
             ] {
                 let mut visits = 0;
-                let crossed = traverse_blocks(
+                let crossed = traverse(
                     origin,
                     dir,
                     0.0,
@@ -414,7 +411,7 @@ mod tests {
     #[test]
     fn a_visit_that_breaks_ends_the_count_at_its_voxel() {
         let mut seen = 0;
-        let crossed = traverse_blocks(
+        let crossed = traverse(
             [0.5, 0.5, -1.0],
             [0.0, 0.0, 1.0],
             1.0,
@@ -473,14 +470,22 @@ mod tests {
     #[test]
     fn breaking_stops_the_traversal() {
         let mut count = 0;
-        traverse([0.5, 0.5, -1.0], [0.0, 0.0, 1.0], 1.0, 9.0, 8, |_| {
-            count += 1;
-            if count == 3 {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
-        });
+        traverse(
+            [0.5, 0.5, -1.0],
+            [0.0, 0.0, 1.0],
+            1.0,
+            9.0,
+            8,
+            |_| false,
+            |_| {
+                count += 1;
+                if count == 3 {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        );
         assert_eq!(count, 3);
     }
 }
