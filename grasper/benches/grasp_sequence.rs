@@ -12,7 +12,9 @@
 //! - `unclassified`: it reads each map without the blocks' classes the map carries
 //!   ([`wire::truncated`]), classifying the blocks itself as it meets them;
 //! - `point_by_point`: it reads every hand point of the collision checks one by one, without
-//!   passing runs of points in free blocks as a whole ([`grasper::point_runs`]).
+//!   passing runs of points in free blocks as a whole ([`grasper::point_runs`]);
+//! - `one_thread`: the first runs with `[grasper] threads = 2` (its helper scoring pairs and
+//!   checking approaches ahead, [`grasper::approach_queue`]), the second with one thread.
 //!
 //! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
 //! both, and the ratios of their sums.
@@ -42,9 +44,10 @@ fn main() {
         Err(_) | Ok("forgetting") => Against::Forgetting,
         Ok("unclassified") => Against::Unclassified,
         Ok("point_by_point") => Against::PointByPoint,
-        Ok(other) => {
-            panic!("PCAG_AGAINST: forgetting, unclassified or point_by_point, not {other:?}")
-        }
+        Ok("one_thread") => Against::OneThread,
+        Ok(other) => panic!(
+            "PCAG_AGAINST: forgetting, unclassified, point_by_point or one_thread, not {other:?}"
+        ),
     };
     let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let mut maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
@@ -59,8 +62,13 @@ fn main() {
     ];
     let mut found = [(0, 0, 0); 2];
     for _ in 0..passes.max(1) {
-        let mut evaluators =
-            [0, 1].map(|_| GraspEvaluator::new(&config.grasper).with_reach(config.robot.reach()));
+        let mut evaluators = [0, 1].map(|e| {
+            let mut grasper = config.grasper.clone();
+            if against == Against::OneThread {
+                grasper.threads = if e == 0 { 2 } else { 1 };
+            }
+            GraspEvaluator::new(&grasper).with_reach(config.robot.reach())
+        });
         if against == Against::PointByPoint {
             evaluators[1].read_every_point();
         }
@@ -74,7 +82,7 @@ fn main() {
                     _ if e == 0 => {}
                     Against::Forgetting => evaluator.forget_earlier_maps(),
                     Against::Unclassified => map.truncated.complete = 0,
-                    Against::PointByPoint => {}
+                    Against::PointByPoint | Against::OneThread => {}
                 }
                 let start = Instant::now();
                 let step = evaluator.evaluate_snapshot(map);
@@ -102,6 +110,7 @@ fn main() {
             "reading every hand point",
             "runs against every point",
         ),
+        Against::OneThread => ("two threads", "one thread", "two threads against one"),
     };
     for (fastest, (grasps, pairs_checked, recalled), how) in [
         (&fastest[0], found[0], first),
@@ -150,4 +159,5 @@ enum Against {
     Forgetting,
     Unclassified,
     PointByPoint,
+    OneThread,
 }

@@ -13,11 +13,12 @@
 //! `tests/map_exchange.rs` checks that through iceoryx2 on every publication, with subscribers
 //! holding samples in different patterns and across a restart of the publisher.
 //!
-//! With two threads the blocks to copy are split in two halves of equal count, one per
-//! thread: the copy is bound by one core's memory traffic, and the integrator's second thread
+//! With two threads (and at least [`FORK_BLOCKS`] blocks to copy) the blocks are split in two
+//! halves of equal count, one per thread, the second a thread kept parked for it
+//! ([`crate::parallel::Worker`]): the copy is bound by one core's memory traffic, and the integrator's second thread
 //! is idle while it publishes (the planner and the grasper wait for this map).
 
-use crate::parallel::join;
+use crate::parallel::Worker;
 use crate::volume::TsdfVolume;
 use runtime::clock::monotonic_ns;
 use wire::grid::{VoxelBlock, MAX_BLOCKS};
@@ -70,7 +71,8 @@ struct Written {
 #[derive(Debug, Default)]
 pub struct MapWriter {
     written: Vec<Written>,
-    two_threads: bool,
+    /// The second thread that copies with the calling one, if any.
+    worker: Option<Worker>,
 }
 
 impl MapWriter {
@@ -79,11 +81,16 @@ impl MapWriter {
         Self::default()
     }
 
-    /// The same, copying on two threads when `threads` > 1 (see the module docs).
+    /// The same, copying on two threads when `threads` > 1 (see the module docs); the second
+    /// is started here, with the calling thread's scheduling.
+    ///
+    /// # Panics
+    /// When the second thread cannot be started.
     pub fn with_threads(threads: u32) -> Self {
         Self {
             written: Vec::new(),
-            two_threads: threads > 1,
+            worker: (threads > 1)
+                .then(|| Worker::start().expect("start the publication's second thread")),
         }
     }
 
@@ -121,8 +128,14 @@ impl MapWriter {
             let dst = core::ptr::addr_of_mut!((*m).blocks).cast::<VoxelBlock>();
             let since = known.map(|w| w.version);
             let versions = volume.block_versions();
-            let (blocks_copied, classes) =
-                copy_newer(dst, blocks, versions, since, truncation, self.two_threads);
+            let (blocks_copied, classes) = copy_newer(
+                dst,
+                blocks,
+                versions,
+                since,
+                truncation,
+                self.worker.as_ref(),
+            );
             let truncated = core::ptr::addr_of_mut!((*m).truncated);
             if since.is_none() {
                 let tail = MAX_BLOCKS - blocks.len();
@@ -149,6 +162,10 @@ impl MapWriter {
         stats
     }
 }
+
+/// Blocks to copy below which the copy stays on one thread: waking the second thread and
+/// waiting for it costs about as much as copying this many (256 KB).
+const FORK_BLOCKS: usize = 32;
 
 /// The destination of a copy, shared by the two threads that write disjoint blocks of it.
 struct Destination(*mut VoxelBlock);
@@ -195,9 +212,10 @@ impl Classes {
     }
 }
 
-/// Copies the blocks whose version is above `since` (all of them with `None`), on two
-/// threads or one, each classified ([`block_at_truncation`] under `truncation`) as it lands;
-/// returns how many and their classes.
+/// Copies the blocks whose version is above `since` (all of them with `None`), each classified
+/// ([`block_at_truncation`] under `truncation`) as it lands; on the calling thread and
+/// `worker`, or on the calling thread alone when there is no worker or fewer than
+/// [`FORK_BLOCKS`] blocks to copy. Returns how many and their classes.
 ///
 /// # Safety
 /// `dst` is valid for writes of `blocks.len()` blocks and does not overlap `blocks`.
@@ -207,19 +225,19 @@ unsafe fn copy_newer(
     versions: &[u64],
     since: Option<u64>,
     truncation: f64,
-    two_threads: bool,
+    worker: Option<&Worker>,
 ) -> (usize, Classes) {
     let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
     let n = blocks.len();
-    if !two_threads {
+    let total = (0..n).filter(|&i| newer(i)).count();
+    let Some(worker) = worker.filter(|_| total >= FORK_BLOCKS) else {
         // SAFETY: the caller's contract.
         return unsafe { copy_runs(dst, blocks, 0..n, newer, truncation) };
-    }
+    };
     // Where half of the blocks to copy lie before.
-    let total = (0..n).filter(|&i| newer(i)).count();
     let split = (0..n).filter(|&i| newer(i)).nth(total / 2).unwrap_or(n);
     let dst = Destination(dst);
-    let (upper, lower) = join(
+    let (upper, lower) = worker.join(
         // SAFETY: the caller's contract; the two ranges are disjoint.
         || unsafe { copy_runs(dst.get(), blocks, split..n, newer, truncation) },
         || unsafe { copy_runs(dst.get(), blocks, 0..split, newer, truncation) },
@@ -307,6 +325,7 @@ mod tests {
         let source: Vec<VoxelBlock> = (0..n).map(|i| block(i as f32 + 1.0, free(i))).collect();
         // Versions in runs and singletons, some at the boundary `since` itself.
         let versions: Vec<u64> = (0..n as u64).map(|i| (i * 7919 + i / 5) % 13).collect();
+        let worker = Worker::start().expect("a thread");
         for since in [None, Some(0), Some(6), Some(12)] {
             for two_threads in [false, true] {
                 let mut dst: Vec<VoxelBlock> = (0..n).map(|_| block(-1.0, false)).collect();
@@ -318,7 +337,7 @@ mod tests {
                         &versions,
                         since,
                         TRUNCATION,
-                        two_threads,
+                        two_threads.then_some(&worker),
                     )
                 };
                 let newer = |i: usize| since.is_none_or(|s| versions[i] > s);

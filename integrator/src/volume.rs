@@ -5,7 +5,7 @@ use crate::band_kernel::band_row_avx2;
 use crate::band_kernel::{band_row, BandInputs};
 use crate::frame::{prepare_rows, FrameView, PixelRect, SigmaTable};
 use crate::fusion::FusionParams;
-use crate::parallel::join;
+use crate::parallel::Worker;
 #[cfg(target_arch = "x86_64")]
 use crate::row_kernel::free_space_row_avx2;
 use crate::row_kernel::{free_space_row, RowCamera};
@@ -42,8 +42,9 @@ pub struct TsdfVolume {
     /// Unique among the volumes of this process, so that versions of two volumes never mix.
     id: u64,
     pixels: Vec<f32>,
-    /// Fuse each frame in two halves on two threads (`[integrator] threads` > 1).
-    two_threads: bool,
+    /// The second thread that fuses each frame with the calling one (`[integrator] threads`
+    /// > 1), started with the volume.
+    worker: Option<Worker>,
     tiles: DepthTiles,
     /// Run the AVX2 kernels where the CPU has them; false only in tests of the portable ones.
     simd: bool,
@@ -64,7 +65,8 @@ impl TsdfVolume {
             version: 0,
             id: NEXT_VOLUME_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             pixels: vec![f32::NAN; DEPTH_MAX_PIXELS],
-            two_threads: config.threads > 1,
+            worker: (config.threads > 1)
+                .then(|| Worker::start().expect("start the integration's second thread")),
             tiles: DepthTiles::new(),
             simd: true,
         };
@@ -178,11 +180,11 @@ impl TsdfVolume {
         let n = frame.width * frame.height;
         // With two threads, the pixels and their tiles are prepared in two halves of rows
         // split on a tile row, and the blocks are claimed a run at a time by both threads.
-        if self.two_threads {
+        if let Some(worker) = &self.worker {
             let mid_tile = (rect.v0 + rect.v1) / 2 / TILE;
             let (top, bottom) = self.pixels[..n].split_at_mut(mid_tile * TILE * frame.width);
             let (tiles_top, tiles_bottom) = self.tiles.rows(frame.width, frame.height, mid_tile);
-            join(
+            worker.join(
                 || {
                     prepare_rows(frame, rect, mid_tile * TILE, bottom);
                     tiles_bottom.fill(bottom, frame.width, rect);
@@ -206,14 +208,14 @@ impl TsdfVolume {
             version: self.version,
             simd: self.simd,
         };
-        if !self.two_threads {
+        let Some(worker) = &self.worker else {
             let whole = BlockRange {
                 first: 0,
                 blocks: &mut self.blocks,
                 versions: &mut self.block_versions,
             };
             return integrate_blocks(&projection, &inputs, bps, whole);
-        }
+        };
         // The blocks that need work are not spread evenly over the grid (a fixed split gave one
         // thread 58 % of the updates on the benchmark frame), so each thread claims the next
         // run of blocks until none is left. Each voxel's update depends only on the voxel and
@@ -244,7 +246,7 @@ impl TsdfVolume {
                 stats.add(integrate_blocks(&projection, &inputs, bps, range));
             }
         };
-        let (there, here) = join(claim_and_fuse, claim_and_fuse);
+        let (there, here) = worker.join(claim_and_fuse, claim_and_fuse);
         let mut stats = here;
         stats.add(there);
         stats

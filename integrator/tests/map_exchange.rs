@@ -1,7 +1,8 @@
 //! The map exchange through iceoryx2: every MapSnapshot a subscriber receives is the full map at
 //! its publication, bit for bit, although the writer copies only the blocks a reused sample
-//! lacks; also after the publisher is replaced (a restarted integrator) and after a reset. The
-//! blocks' classes that come with it (at the truncation throughout or not) are those of its
+//! lacks, with frames fused between the publications (so that a publication also copies
+//! blocks its own frame did not change); also after the publisher is replaced (a restarted
+//! integrator, whose writer copies on two threads) and after a reset. The blocks' classes that come with it (at the truncation throughout or not) are those of its
 //! blocks.
 
 use config::Config;
@@ -152,17 +153,17 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
     };
     let (mut received, mut partial, mut copied, mut whole) = (0, 0, 0, 0);
     let mut truncated_seen = 0;
-    let frames = 36;
+    let frames = 54;
+    let mut seq = 0;
     for (i, pose) in poses(centre, frames).into_iter().enumerate() {
-        let seq = i as u64 + 1;
-        if i == 12 {
+        if i == 18 {
             // A restarted integrator: a new publisher with a new pool, and a writer that knows
             // none of its samples (and copies on two threads from here on).
             drop(outbox.take());
             outbox = Some(publisher_ipc.outbox(&MAP_SNAPSHOT).expect("new publisher"));
             writer = MapWriter::with_threads(2);
         }
-        if i == 24 {
+        if i == 36 {
             // A new episode empties the map: every block changes.
             volume.reset(&config.integrator, tmin, tmax);
         }
@@ -178,6 +179,12 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
             },
             &sigma,
         );
+        if i % 3 == 1 {
+            // A frame between two policy frames: fused, not published, so the next
+            // publication also copies blocks that its own frame did not change.
+            continue;
+        }
+        seq += 1;
         let stats = publish(
             outbox.as_ref().expect("a publisher"),
             &mut writer,
@@ -213,15 +220,22 @@ fn every_received_map_is_the_full_map_bit_for_bit() {
         }
     }
     drop(held);
-    assert!(received >= frames + frames / 3, "{received} maps received");
+    let publications = seq as usize;
+    assert!(
+        received >= publications + publications / 3,
+        "{received} maps received"
+    );
     // The point: most publications reused a sample and copied only some blocks.
     let blocks = volume.blocks().len();
-    assert!(partial > frames / 2, "{partial} partial writes of {frames}");
+    assert!(
+        partial > publications / 2,
+        "{partial} partial writes of {publications}"
+    );
     assert!(
         copied < partial * blocks,
         "partial writes copied {copied} blocks, as many as whole ones"
     );
-    assert!(whole < frames / 2, "{whole} whole writes");
+    assert!(whole < publications / 2, "{whole} whole writes");
     // The classes were tested on maps with blocks of both kinds.
     assert!(
         truncated_seen > 0 && (truncated_seen as usize) < blocks,
