@@ -15,8 +15,9 @@
 //!
 //! With two threads (and at least [`FORK_BLOCKS`] blocks to copy) the blocks are split in two
 //! halves of equal count, one per thread, the second a thread kept parked for it
-//! ([`crate::parallel::Worker`]): the copy is bound by one core's memory traffic, and the integrator's second thread
-//! is idle while it publishes (the planner and the grasper wait for this map).
+//! ([`crate::parallel::Worker`]): the copy is bound by one core's memory traffic, and the
+//! integrator's second thread is idle while it publishes (the planner and the grasper wait for
+//! this map).
 
 use crate::parallel::Worker;
 use crate::volume::TsdfVolume;

@@ -2,8 +2,8 @@
 //! its publication, bit for bit, although the writer copies only the blocks a reused sample
 //! lacks, with frames fused between the publications (so that a publication also copies
 //! blocks its own frame did not change); also after the publisher is replaced (a restarted
-//! integrator, whose writer copies on two threads) and after a reset. The blocks' classes that come with it (at the truncation throughout or not) are those of its
-//! blocks.
+//! integrator, whose writer copies on two threads) and after a reset. The blocks' classes that
+//! come with it (at the truncation throughout or not) are those of its blocks.
 
 use config::Config;
 use integrator::{FrameView, MapHeader, MapWriter, SigmaTable, TsdfVolume};
