@@ -76,7 +76,8 @@ impl Worker {
 
     /// Runs `there` on the second thread and `here` on the calling thread; returns both
     /// results once both are done. A panic in either is raised here once both are done, so
-    /// nothing either borrows is freed while the other runs. Must not be called from `there`.
+    /// nothing either borrows is freed while the other runs. Must not be called from within
+    /// either side: the fork's lock is not re-entrant, so that would deadlock.
     pub(crate) fn join<A: Send, B>(
         &self,
         there: impl FnOnce() -> A + Send,
@@ -101,17 +102,17 @@ impl Worker {
         let mine = catch_unwind(AssertUnwindSafe(here));
         let theirs = {
             let mut slot = self.shared.lock();
-            loop {
-                match std::mem::replace(&mut *slot, Slot::Idle) {
-                    Slot::Done(panic) => break panic,
-                    other => *slot = other,
-                }
+            while !matches!(*slot, Slot::Done(_)) {
                 slot = self
                     .shared
                     .changed
                     .wait(slot)
                     .unwrap_or_else(|e| e.into_inner());
             }
+            let Slot::Done(panic) = std::mem::replace(&mut *slot, Slot::Idle) else {
+                unreachable!("the loop above ends on Done")
+            };
+            panic
         };
         let b = mine.unwrap_or_else(|panic| resume_unwind(panic));
         if let Some(panic) = theirs {

@@ -230,8 +230,11 @@ unsafe fn copy_newer(
 ) -> (usize, Classes) {
     let newer = |i: usize| since.is_none_or(|s| versions[i] > s);
     let n = blocks.len();
-    let total = (0..n).filter(|&i| newer(i)).count();
-    let Some(worker) = worker.filter(|_| total >= FORK_BLOCKS) else {
+    // Counted only where a second thread could take half.
+    let forked = worker
+        .map(|w| (w, (0..n).filter(|&i| newer(i)).count()))
+        .filter(|&(_, total)| total >= FORK_BLOCKS);
+    let Some((worker, total)) = forked else {
         // SAFETY: the caller's contract.
         return unsafe { copy_runs(dst, blocks, 0..n, newer, truncation) };
     };
