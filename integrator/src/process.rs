@@ -38,6 +38,9 @@ use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind, ResumeReques
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
+/// Spans of each frame ([`runtime::frame_spans`]): its integration, and its map's publication.
+const SPAN_INTEGRATE: usize = 0;
+const SPAN_PUBLISH: usize = 1;
 
 /// The integrator's whole state: the map, the frame admission, the policy clock and the
 /// episode's bookkeeping (all of it is in a published MapSnapshot, see [`State::restore`]).
@@ -231,7 +234,8 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut writer = MapWriter::with_threads(cfg.integrator.threads);
     let mut latency =
-        LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"]);
+        LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"])
+            .with_spans(&["integrate", "publish"]);
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
     heartbeat.send(&ipc)?;
     // A restarted integrator in lockstep resumes; it asks until the sim answers.
@@ -291,7 +295,10 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             let pose = camera.as_ref().map(|c| &c.pose);
             match state.volume.ingest(&mut state.check, &frame, pose, &sigma) {
                 Ok(_) => {
-                    latency.record_since(INTEGRATE, start);
+                    let end = monotonic_ns();
+                    latency.record_us(INTEGRATE, end.saturating_sub(start) / 1000);
+                    let (episode, seq) = (frame.header.episode, frame.header.seq);
+                    latency.record_span(SPAN_INTEGRATE, episode, seq, start, end);
                     let camera = camera.expect("an admitted frame has its pose");
                     let progress = &mut state.progress;
                     progress.frames_integrated += 1;
@@ -308,7 +315,10 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
                 let start = monotonic_ns();
                 state.progress.last_time_ns = state.progress.last_time_ns.max(t);
                 state.publish(&maps, &mut writer, t, cfg.policy_period_ns())?;
-                latency.record_since(PUBLISH, start);
+                let end = monotonic_ns();
+                latency.record_us(PUBLISH, end.saturating_sub(start) / 1000);
+                let (episode, seq) = (frame.header.episode, frame.header.seq);
+                latency.record_span(SPAN_PUBLISH, episode, seq, start, end);
             }
         }
         if heartbeat.tick(&ipc)? {

@@ -1,8 +1,9 @@
 //! The pcag command line as a library: argument parsing ([`cli`]), starting and supervising
 //! the stage processes ([`supervisor`]), driving episodes and watching their progress
 //! ([`episodes`], [`progress`]), the run folder's documents ([`report`], [`trace`]), and the
-//! run's report with its plots ([`run_report`], [`plots`], [`stats`]), the benchmark of
-//! policies over many episodes ([`bench`]), and soak runs under faults ([`soak`]).
+//! run's report with its plots and tables ([`run_report`], [`plots`], [`stats`],
+//! [`update_spans`]), the benchmark of policies over many episodes ([`bench`]), and soak runs
+//! under faults ([`soak`]).
 
 pub mod bench;
 pub mod cli;
@@ -18,3 +19,4 @@ pub mod soak;
 pub mod stats;
 pub mod supervisor;
 pub mod trace;
+pub mod update_spans;

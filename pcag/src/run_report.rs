@@ -277,6 +277,28 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
                 let _ = writeln!(md, "{line}\n");
             }
         }
+        let joined = crate::update_spans::read_dir(&dir.join("hist"))?;
+        if let Some(table) = crate::update_spans::table(&joined.updates) {
+            let _ = writeln!(
+                md,
+                "### The policy updates by length, taken apart\n\n\
+                 Each update joined from the processes' spans of its frame (`hist/*.spans.csv`) \
+                 and cut along the plan that came last, so that its parts add up to it: the \
+                 frame's way to the integration (with the wait for the robot state of its \
+                 exposure), the integration, the publication, the map's way to the later stage, \
+                 that stage's computation and its plan's way back. Means per band in ms; \
+                 planning and the grasp step are given whichever came last.\n"
+            );
+            let _ = writeln!(md, "{table}");
+            let _ = writeln!(
+                md,
+                "{} updates joined; {} without every span of their frame; {} spans dropped for \
+                 want of room.\n",
+                joined.updates.len(),
+                joined.unmatched,
+                joined.dropped
+            );
+        }
     }
 
     let _ = writeln!(md, "## Episode plots\n");

@@ -1,6 +1,8 @@
 //! Latency histograms with the same bounds in every process, written on exit as the Java
-//! HdrHistogram percentile text (`.hgrm`) and the serialized V2 form (`.hdr`) for merging.
+//! HdrHistogram percentile text (`.hgrm`) and the serialized V2 form (`.hdr`) for merging, and
+//! the process's spans of each policy frame ([`crate::frame_spans`]) beside them.
 
+use crate::frame_spans::{FrameSpans, MAX_RECORDS};
 use hdrhistogram::serialization::{Deserializer, Serializer, V2Serializer};
 use hdrhistogram::Histogram;
 use std::io::Write;
@@ -18,10 +20,11 @@ pub fn new_histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(LOWEST_US, HIGHEST_US, SIGFIG).expect("constant bounds are valid")
 }
 
-/// The named latency histograms of one process.
+/// The named latency histograms of one process, and its spans of each policy frame.
 pub struct LatencyRecorder {
     stage: &'static str,
     histograms: Vec<(&'static str, Histogram<u64>)>,
+    spans: FrameSpans,
 }
 
 impl LatencyRecorder {
@@ -30,7 +33,34 @@ impl LatencyRecorder {
         Self {
             stage,
             histograms: metrics.iter().map(|m| (*m, new_histogram())).collect(),
+            spans: FrameSpans::new(&[], 0),
         }
+    }
+
+    /// The same recorder that also keeps spans named `names` of each frame
+    /// ([`Self::record_span`]), up to [`MAX_RECORDS`].
+    pub fn with_spans(mut self, names: &[&'static str]) -> Self {
+        self.spans = FrameSpans::new(names, MAX_RECORDS);
+        self
+    }
+
+    /// Records span number `index` (the order given to [`Self::with_spans`]) of `frame` of
+    /// `episode`, from `start_ns` to `end_ns` (monotonic). Never allocates.
+    #[inline]
+    pub fn record_span(
+        &mut self,
+        index: usize,
+        episode: u32,
+        frame: u64,
+        start_ns: u64,
+        end_ns: u64,
+    ) {
+        self.spans.record(index, episode, frame, start_ns, end_ns);
+    }
+
+    /// The spans kept so far.
+    pub fn spans(&self) -> &FrameSpans {
+        &self.spans
     }
 
     /// Records a latency in µs for metric number `index` (the order given to [`Self::new`]).
@@ -68,7 +98,8 @@ impl LatencyRecorder {
     }
 
     /// Writes every non-empty histogram as `<dir>/<stem>.<metric>.hgrm` and `.hdr`, where the
-    /// stem is the stage name plus `suffix` (used to keep a restarted process's files apart).
+    /// stem is the stage name plus `suffix` (used to keep a restarted process's files apart),
+    /// and the spans, if any, as `<stage>.spans<suffix>.csv`.
     pub fn write_all(&self, dir: &Path, suffix: &str) -> std::io::Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir)?;
         let mut written = Vec::new();
@@ -87,6 +118,9 @@ impl LatencyRecorder {
             std::fs::File::create(&hdr)?.write_all(&bytes)?;
             written.push(hgrm);
             written.push(hdr);
+        }
+        if let Some(spans) = self.spans.write(dir, self.stage, suffix)? {
+            written.push(spans);
         }
         Ok(written)
     }

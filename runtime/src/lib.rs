@@ -5,12 +5,14 @@
 //!   event waits.
 //! - [`stage`]: heartbeats, the stage context, and the loop of a map consumer (planner, grasper).
 //! - [`latency`]: HdrHistogram recorders with the same bounds in every process.
+//! - [`frame_spans`]: when each process worked on each policy frame, for the run's report.
 //! - [`signals`]: SIGINT/SIGTERM as a flag, death with the parent.
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps, timer slack.
 //! - [`realtime`]: locked memory, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //! - [`helper`]: a computation's items shared with a helper thread below the stages.
 
 pub mod clock;
+pub mod frame_spans;
 pub mod helper;
 pub mod ipc;
 pub mod latency;

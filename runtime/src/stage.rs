@@ -172,8 +172,10 @@ pub fn run_map_consumer<C: MapConsumer>(
     let ws = waitset()?;
     let _episode_guard = ws.attach_notification(episodes.listener())?;
     let _map_guard = ws.attach_notification(maps.listener())?;
+    // The computation of each map is also kept as a span, to join with the other processes'.
     let mut latency =
-        LatencyRecorder::new(stage.name(), &["map_latency", compute_metric, "off_cpu"]);
+        LatencyRecorder::new(stage.name(), &["map_latency", compute_metric, "off_cpu"])
+            .with_spans(&[compute_metric]);
     let mut episode = 0u32;
     let mut rejections = Rejections::default();
     // Maps answered by this process (fault injection counts them).
@@ -222,6 +224,7 @@ pub fn run_map_consumer<C: MapConsumer>(
                     thread_cpu_ns().saturating_sub(start_cpu),
                 );
                 latency.record_us(1, wall / 1000);
+                latency.record_span(0, map.header.episode, map.frame_seq, start, start + wall);
                 latency.record_us(2, wall.saturating_sub(cpu) / 1000);
                 consumed += 1;
                 let every = u64::from(inject_bad_every);

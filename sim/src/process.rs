@@ -38,6 +38,8 @@ const STEP: usize = 3;
 /// Wall time from sending a policy frame until both plans computed from a map holding it have
 /// arrived: integration, then planning and grasp evaluation side by side, and the transport.
 const POLICY_UPDATE: usize = 4;
+/// The span of each policy update ([`runtime::frame_spans`]).
+const SPAN_POLICY_UPDATE: usize = 0;
 /// Real time: how late each cycle began after its deadline.
 const CYCLE_LATE: usize = 5;
 /// Real time with an arm: from a state's publication to the command answering it, for the
@@ -99,7 +101,8 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             "cycle_late",
             "command_reply",
         ],
-    );
+    )
+    .with_spans(&["policy_update"]);
     // Real time renders on a thread of its own, off the robot loop.
     let mut render_thread = match cfg.clock.mode {
         Mode::Realtime => {
@@ -250,7 +253,7 @@ fn run_episode(
             }
         }
         obs.drain_plans(ports, episode)?;
-        record_policy_update(&obs, &mut timing_policy, latency);
+        record_policy_update(&obs, episode, &mut timing_policy, latency);
 
         // Camera: in lockstep rendered here; in real time on the render thread, and published
         // when done, stamped with its capture time.
@@ -345,7 +348,7 @@ fn run_episode(
                 }
                 beat(heartbeat, ipc, ports)?;
                 obs.drain_plans(ports, episode)?;
-                record_policy_update(&obs, &mut timing_policy, latency);
+                record_policy_update(&obs, episode, &mut timing_policy, latency);
             };
             if let Some(seq) = released {
                 latency.record_since(POLICY_WAIT, start);
@@ -549,15 +552,19 @@ fn serve_restore(
     Ok(())
 }
 
-/// Records the policy update time once both plans of the timed policy frame have arrived.
+/// Records the policy update time (and its span) once both plans of the timed policy frame
+/// have arrived.
 fn record_policy_update(
     obs: &Observed,
+    episode: u32,
     timing: &mut Option<(u64, u64)>,
     latency: &mut LatencyRecorder,
 ) {
     if let Some((seq, sent)) = *timing {
         if obs.newest_view_seq >= seq && obs.newest_grasp_seq >= seq {
-            latency.record_since(POLICY_UPDATE, sent);
+            let now = monotonic_ns();
+            latency.record_us(POLICY_UPDATE, now.saturating_sub(sent) / 1000);
+            latency.record_span(SPAN_POLICY_UPDATE, episode, seq, sent, now);
             *timing = None;
         }
     }
