@@ -1,5 +1,5 @@
-//! The policy update taken apart: from the frame the sim sends to the two plans it gets back,
-//! what each stage on the way took, in the order the data flows.
+//! The policy update taken apart: from the frame the sim sends to the later of the two plans
+//! being published, what each stage on the way took, in the order the data flows.
 //!
 //! The pieces come from the stages' own histograms, so their percentiles do not add up (a p99
 //! of one step and of another are rarely in the same update); their means do, roughly: the
@@ -9,7 +9,7 @@ use crate::report::Histograms;
 use std::fmt::Write;
 
 /// The steps of one policy update: a label and the histogram that measures it.
-pub const STEPS: [(&str, &str); 11] = [
+pub const STEPS: [(&str, &str); 12] = [
     ("frame: sim → integrator", "integrator.frame_latency"),
     ("integration of one frame", "integrator.integrate"),
     ("publish: the map into shared memory", "integrator.publish"),
@@ -19,9 +19,13 @@ pub const STEPS: [(&str, &str); 11] = [
     ("map: integrator → grasper", "grasper.map_latency"),
     ("grasp evaluation", "grasper.evaluate"),
     ("of it, the grasper off the CPU", "grasper.off_cpu"),
+    (
+        "plan: published → the sim's loop (not in the update)",
+        "sim.plan_latency",
+    ),
     ("the sim waiting for both plans", "sim.policy_wait"),
     (
-        "policy update: frame sent → both plans back",
+        "policy update: frame sent → the later plan published",
         "sim.policy_update",
     ),
 ];

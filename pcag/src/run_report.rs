@@ -286,8 +286,8 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
                  and cut along the plan that came last, so that its parts add up to it: the \
                  frame's way to the integration (with the wait for the robot state of its \
                  exposure), the integration, the publication, the map's way to the later stage, \
-                 that stage's computation and its plan's way back. Means per band in ms; \
-                 planning and the grasp step are given whichever came last.\n"
+                 and that stage's computation until it published its plan. Means per band in \
+                 ms; planning and the grasp step are given whichever came last.\n"
             );
             let _ = writeln!(md, "{table}");
             let _ = writeln!(

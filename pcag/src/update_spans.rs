@@ -2,11 +2,11 @@
 //! ([`runtime::frame_spans`]) joined by episode and frame, so that the report can say what the
 //! slowest updates spent their time on, which the stages' histograms cannot.
 //!
-//! An update runs from the sim sending a policy frame to both plans being back. Along the path
-//! that decided its length it is cut into parts that add up to it exactly: the frame's way to
-//! the integrator (with the wait for the robot state of its exposure), the integration, the
-//! publication of the map, the map's way to the stage whose plan came last, that stage's
-//! computation, and its plan's way back to the sim.
+//! An update runs from the sim sending a policy frame to the later of its two plans being
+//! published. Along the path that decided its length it is cut into parts that add up to it
+//! exactly: the frame's way to the integrator (with the wait for the robot state of its
+//! exposure), the integration, the publication of the map, the map's way to the stage whose
+//! plan came last, and that stage's computation until it published its plan.
 
 use runtime::frame_spans::{read_spans, ReadSpan};
 use std::collections::HashMap;
@@ -33,10 +33,9 @@ pub struct UpdateParts {
     pub publication: f64,
     /// From the map published to the later stage's start.
     pub to_later_stage: f64,
-    /// The later stage's computation (planning or the grasp step).
+    /// The later stage's computation (planning or the grasp step) until its plan was
+    /// published, where the update ends.
     pub later_stage: f64,
-    /// From the later stage's end to the update's.
-    pub plan_back: f64,
     /// Planning, whichever came later.
     pub planning: f64,
     /// The grasp step, whichever came later.
@@ -88,8 +87,7 @@ pub fn join(spans: &[ReadSpan]) -> JoinedUpdates {
             integration: ms(integrate.start_ns, integrate.end_ns),
             publication: ms(integrate.end_ns, publish.end_ns),
             to_later_stage: ms(publish.end_ns, later.start_ns),
-            later_stage: ms(later.start_ns, later.end_ns),
-            plan_back: ms(later.end_ns, update.end_ns),
+            later_stage: ms(later.start_ns, update.end_ns),
             planning: ms(plan.start_ns, plan.end_ns),
             grasp_step: ms(grasp.start_ns, grasp.end_ns),
             grasp_last,
@@ -143,8 +141,8 @@ pub fn table(updates: &[UpdateParts]) -> Option<String> {
     let n = sorted.len();
     let mut md = String::from(
         "| updates | count | update | frame to the integration | integration | publication | \
-         map to the later stage | the later stage | its plan back | planning | grasp step | \
-         grasp plan last |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         map to the later stage | the later stage | planning | grasp step | grasp plan last \
+         |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for (label, from, to) in BANDS {
         let lo = (from * n as f64).floor() as usize;
@@ -162,7 +160,7 @@ pub fn table(updates: &[UpdateParts]) -> Option<String> {
         let last = band.iter().filter(|u| u.grasp_last).count();
         let _ = writeln!(
             md,
-            "| {label} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} % |",
+            "| {label} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} % |",
             band.len(),
             mean(|u| u.total),
             mean(|u| u.to_integration),
@@ -170,7 +168,6 @@ pub fn table(updates: &[UpdateParts]) -> Option<String> {
             mean(|u| u.publication),
             mean(|u| u.to_later_stage),
             mean(|u| u.later_stage),
-            mean(|u| u.plan_back),
             mean(|u| u.planning),
             mean(|u| u.grasp_step),
             (100 * last + band.len() / 2) / band.len(),
@@ -194,7 +191,8 @@ mod tests {
     }
 
     /// The spans of one update of frame `frame` starting at `t` µs: integration 3 ms after 0.2,
-    /// publication 0.5, planning 2 ms, the grasp step `grasp_us`, plans back 0.1 ms later.
+    /// publication 0.5, planning 2 ms, the grasp step `grasp_us`; the later stage published its
+    /// plan 10 µs before its span ended.
     fn update(episode: u32, frame: u64, t: u64, grasp_us: u64) -> Vec<ReadSpan> {
         let published = t + 3700;
         let plan_end = published + 100 + 2000;
@@ -204,7 +202,7 @@ mod tests {
             span(PUBLISH, episode, frame, t + 3210, published),
             span(PLAN, episode, frame, published + 100, plan_end),
             span(GRASP, episode, frame, published + 50, grasp_end),
-            span(UPDATE, episode, frame, t, plan_end.max(grasp_end) + 100),
+            span(UPDATE, episode, frame, t, plan_end.max(grasp_end) - 10),
         ]
     }
 
@@ -218,16 +216,15 @@ mod tests {
             panic!("{joined:?}")
         };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
-        // The grasp step came last: 0.2 + 3 + 0.5 + 0.05 + 5 + 0.1.
+        // The grasp step came last: 0.2 + 3 + 0.5 + 0.05 + (5 − 0.01).
         assert!(slow.grasp_last);
-        assert!(close(slow.total, 8.85), "{slow:?}");
+        assert!(close(slow.total, 8.74), "{slow:?}");
         for (part, want) in [
             (slow.to_integration, 0.2),
             (slow.integration, 3.0),
             (slow.publication, 0.5),
             (slow.to_later_stage, 0.05),
-            (slow.later_stage, 5.0),
-            (slow.plan_back, 0.1),
+            (slow.later_stage, 4.99),
             (slow.planning, 2.0),
             (slow.grasp_step, 5.0),
         ] {
@@ -235,14 +232,10 @@ mod tests {
         }
         // Planning came last in the other.
         assert!(!fast.grasp_last);
-        assert!(close(fast.to_later_stage, 0.1) && close(fast.later_stage, 2.0));
+        assert!(close(fast.to_later_stage, 0.1) && close(fast.later_stage, 1.99));
         for u in [slow, fast] {
-            let sum = u.to_integration
-                + u.integration
-                + u.publication
-                + u.to_later_stage
-                + u.later_stage
-                + u.plan_back;
+            let sum =
+                u.to_integration + u.integration + u.publication + u.to_later_stage + u.later_stage;
             assert!(close(sum, u.total), "{u:?}");
         }
     }

@@ -20,6 +20,10 @@ pub(crate) struct ViewRecord {
 pub(crate) struct Observed {
     pub(crate) newest_view_seq: u64,
     pub(crate) newest_grasp_seq: u64,
+    /// When the newest view plan and grasp plan were published (monotonic ns): the policy
+    /// update ends with the later of them, not when this loop got to them.
+    pub(crate) newest_view_sent_ns: u64,
+    pub(crate) newest_grasp_sent_ns: u64,
     pub(crate) last_cmd: Option<TwistCmd>,
     pub(crate) sim_rejections: Rejections,
     pub(crate) gripper_opening: f64,
@@ -155,9 +159,20 @@ impl Observed {
         }
     }
 
-    pub(crate) fn drain_plans(&mut self, ports: &Ports, episode: u32) -> Result<(), BoxError> {
+    /// Takes the plans that arrived, admitting or rejecting each (counted); `admitted` gets
+    /// the publication stamp of each plan admitted.
+    pub(crate) fn drain_plans(
+        &mut self,
+        ports: &Ports,
+        episode: u32,
+        mut admitted: impl FnMut(u64),
+    ) -> Result<(), BoxError> {
         while let Some(v) = ports.views.receive()? {
             if self.admit_plan(v.check(), v.header.episode, v.map_frame_seq, episode) {
+                admitted(v.header.sent_mono_ns);
+                if v.map_frame_seq >= self.newest_view_seq {
+                    self.newest_view_sent_ns = v.header.sent_mono_ns;
+                }
                 self.newest_view_seq = self.newest_view_seq.max(v.map_frame_seq);
                 self.unreleased_views.push(ViewRecord {
                     frame: v.map_frame_seq,
@@ -171,6 +186,10 @@ impl Observed {
         }
         while let Some(g) = ports.grasps.receive()? {
             if self.admit_plan(g.check(), g.header.episode, g.map_frame_seq, episode) {
+                admitted(g.header.sent_mono_ns);
+                if g.map_frame_seq >= self.newest_grasp_seq {
+                    self.newest_grasp_sent_ns = g.header.sent_mono_ns;
+                }
                 self.newest_grasp_seq = self.newest_grasp_seq.max(g.map_frame_seq);
                 self.unreleased_grasps
                     .push((g.map_frame_seq, g.rejections, g.unreachable));

@@ -35,8 +35,10 @@ const RENDER: usize = 0;
 const ROUND_TRIP: usize = 1;
 const POLICY_WAIT: usize = 2;
 const STEP: usize = 3;
-/// Wall time from sending a policy frame until both plans computed from a map holding it have
-/// arrived: integration, then planning and grasp evaluation side by side, and the transport.
+/// Wall time from sending a policy frame until both plans computed from a map holding it were
+/// published: its transport, the integration, then planning and grasp evaluation side by side.
+/// It ends with the later plan's publication, not when the sim's loop got to it: in real time
+/// the loop looks once a control period.
 const POLICY_UPDATE: usize = 4;
 /// The span of each policy update ([`runtime::frame_spans`]).
 const SPAN_POLICY_UPDATE: usize = 0;
@@ -45,6 +47,9 @@ const CYCLE_LATE: usize = 5;
 /// Real time with an arm: from a state's publication to the command answering it, for the
 /// commands that made their cycle's deadline (the others are missed cycles).
 const COMMAND_REPLY: usize = 6;
+/// From a plan's publication to the sim's loop taking it (in real time up to a control
+/// period: the loop looks once a cycle; in lockstep it waits on the plans).
+const PLAN_LATENCY: usize = 7;
 
 /// How an episode loop ended.
 enum EpisodeEnd {
@@ -100,6 +105,7 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             "policy_update",
             "cycle_late",
             "command_reply",
+            "plan_latency",
         ],
     )
     .with_spans(&["policy_update"]);
@@ -252,7 +258,9 @@ fn run_episode(
                 });
             }
         }
-        obs.drain_plans(ports, episode)?;
+        obs.drain_plans(ports, episode, |sent| {
+            latency.record_since(PLAN_LATENCY, sent)
+        })?;
         record_policy_update(&obs, episode, &mut timing_policy, latency);
 
         // Camera: in lockstep rendered here; in real time on the render thread, and published
@@ -347,7 +355,9 @@ fn run_episode(
                     return Ok(EpisodeEnd::Terminate);
                 }
                 beat(heartbeat, ipc, ports)?;
-                obs.drain_plans(ports, episode)?;
+                obs.drain_plans(ports, episode, |sent| {
+                    latency.record_since(PLAN_LATENCY, sent)
+                })?;
                 record_policy_update(&obs, episode, &mut timing_policy, latency);
             };
             if let Some(seq) = released {
@@ -553,7 +563,7 @@ fn serve_restore(
 }
 
 /// Records the policy update time (and its span) once both plans of the timed policy frame
-/// have arrived.
+/// have arrived: until the later one was published.
 fn record_policy_update(
     obs: &Observed,
     episode: u32,
@@ -562,9 +572,12 @@ fn record_policy_update(
 ) {
     if let Some((seq, sent)) = *timing {
         if obs.newest_view_seq >= seq && obs.newest_grasp_seq >= seq {
-            let now = monotonic_ns();
-            latency.record_us(POLICY_UPDATE, now.saturating_sub(sent) / 1000);
-            latency.record_span(SPAN_POLICY_UPDATE, episode, seq, sent, now);
+            let published = obs.newest_view_sent_ns.max(obs.newest_grasp_sent_ns);
+            // A plan's stamp is the planner's or the grasper's clock reading, the same clock;
+            // kept within the wait's bounds all the same.
+            let end = published.clamp(sent, monotonic_ns());
+            latency.record_us(POLICY_UPDATE, (end - sent) / 1000);
+            latency.record_span(SPAN_POLICY_UPDATE, episode, seq, sent, end);
             *timing = None;
         }
     }
