@@ -38,6 +38,9 @@ use wire::{DepthFrame, EpisodeStart, MapSnapshot, Pose, RejectKind, ResumeReques
 const FRAME_LATENCY: usize = 0;
 const INTEGRATE: usize = 1;
 const PUBLISH: usize = 2;
+/// The part of each integration the integrator's thread spent off the CPU: preempted, or
+/// blocked (waiting for its second thread's half at the join).
+const OFF_CPU: usize = 3;
 /// Spans of each frame ([`runtime::frame_spans`]): its integration, and its map's publication.
 const SPAN_INTEGRATE: usize = 0;
 const SPAN_PUBLISH: usize = 1;
@@ -233,9 +236,11 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
         progress: EpisodeProgress::new(),
     };
     let mut writer = MapWriter::with_threads(cfg.integrator.threads);
-    let mut latency =
-        LatencyRecorder::new("integrator", &["frame_latency", "integrate", "publish"])
-            .with_spans(&["integrate", "publish"]);
+    let mut latency = LatencyRecorder::new(
+        "integrator",
+        &["frame_latency", "integrate", "publish", "off_cpu"],
+    )
+    .with_spans(&["integrate", "publish"]);
     let sigma = SigmaTable::for_sensor(ctx.config.camera.noise.sensor());
     heartbeat.send(&ipc)?;
     // A restarted integrator in lockstep resumes; it asks until the sim answers.
@@ -291,12 +296,17 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 None
             };
-            let start = monotonic_ns();
+            let (start, start_cpu) = (monotonic_ns(), runtime::clock::thread_cpu_ns());
             let pose = camera.as_ref().map(|c| &c.pose);
             match state.volume.ingest(&mut state.check, &frame, pose, &sigma) {
                 Ok(_) => {
                     let end = monotonic_ns();
-                    latency.record_us(INTEGRATE, end.saturating_sub(start) / 1000);
+                    let (wall, cpu) = (
+                        end.saturating_sub(start),
+                        runtime::clock::thread_cpu_ns().saturating_sub(start_cpu),
+                    );
+                    latency.record_us(INTEGRATE, wall / 1000);
+                    latency.record_us(OFF_CPU, wall.saturating_sub(cpu) / 1000);
                     let (episode, seq) = (frame.header.episode, frame.header.seq);
                     latency.record_span(SPAN_INTEGRATE, episode, seq, start, end);
                     let camera = camera.expect("an admitted frame has its pose");

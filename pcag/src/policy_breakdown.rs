@@ -9,9 +9,13 @@ use crate::report::Histograms;
 use std::fmt::Write;
 
 /// The steps of one policy update: a label and the histogram that measures it.
-pub const STEPS: [(&str, &str); 12] = [
+pub const STEPS: [(&str, &str); 13] = [
     ("frame: sim → integrator", "integrator.frame_latency"),
     ("integration of one frame", "integrator.integrate"),
+    (
+        "of it, the integrator's thread off the CPU (or at the join)",
+        "integrator.off_cpu",
+    ),
     ("publish: the map into shared memory", "integrator.publish"),
     ("map: integrator → planner", "planner.map_latency"),
     ("view planning", "planner.plan"),

@@ -8,6 +8,26 @@ use crate::report::{latency_row, read_histograms, seed_of};
 use crate::stats::{mean_std, wilson_interval, Z95};
 use crate::trace::EpisodeTrace;
 use serde_json::Value;
+use std::collections::HashMap;
+
+/// How many of the slowest policy updates the report lists.
+const SLOWEST_UPDATES: usize = 10;
+
+/// The seed of each episode number, as `run.json` lists them (none without it).
+fn episode_seeds(dir: &Path) -> HashMap<u32, u64> {
+    let Ok(run) = read_json(&dir.join("run.json")) else {
+        return HashMap::new();
+    };
+    run["episodes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|e| {
+            let episode = u32::try_from(e["episode"].as_u64()?).ok()?;
+            Some((episode, e["seed"].as_u64()?))
+        })
+        .collect()
+}
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -298,6 +318,18 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
                 joined.unmatched,
                 joined.dropped
             );
+            let seeds = episode_seeds(dir);
+            let seed_of = |episode: u32| seeds.get(&episode).copied();
+            if let Some(table) =
+                crate::update_spans::slowest_table(&joined.updates, SLOWEST_UPDATES, seed_of)
+            {
+                let _ = writeln!(
+                    md,
+                    "The {SLOWEST_UPDATES} slowest updates, in ms (the frame is the policy \
+                     frame's number in its episode; `[grasper] record_steps_over_ms` records \
+                     the maps of slow grasp steps for `--bench grasp_replay`):\n\n{table}"
+                );
+            }
         }
     }
 

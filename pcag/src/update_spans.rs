@@ -23,6 +23,10 @@ const GRASP: &str = "grasper.evaluate";
 /// One policy update cut into its parts, ms.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateParts {
+    /// Episode (the run's number, as `run.json` lists it with its seed).
+    pub episode: u32,
+    /// The policy frame.
+    pub frame: u64,
     /// The whole update.
     pub total: f64,
     /// From the frame sent to its integration's start.
@@ -82,6 +86,8 @@ pub fn join(spans: &[ReadSpan]) -> JoinedUpdates {
         let grasp_last = grasp.end_ns >= plan.end_ns;
         let later = if grasp_last { grasp } else { plan };
         out.updates.push(UpdateParts {
+            episode: update.episode,
+            frame: update.frame,
             total: ms(update.start_ns, update.end_ns),
             to_integration: ms(update.start_ns, integrate.start_ns),
             integration: ms(integrate.start_ns, integrate.end_ns),
@@ -171,6 +177,41 @@ pub fn table(updates: &[UpdateParts]) -> Option<String> {
             mean(|u| u.planning),
             mean(|u| u.grasp_step),
             (100 * last + band.len() / 2) / band.len(),
+        );
+    }
+    Some(md)
+}
+
+/// A Markdown table of the `count` slowest updates, slowest first, each with its seed (from
+/// `seed_of`, the episode's number where it has none), frame and parts in ms, so that the maps
+/// behind them can be found and replayed; `None` without updates.
+pub fn slowest_table(
+    updates: &[UpdateParts],
+    count: usize,
+    seed_of: impl Fn(u32) -> Option<u64>,
+) -> Option<String> {
+    if updates.is_empty() || count == 0 {
+        return None;
+    }
+    let mut sorted = updates.to_vec();
+    sorted.sort_by(|a, b| b.total.total_cmp(&a.total));
+    let mut md = String::from(
+        "| seed | frame | update | integration | publication | planning | grasp step | later |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    for u in sorted.iter().take(count) {
+        let seed =
+            seed_of(u.episode).map_or_else(|| format!("episode {}", u.episode), |s| s.to_string());
+        let _ = writeln!(
+            md,
+            "| {seed} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} |",
+            u.frame,
+            u.total,
+            u.integration,
+            u.publication,
+            u.planning,
+            u.grasp_step,
+            if u.grasp_last { "grasp" } else { "planning" },
         );
     }
     Some(md)
@@ -283,5 +324,16 @@ mod tests {
         assert!(rows[3].starts_with("| slowest 1 % | 2 |"), "{md}");
         assert!(rows[3].ends_with("| 50 % |"), "{md}");
         assert_eq!(table(&[]), None);
+        // The slowest first, with its seed where the episode has one.
+        let slow = slowest_table(&joined.updates, 2, |e| (e == 1).then_some(7)).unwrap();
+        let rows: Vec<&str> = slow.lines().skip(2).collect();
+        assert_eq!(rows.len(), 2, "{slow}");
+        assert!(rows[0].starts_with("| 7 | 35 | 12.74 |"), "{slow}");
+        assert!(
+            rows[0].ends_with("| grasp |") && rows[1].ends_with("| planning |"),
+            "{slow}"
+        );
+        let unknown = slowest_table(&joined.updates, 1, |_| None).unwrap();
+        assert!(unknown.contains("| episode 1 | 35 |"), "{unknown}");
     }
 }
