@@ -47,8 +47,9 @@ const CYCLE_LATE: usize = 5;
 /// Real time with an arm: from a state's publication to the command answering it, for the
 /// commands that made their cycle's deadline (the others are missed cycles).
 const COMMAND_REPLY: usize = 6;
-/// From a plan's publication to the sim's loop taking it (in real time up to a control
-/// period: the loop looks once a cycle; in lockstep it waits on the plans).
+/// From a plan's publication to the sim's loop taking it: in real time up to a control period
+/// (the loop looks once a cycle); in lockstep at once while the sim waits on the plans, at its
+/// next step while it still steps the policy budget.
 const PLAN_LATENCY: usize = 7;
 
 /// How an episode loop ended.
