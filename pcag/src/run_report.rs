@@ -1,7 +1,8 @@
 //! `report.md` of a run folder, with its PNG plots (see [`crate::plots`]): the outcome table
 //! (SR/FR/AR with 95 % Wilson intervals, search time, distance, views), every episode's line,
-//! the latency percentiles per stage, and for the first episodes their policy timeline and a
-//! top view of the camera path.
+//! the latency percentiles per stage, the policy update taken apart (by the histograms, and
+//! update by update from the stages' spans), and for the first episodes their policy timeline
+//! and a top view of the camera path.
 
 use crate::plots::{self, Rate};
 use crate::report::{latency_row, read_histograms, seed_of};
@@ -9,6 +10,8 @@ use crate::stats::{mean_std, wilson_interval, Z95};
 use crate::trace::EpisodeTrace;
 use serde_json::Value;
 use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 /// How many of the slowest policy updates the report lists.
 const SLOWEST_UPDATES: usize = 10;
@@ -28,8 +31,6 @@ fn episode_seeds(dir: &Path) -> HashMap<u32, u64> {
         })
         .collect()
 }
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
 /// The reason of an episode, with what touched what for a collision on the approach
 /// (`collision_on_approach: palm on object 2, pre_grasp`).

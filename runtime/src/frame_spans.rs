@@ -87,16 +87,6 @@ impl FrameSpans {
         });
     }
 
-    /// The spans kept, in the order recorded.
-    pub fn records(&self) -> &[Span] {
-        &self.records
-    }
-
-    /// Spans not kept for want of room.
-    pub fn dropped(&self) -> u64 {
-        self.dropped
-    }
-
     /// Writes `<dir>/<stage>.spans<suffix>.csv` (a `# dropped N` line, a header, one line a
     /// span named `<stage>.<span>`) unless nothing was recorded or dropped; returns the path.
     pub fn write(&self, dir: &Path, stage: &str, suffix: &str) -> std::io::Result<Option<PathBuf>> {
@@ -167,19 +157,15 @@ mod tests {
         spans.record(0, 1, 3, 30, 40);
         spans.record(1, 1, 3, 40, 45);
         spans.record(1, 1, 4, 50, 55);
-        assert_eq!(spans.records().len(), 3);
-        assert_eq!(
-            spans.dropped(),
-            2,
-            "the unknown name is ignored, not dropped"
-        );
+        assert_eq!(spans.records.len(), 3);
+        assert_eq!(spans.dropped, 2, "the unknown name is ignored, not dropped");
         assert_eq!(
             spans.records.capacity(),
             reserved,
             "recording never grew the reserve"
         );
         assert_eq!(
-            spans.records()[2],
+            spans.records[2],
             Span {
                 name: 0,
                 episode: 1,

@@ -58,11 +58,6 @@ impl LatencyRecorder {
         self.spans.record(index, episode, frame, start_ns, end_ns);
     }
 
-    /// The spans kept so far.
-    pub fn spans(&self) -> &FrameSpans {
-        &self.spans
-    }
-
     /// Records a latency in µs for metric number `index` (the order given to [`Self::new`]).
     /// Never allocates; values outside the bounds saturate.
     #[inline]
