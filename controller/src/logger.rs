@@ -1,14 +1,23 @@
 //! The control loop's logger: the loop hands one small record per tick over a bounded channel
 //! and never blocks or allocates for it; a separate thread turns records into latency
 //! histograms. A record that finds the channel full is dropped and counted.
+//!
+//! The logger thread sleeps [`DRAIN_PERIOD`] between drains instead of waiting on the channel:
+//! a receiver blocked in `recv` makes every send wake it (a futex call in the loop's cycle and a
+//! context switch a tick, 500–1000 a second), while a sleeping one is never woken by a send.
 
-use crossbeam_channel::{bounded, Sender, TrySendError};
+use crossbeam_channel::{bounded, Receiver, Sender, TryRecvError, TrySendError};
 use runtime::latency::LatencyRecorder;
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// Records the channel holds: about 2 s at 1 kHz, so a logger descheduled for a while loses
 /// nothing.
 pub const CHANNEL_CAPACITY: usize = 2048;
+
+/// How long the logger thread sleeps between drains: 25 records at 1 kHz, a small part of
+/// [`CHANNEL_CAPACITY`].
+pub const DRAIN_PERIOD: Duration = Duration::from_millis(25);
 
 /// What one control tick reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,6 +41,19 @@ const TICK: usize = 1;
 const PERIOD_JITTER: usize = 2;
 const IK_STEP: usize = 3;
 const PLAN_AGE: usize = 4;
+
+/// Every record of `receiver` until its sender is gone, taken in drains `period` apart: the
+/// thread never waits on the channel itself, so a send never has to wake it.
+fn drained_every<T>(receiver: &Receiver<T>, period: Duration) -> impl Iterator<Item = T> + '_ {
+    // `Disconnected` comes only once the channel is empty too: nothing sent is lost.
+    std::iter::from_fn(move || loop {
+        match receiver.try_recv() {
+            Ok(record) => return Some(record),
+            Err(TryRecvError::Disconnected) => return None,
+            Err(TryRecvError::Empty) => std::thread::sleep(period),
+        }
+    })
+}
 
 /// The loop's end of the logger.
 pub struct TickLogger {
@@ -58,7 +80,7 @@ impl TickLogger {
                         "plan_age",
                     ],
                 );
-                for r in receiver {
+                for r in drained_every(&receiver, DRAIN_PERIOD) {
                     if let Some(ns) = r.state_latency_ns {
                         latency.record_us(STATE_LATENCY, ns / 1000);
                     }
@@ -136,5 +158,23 @@ mod tests {
         assert!(ik.len() <= 250);
         let age = latency.histogram(PLAN_AGE).unwrap();
         assert_eq!(age.len() + dropped, 1000);
+    }
+
+    #[test]
+    fn the_drains_take_every_record_in_order_and_end_only_once_the_sender_is_gone_and_all_taken() {
+        let (sender, receiver) = bounded::<u32>(64);
+        let producer = std::thread::spawn(move || {
+            for k in 0..500u32 {
+                // A full channel waits for the next drain: nothing is dropped here.
+                sender.send(k).unwrap();
+                if k % 50 == 0 {
+                    std::thread::sleep(Duration::from_millis(3));
+                }
+            }
+            // Gone with records still queued: they are taken before the end.
+        });
+        let got: Vec<u32> = drained_every(&receiver, Duration::from_millis(2)).collect();
+        producer.join().unwrap();
+        assert_eq!(got, (0..500).collect::<Vec<_>>());
     }
 }

@@ -312,6 +312,38 @@ impl<T: Debug + ZeroCopySend + ZeroValid + 'static> Outbox<T> {
         Ok(filled)
     }
 
+    /// Faults in every page of the publisher's pool of samples without writing a byte
+    /// ([`crate::prefault`]), so that the first write of each sample costs no page faults (for
+    /// the 8 MB map, 2048 a sample); returns the bytes faulted in. It loans a sample to find the
+    /// pool and returns it unsent: consumers see nothing.
+    pub fn prefault(&self) -> Result<usize, IpcError> {
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| err(format!("loan on {}", self.name), e))?;
+        let payload = sample.payload_mut().as_mut_ptr().cast::<u8>();
+        crate::prefault::populate_mapping_of(payload)
+            .map_err(|e| err(format!("prefaulting the samples of {}", self.name), e))
+    }
+
+    /// [`Self::prefault`] at a process's start, with one line on stderr (`who` in front) of what
+    /// it faulted in, or a warning that each sample will fault its pages in at its first write.
+    pub fn prefault_at_start(&self, who: &str) {
+        let start = std::time::Instant::now();
+        match self.prefault() {
+            Ok(bytes) => eprintln!(
+                "{who}: {} samples faulted in ({} MB in {:.1} ms)",
+                self.name,
+                bytes >> 20,
+                start.elapsed().as_secs_f64() * 1e3
+            ),
+            Err(e) => eprintln!(
+                "{who}: warning: {e}; each sample of {} faults in at its first write",
+                self.name
+            ),
+        }
+    }
+
     /// Connects subscribers that appeared since the last send and hands them the history.
     /// iceoryx2 does this on every send; a stream that sends rarely (episode starts) must call
     /// it periodically so that a restarted consumer gets the history at once.

@@ -10,12 +10,14 @@
 //! - [`clock`]: `CLOCK_MONOTONIC`, absolute sleeps, timer slack.
 //! - [`realtime`]: locked memory, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //! - [`helper`]: a computation's items shared with a helper thread below the stages.
+//! - [`prefault`]: a shared-memory segment faulted in at start.
 
 pub mod clock;
 pub mod frame_spans;
 pub mod helper;
 pub mod ipc;
 pub mod latency;
+pub mod prefault;
 pub mod realtime;
 pub mod signals;
 pub mod stage;

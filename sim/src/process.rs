@@ -86,6 +86,8 @@ pub fn run(ctx: &StageContext) -> Result<(), BoxError> {
             None
         },
     };
+    // Now rather than at the first write of each frame's sample.
+    ports.frames.prefault_at_start("sim");
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Sim)?
         .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
     // The lockstep plan wait blocks on these two streams.
