@@ -211,8 +211,12 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
     let episodes = ipc.inbox::<EpisodeStart>(&EPISODE_START)?;
     let frames = ipc.inbox::<DepthFrame>(&DEPTH_FRAME)?;
     let maps = ipc.outbox::<MapSnapshot>(&MAP_SNAPSHOT)?;
-    // Now rather than at the first write of each sample (6-7 ms of page faults a map).
-    maps.prefault_at_start("integrator");
+    // Now rather than at the first write of each sample (6-7 ms of page faults a map). Not
+    // after a restart: the whole pool takes about 90 ms, the samples a resumed run writes first
+    // fault in within 7 ms each, and the recovery waits for whichever is done.
+    if ctx.restart == 0 {
+        maps.prefault_at_start("integrator");
+    }
     let mut heartbeat = Heartbeat::new(&ipc, Stage::Integrator)?
         .with_bad_status_every(cfg.supervisor.inject_bad_status_every);
     let ws = waitset()?;
