@@ -114,14 +114,9 @@ mod tests {
         // Any address inside names the mapping.
         // SAFETY: within the mapping.
         let inside = unsafe { shared.ptr.add(40 * 4096 + 123) };
-        match populate_mapping_of(inside) {
-            Ok(populated) => {
-                assert_eq!(populated, len);
-                assert_eq!(resident_kb(shared.ptr as usize), len / 1024);
-            }
-            // A kernel before 5.14: the error says so, and the rest of the test still holds.
-            Err(e) => assert_eq!(e.raw_os_error(), Some(libc::EINVAL), "{e}"),
-        }
+        let populated = populate_mapping_of(inside).expect("MADV_POPULATE_WRITE (Linux 5.14)");
+        assert_eq!(populated, len);
+        assert_eq!(resident_kb(shared.ptr as usize), len / 1024);
         // SAFETY: within the mapping.
         let bytes = unsafe { std::slice::from_raw_parts(shared.ptr, len) };
         assert_eq!(bytes[5 * 4096 + 7], 42);
