@@ -23,7 +23,7 @@ use crate::publish::{MapHeader, MapWriter};
 use crate::resume::{FrameAction, RestoreAction, Resume};
 use crate::volume::TsdfVolume;
 use config::Mode;
-use runtime::clock::monotonic_ns;
+use runtime::clock::{monotonic_ns, OffCpuStopwatch};
 use runtime::ipc::{wait_any, waitset, Ipc, Wake, MAX_WAIT};
 use runtime::latency::LatencyRecorder;
 use runtime::stage::{Heartbeat, StageContext};
@@ -302,19 +302,15 @@ pub fn run(ctx: &StageContext) -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 None
             };
-            let (start, start_cpu) = (monotonic_ns(), runtime::clock::thread_cpu_ns());
+            let watch = OffCpuStopwatch::start();
             let pose = camera.as_ref().map(|c| &c.pose);
             match state.volume.ingest(&mut state.check, &frame, pose, &sigma) {
                 Ok(_) => {
-                    let end = monotonic_ns();
-                    let (wall, cpu) = (
-                        end.saturating_sub(start),
-                        runtime::clock::thread_cpu_ns().saturating_sub(start_cpu),
-                    );
-                    latency.record_us(INTEGRATE, wall / 1000);
-                    latency.record_us(OFF_CPU, wall.saturating_sub(cpu) / 1000);
+                    let lap = watch.lap();
+                    latency.record_us(INTEGRATE, lap.wall_ns / 1000);
+                    latency.record_us(OFF_CPU, lap.off_cpu_ns / 1000);
                     let (episode, seq) = (frame.header.episode, frame.header.seq);
-                    latency.record_span(SPAN_INTEGRATE, episode, seq, start, end);
+                    latency.record_span(SPAN_INTEGRATE, episode, seq, watch.start_ns, lap.end_ns);
                     let camera = camera.expect("an admitted frame has its pose");
                     let progress = &mut state.progress;
                     progress.frames_integrated += 1;

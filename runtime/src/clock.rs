@@ -17,6 +17,47 @@ pub fn thread_cpu_ns() -> u64 {
     clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
 }
 
+/// A computation timed on the wall clock and on its thread's CPU clock together, so that its
+/// wall time can be told from the part its thread spent off the CPU.
+#[derive(Debug, Clone, Copy)]
+pub struct OffCpuStopwatch {
+    /// When it started, `CLOCK_MONOTONIC` ns.
+    pub start_ns: u64,
+    start_cpu_ns: u64,
+}
+
+/// What an [`OffCpuStopwatch`] measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OffCpuLap {
+    /// When it stopped, `CLOCK_MONOTONIC` ns.
+    pub end_ns: u64,
+    /// Wall time, ns.
+    pub wall_ns: u64,
+    /// The part of it the thread did not run, ns.
+    pub off_cpu_ns: u64,
+}
+
+impl OffCpuStopwatch {
+    /// Starts on both clocks.
+    pub fn start() -> Self {
+        Self {
+            start_ns: monotonic_ns(),
+            start_cpu_ns: thread_cpu_ns(),
+        }
+    }
+
+    /// Reads both clocks again (call it on the thread that started it).
+    pub fn lap(&self) -> OffCpuLap {
+        let (end_ns, cpu) = (monotonic_ns(), thread_cpu_ns());
+        let wall_ns = end_ns.saturating_sub(self.start_ns);
+        OffCpuLap {
+            end_ns,
+            wall_ns,
+            off_cpu_ns: wall_ns.saturating_sub(cpu.saturating_sub(self.start_cpu_ns)),
+        }
+    }
+}
+
 /// Clock `clock` in nanoseconds.
 fn clock_ns(clock: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
@@ -78,5 +119,18 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(100));
         let slept = thread_cpu_ns() - cpu;
         assert!(slept < 20_000_000, "{slept} ns of CPU while asleep");
+    }
+
+    #[test]
+    fn a_stopwatch_counts_a_sleep_as_off_the_cpu() {
+        let watch = OffCpuStopwatch::start();
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let lap = watch.lap();
+        assert_eq!(lap.wall_ns, lap.end_ns - watch.start_ns);
+        assert!(lap.wall_ns >= 50_000_000, "{lap:?}");
+        assert!(
+            lap.off_cpu_ns >= 30_000_000 && lap.off_cpu_ns <= lap.wall_ns,
+            "{lap:?}"
+        );
     }
 }

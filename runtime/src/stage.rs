@@ -1,7 +1,7 @@
 //! What every stage process shares: its context (prefix, output folder, configuration), a
 //! heartbeat on the status stream, and writing its latency histograms on exit.
 
-use crate::clock::{monotonic_ns, thread_cpu_ns};
+use crate::clock::{monotonic_ns, OffCpuStopwatch};
 use crate::ipc::{Ipc, IpcError, Outbox};
 use crate::latency::LatencyRecorder;
 use config::Config;
@@ -217,15 +217,13 @@ pub fn run_map_consumer<C: MapConsumer>(
             } else if !map.camera_pose.is_rigid() {
                 rejections.reject(RejectKind::NonFinitePose);
             } else {
-                let (start, start_cpu) = (monotonic_ns(), thread_cpu_ns());
+                let watch = OffCpuStopwatch::start();
                 consumer.consume(&map, &rejections, &plans)?;
-                let (wall, cpu) = (
-                    monotonic_ns().saturating_sub(start),
-                    thread_cpu_ns().saturating_sub(start_cpu),
-                );
-                latency.record_us(1, wall / 1000);
-                latency.record_span(0, map.header.episode, map.frame_seq, start, start + wall);
-                latency.record_us(2, wall.saturating_sub(cpu) / 1000);
+                let lap = watch.lap();
+                latency.record_us(1, lap.wall_ns / 1000);
+                let (episode, frame) = (map.header.episode, map.frame_seq);
+                latency.record_span(0, episode, frame, watch.start_ns, lap.end_ns);
+                latency.record_us(2, lap.off_cpu_ns / 1000);
                 consumed += 1;
                 let every = u64::from(inject_bad_every);
                 if every > 0 && consumed.is_multiple_of(every) {
