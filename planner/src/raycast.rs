@@ -35,15 +35,18 @@ pub fn intersect_box(
 /// `t` in `[t0, t1]`, until `visit` breaks, but for the voxels of blocks the ray passes. The
 /// caller clips `[t0, t1]` to the grid (see [`intersect_box`]); voxels outside it are never
 /// visited. Each time the ray enters a block of `BLOCK_SIDE³` voxels, `passes` is asked once
-/// (with the block's coordinates, in blocks); the voxels of a block it passes are stepped over
-/// without `visit`, with the same arithmetic, so the voxels visited are exactly the others, in
-/// the same order (`|_| false` visits every voxel). Returns how many voxels the ray crossed,
-/// passed ones included.
+/// (with the block's coordinates, in blocks); the voxels of a block it passes are not visited
+/// and the voxels visited are exactly the others, in the same order (`|_| false` visits every
+/// voxel). Returns how many voxels the ray crossed, passed ones included.
+///
+/// The ray crosses the `j`-th boundary (from 0) along axis `a` at `T_a(j) = T_a(0) + j·δ_a`,
+/// computed as written (not as a running sum), and steps through the boundary of smallest
+/// parameter first, ties to the later axis. So any boundary's parameter is known without the
+/// steps before it, and the ray passes a run of passed blocks a block at a time: the blocks'
+/// own boundaries are some of the voxels' boundaries, with the same parameters, so they come
+/// in the same order as stepping would take them.
 ///
 /// A ray without a direction, or with a NaN origin, crosses only its first voxel.
-///
-/// A passed block costs a few sums per axis instead of a step per voxel (see [`leave_block`]):
-/// most of a ray's voxels lie in free space on its way to the target.
 pub fn traverse(
     origin: [f64; 3],
     dir: [f64; 3],
@@ -57,62 +60,50 @@ pub fn traverse(
         return 0;
     }
     let n = side as i64;
-    let Start {
-        mut voxel,
-        step,
-        mut t_max,
-        t_delta,
-    } = Start::of(origin, dir, t0, n);
+    let ray = Ray::of(origin, dir, t0, n);
+    // Steps taken along each axis; the voxel is `ray.voxel + ray.step·k` and every voxel
+    // step moves one axis, so the voxels crossed are `1 + Σ k`.
+    let mut k = [0usize; 3];
+    let crossed = |k: &[usize; 3]| 1 + k.iter().sum::<usize>() as u64;
+    let mut voxel = ray.voxel;
+    let mut t_max = ray.boundary;
     let b = |c: i64| c as usize / BLOCK_SIDE;
     let mut block = voxel.map(b);
     let mut pass = passes(block);
-    // A NaN parameter (from a NaN origin) would break the order `leave_block` relies on;
-    // such a ray takes the voxel path, which ends it at its first voxel.
-    let skip = !t_max.iter().any(|t| t.is_nan());
-    let mut crossed = 0u64;
+    // A NaN parameter (from a NaN origin) would break the order the passes rely on; such a
+    // ray takes the voxel path, which ends it at its first voxel.
+    let skip = !ray.boundary.iter().any(|t| t.is_nan());
     loop {
-        crossed += 1;
         if pass && skip {
-            match leave_block(&mut voxel, &mut t_max, block, step, t_delta, t1) {
-                Err(inside) => return crossed + inside,
-                Ok(inside) => crossed += inside,
+            match ray.pass_blocks(&mut k, &mut block, t1, n, &mut passes) {
+                Passed::Ended => return crossed(&k),
+                Passed::Entered => {
+                    voxel = ray.voxel_after(&k);
+                    t_max = core::array::from_fn(|a| ray.at(a, k[a]));
+                    pass = false;
+                }
             }
-            if voxel.iter().any(|&c| c < 0 || c >= n) {
-                return crossed;
-            }
-            block = voxel.map(b);
-            pass = passes(block);
-            continue;
         }
         if !pass && visit(voxel.map(|c| c as usize)).is_break() {
-            return crossed;
+            return crossed(&k);
         }
         // The axis of the nearest boundary, ties to the later axis. Branches, not masks: the
         // steps near a surface read voxels, and a predicted branch lets the CPU run ahead to
         // the next voxels' reads while the last ones miss the cache (masks were faster on
         // maps replayed from the heap and slower in the pipeline).
-        let axis = if t_max[0] < t_max[1] {
-            if t_max[0] < t_max[2] {
-                0
-            } else {
-                2
-            }
-        } else if t_max[1] < t_max[2] {
-            1
-        } else {
-            2
-        };
+        let axis = nearest(&t_max);
         // Not only `t_max > t1`: a ray without a direction (every t infinite) or with a NaN
         // parameter ends here instead of stepping in place for ever.
         let next = t_max[axis];
         if next > t1 || next.is_nan() || next == f64::INFINITY {
-            return crossed;
+            return crossed(&k);
         }
-        voxel[axis] += step[axis];
+        voxel[axis] += ray.step[axis];
         if voxel[axis] < 0 || voxel[axis] >= n {
-            return crossed;
+            return crossed(&k);
         }
-        t_max[axis] += t_delta[axis];
+        k[axis] += 1;
+        t_max[axis] = ray.at(axis, k[axis]);
         // Only the stepped axis can have entered another block.
         let entered = b(voxel[axis]);
         if entered != block[axis] {
@@ -122,123 +113,173 @@ pub fn traverse(
     }
 }
 
-/// Where a traversal starts: the voxel at `t0`, the step along each axis (−1, 0, 1), the
-/// parameter of the next boundary on each axis and the parameter between two boundaries.
-struct Start {
-    voxel: [i64; 3],
-    step: [i64; 3],
-    t_max: [f64; 3],
-    t_delta: [f64; 3],
+/// The axis of the smallest parameter, ties to the later axis.
+#[inline]
+fn nearest(t: &[f64; 3]) -> usize {
+    if t[0] < t[1] {
+        if t[0] < t[2] {
+            0
+        } else {
+            2
+        }
+    } else if t[1] < t[2] {
+        1
+    } else {
+        2
+    }
 }
 
-impl Start {
-    /// The start of the ray `origin + t·dir` at `t0` in a grid of `n` voxels a side.
+/// How a run of passed blocks ended.
+enum Passed {
+    /// The ray ended (`t1`, or out of the grid) in the run.
+    Ended,
+    /// The ray entered a block that is not passed, with the steps to its first voxel taken.
+    Entered,
+}
+
+/// A ray in grid coordinates: the voxel at `t0`, the step along each axis (−1, 0, 1), the
+/// parameter of the first boundary on each axis and the parameter between two boundaries (0
+/// on an axis the ray does not move along, whose boundaries are all at infinity).
+struct Ray {
+    voxel: [i64; 3],
+    step: [i64; 3],
+    boundary: [f64; 3],
+    delta: [f64; 3],
+    /// `1/δ` per axis (0 where δ is), for a first guess at a boundary's number.
+    per_t: [f64; 3],
+}
+
+impl Ray {
+    /// The ray `origin + t·dir` from `t0` in a grid of `n` voxels a side.
     fn of(origin: [f64; 3], dir: [f64; 3], t0: f64, n: i64) -> Self {
         let start: [f64; 3] = core::array::from_fn(|a| origin[a] + dir[a] * t0);
         let voxel: [i64; 3] = core::array::from_fn(|a| (start[a].floor() as i64).clamp(0, n - 1));
         let mut out = Self {
             voxel,
             step: [0; 3],
-            t_max: [f64::INFINITY; 3],
-            t_delta: [f64::INFINITY; 3],
+            boundary: [f64::INFINITY; 3],
+            delta: [0.0; 3],
+            per_t: [0.0; 3],
         };
         for a in 0..3 {
             if dir[a] > 0.0 {
                 out.step[a] = 1;
-                out.t_delta[a] = 1.0 / dir[a];
-                out.t_max[a] = t0 + ((voxel[a] + 1) as f64 - start[a]) / dir[a];
+                out.delta[a] = 1.0 / dir[a];
+                out.boundary[a] = t0 + ((voxel[a] + 1) as f64 - start[a]) / dir[a];
             } else if dir[a] < 0.0 {
                 out.step[a] = -1;
-                out.t_delta[a] = -1.0 / dir[a];
-                out.t_max[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
+                out.delta[a] = -1.0 / dir[a];
+                out.boundary[a] = t0 + (voxel[a] as f64 - start[a]) / dir[a];
             }
+            out.per_t[a] = dir[a].abs();
         }
         out
     }
-}
 
-/// The steps of [`traverse`] from voxel `c` (with boundary parameters `t`) in block
-/// `block` to the first voxel past the block, at once: `Ok(voxels)` with `c` and `t` moved
-/// there (`c` may lie outside the grid) and `voxels` the block's voxels crossed after `c`, or
-/// `Err(voxels)` if the ray ends (`t1`) inside the block.
-///
-/// Stepping picks the axis of the smallest `t`, ties to the later axis: a total order on the
-/// pairs (t, axis). Each axis's parameters are its own running sums `t + δ + δ + …`, the same
-/// floats stepping would add, so the steps are these sequences merged in that order, and where
-/// the ray leaves the block (and how far each axis got) follows from comparing them with the
-/// first axis to reach its block boundary, without taking the steps one by one.
-fn leave_block(
-    c: &mut [i64; 3],
-    t: &mut [f64; 3],
-    block: [usize; 3],
-    step: [i64; 3],
-    delta: [f64; 3],
-    t1: f64,
-) -> Result<u64, u64> {
-    let side = BLOCK_SIDE as i64;
-    // Steps on each axis to its block boundary (the last one crosses it), and the parameter
-    // at which it takes that last step; 0 steps for an axis the ray does not move along.
-    let mut to_leave = [0i64; 3];
-    let mut crossing = [f64::INFINITY; 3];
-    let mut exit: Option<usize> = None;
-    for a in 0..3 {
-        if step[a] == 0 {
-            continue;
-        }
-        let first = block[a] as i64 * side;
-        to_leave[a] = if step[a] > 0 {
-            first + side - c[a]
+    /// The parameter of the `j`-th boundary along axis `a`.
+    #[inline]
+    fn at(&self, a: usize, j: usize) -> f64 {
+        self.boundary[a] + j as f64 * self.delta[a]
+    }
+
+    /// The voxel after `k` steps along each axis.
+    #[inline]
+    fn voxel_after(&self, k: &[usize; 3]) -> [i64; 3] {
+        core::array::from_fn(|a| self.voxel[a] + self.step[a] * k[a] as i64)
+    }
+
+    /// The first boundary `j` in `from..=to` along axis `a` for which `before` fails, given
+    /// that it holds for a first run of them (the parameters only grow) and fails at `to`.
+    #[inline]
+    fn first_not(
+        &self,
+        a: usize,
+        from: usize,
+        to: usize,
+        x: f64,
+        before: impl Fn(f64) -> bool,
+    ) -> usize {
+        // A guess from the parameter `x` that `before` compares with, then the exact count.
+        let guess = ((x - self.boundary[a]) * self.per_t[a]).max(0.0);
+        let mut j = if guess.is_finite() {
+            (guess as usize).clamp(from, to)
         } else {
-            c[a] - first + 1
+            from
         };
-        let mut s = t[a];
-        for _ in 1..to_leave[a] {
-            s += delta[a];
+        while j > from && !before(self.at(a, j - 1)) {
+            j -= 1;
         }
-        crossing[a] = s;
-        // Ties go to the later axis: `<=` against an earlier one.
-        if exit.is_none_or(|e| s <= crossing[e]) {
-            exit = Some(a);
+        while j < to && before(self.at(a, j)) {
+            j += 1;
         }
+        j
     }
-    let Some(e) = exit else {
-        // Moving along no axis: stepping would end at the first step.
-        return Err(0);
-    };
-    if crossing[e] > t1 {
-        // The ray ends inside: every step at a parameter up to `t1` comes first, and the one
-        // out of the block is not among them.
-        let mut inside = 0;
+
+    /// From the voxel after `k` steps, in passed block `block`, through every passed block
+    /// that follows, a block at a time: ends the ray (with `k` the steps it took) or enters
+    /// the first block that is not passed (with `block` that block and `k` the steps to its
+    /// first voxel).
+    fn pass_blocks(
+        &self,
+        k: &mut [usize; 3],
+        block: &mut [usize; 3],
+        t1: f64,
+        n: i64,
+        passes: &mut impl FnMut([usize; 3]) -> bool,
+    ) -> Passed {
+        let side = BLOCK_SIDE as i64;
+        let voxel = self.voxel_after(k);
+        // Per axis, the boundary that leaves the block and its parameter.
+        let mut leave = [0usize; 3];
+        let mut t = [f64::INFINITY; 3];
         for a in 0..3 {
-            let (mut s, mut taken) = (t[a], 0);
-            while taken < to_leave[a] && s <= t1 {
-                s += delta[a];
-                taken += 1;
+            if self.step[a] == 0 {
+                continue;
             }
-            inside += taken as u64;
+            let first = block[a] as i64 * side;
+            let to_leave = if self.step[a] > 0 {
+                first + side - voxel[a]
+            } else {
+                voxel[a] - first + 1
+            };
+            leave[a] = k[a] + to_leave as usize - 1;
+            t[a] = self.at(a, leave[a]);
         }
-        return Err(inside);
+        loop {
+            let e = nearest(&t);
+            let out = t[e];
+            if out > t1 || out.is_nan() || out == f64::INFINITY {
+                // The ray ends in this block: it takes every step up to `t1` (those that
+                // leave the block are later).
+                for a in 0..3 {
+                    if self.step[a] != 0 {
+                        k[a] = self.first_not(a, k[a], leave[a], t1, |s| s <= t1);
+                    }
+                }
+                return Passed::Ended;
+            }
+            // Steps before the crossing of e: at a smaller parameter, or at the same one on a
+            // later axis.
+            for a in 0..3 {
+                if a != e && self.step[a] != 0 {
+                    let before = |s: f64| s < out || (s == out && a > e);
+                    k[a] = self.first_not(a, k[a], leave[a], out, before);
+                }
+            }
+            k[e] = leave[e];
+            let c = self.voxel[e] + self.step[e] * (leave[e] as i64 + 1);
+            if c < 0 || c >= n {
+                return Passed::Ended;
+            }
+            block[e] = c as usize / BLOCK_SIDE;
+            k[e] = leave[e] + 1;
+            if !passes(*block) {
+                return Passed::Entered;
+            }
+            leave[e] += BLOCK_SIDE;
+            t[e] = self.at(e, leave[e]);
+        }
     }
-    let out = crossing[e];
-    let mut inside = to_leave[e] as u64 - 1;
-    for a in 0..3 {
-        if a == e || step[a] == 0 {
-            continue;
-        }
-        // Steps of axis a before the crossing: at a smaller parameter, or at the same one if
-        // a comes later (ties to the later axis); fewer than its own `to_leave`, as e's
-        // crossing comes first.
-        let mut taken = 0;
-        while taken < to_leave[a] && (t[a] < out || (t[a] == out && a > e)) {
-            t[a] += delta[a];
-            taken += 1;
-        }
-        inside += taken as u64;
-        c[a] += step[a] * taken;
-    }
-    c[e] += step[e] * to_leave[e];
-    t[e] = out + delta[e];
-    Ok(inside)
 }
 
 #[cfg(test)]
@@ -264,51 +305,60 @@ mod tests {
         out
     }
 
-    /// The textbook loop (Amanatides & Woo) that [`traverse`] must step exactly as,
-    /// from the same start.
+    /// The textbook loop (Amanatides & Woo), each boundary's parameter `T(0) + j·δ`, that
+    /// [`traverse`] must step exactly as, from the same start.
     fn reference(origin: [f64; 3], dir: [f64; 3], t0: f64, t1: f64, side: usize) -> Vec<[i64; 3]> {
         let n = side as i64;
-        let Start {
-            mut voxel,
-            step,
-            mut t_max,
-            t_delta,
-        } = Start::of(origin, dir, t0, n);
+        let ray = Ray::of(origin, dir, t0, n);
+        let mut voxel = ray.voxel;
+        let mut k = [0usize; 3];
         let mut out = Vec::new();
         loop {
             out.push(voxel);
-            let axis = if t_max[0] < t_max[1] {
-                if t_max[0] < t_max[2] {
+            let t: [f64; 3] =
+                core::array::from_fn(|a| ray.boundary[a] + k[a] as f64 * ray.delta[a]);
+            // Ties to the later axis, written out rather than taken from the code under test.
+            let axis = if t[0] < t[1] {
+                if t[0] < t[2] {
                     0
                 } else {
                     2
                 }
-            } else if t_max[1] < t_max[2] {
+            } else if t[1] < t[2] {
                 1
             } else {
                 2
             };
-            if t_max[axis] > t1 {
+            if t[axis] > t1 || t[axis] == f64::INFINITY {
                 return out;
             }
-            voxel[axis] += step[axis];
+            voxel[axis] += ray.step[axis];
             if voxel[axis] < 0 || voxel[axis] >= n {
                 return out;
             }
-            t_max[axis] += t_delta[axis];
+            k[axis] += 1;
         }
     }
 
-    #[test]
-    fn passed_blocks_are_left_at_once_and_the_rest_steps_as_the_textbook_loop() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let side = 32;
-        let blocks = side / BLOCK_SIDE;
-        let (mut skipped, mut visited) = (0usize, 0usize);
-        for case in 0..3000 {
-            // Rays from outside and inside the grid, some along an axis or a face diagonal
-            // (zero components and ties between the axes' boundaries).
+    /// A ray of the tests: origin, direction and its parameters in a `side³` grid.
+    struct TestRay {
+        origin: [f64; 3],
+        dir: [f64; 3],
+        t0: f64,
+        t1: f64,
+    }
+
+    /// Rays from outside and inside a `side³` grid, some along an axis or a face diagonal
+    /// (zero components and ties between the axes' boundaries), some ending inside it; with
+    /// `rng` drawn from once more per ray for the caller.
+    fn test_rays(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        side: usize,
+        count: usize,
+        mut then: impl FnMut(&mut rand_chacha::ChaCha8Rng, usize, TestRay),
+    ) {
+        use rand::Rng;
+        for case in 0..count {
             let mut origin: [f64; 3] = if case % 3 == 0 {
                 core::array::from_fn(|_| rng.random_range(0.0..side as f64))
             } else {
@@ -339,6 +389,33 @@ mod tests {
             } else {
                 t1
             };
+            then(
+                rng,
+                case,
+                TestRay {
+                    origin,
+                    dir,
+                    t0,
+                    t1,
+                },
+            );
+        }
+    }
+
+    #[test]
+    fn passed_blocks_are_left_at_once_and_the_rest_steps_as_the_textbook_loop() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let side = 32;
+        let blocks = side / BLOCK_SIDE;
+        let (mut skipped, mut visited) = (0usize, 0usize);
+        test_rays(&mut rng, side, 3000, |rng, case, ray| {
+            let TestRay {
+                origin,
+                dir,
+                t0,
+                t1,
+            } = ray;
             let passing: Vec<bool> = (0..blocks.pow(3)).map(|_| rng.random_bool(0.5)).collect();
             let index = |b: [usize; 3]| (b[2] * blocks + b[1]) * blocks + b[0];
             let expected = reference(origin, dir, t0, t1, side);
@@ -372,11 +449,61 @@ mod tests {
             assert_eq!(asked, entered, "case {case}: asked once per block entered");
             skipped += expected.len() - kept.len();
             visited += kept.len();
-        }
+        });
         assert!(
             skipped > 10_000 && visited > 10_000,
             "{skipped} skipped, {visited} visited"
         );
+    }
+
+    /// The loop with each axis's parameter a running sum `T(0) + δ + δ + …`, as the traversal
+    /// computed it until 2026-12-17.
+    fn running_sums(
+        origin: [f64; 3],
+        dir: [f64; 3],
+        t0: f64,
+        t1: f64,
+        side: usize,
+    ) -> Vec<[i64; 3]> {
+        let n = side as i64;
+        let ray = Ray::of(origin, dir, t0, n);
+        let (mut voxel, mut t) = (ray.voxel, ray.boundary);
+        let mut out = Vec::new();
+        loop {
+            out.push(voxel);
+            let axis = nearest(&t);
+            if t[axis] > t1 || t[axis] == f64::INFINITY {
+                return out;
+            }
+            voxel[axis] += ray.step[axis];
+            if voxel[axis] < 0 || voxel[axis] >= n {
+                return out;
+            }
+            t[axis] += ray.delta[axis];
+        }
+    }
+
+    #[test]
+    fn parameters_as_written_step_as_the_running_sums_did() {
+        // Both are the exact parameters up to rounding, which decides an order only where two
+        // boundaries, or a boundary and the ray's end, lie within a few ulps of each other: on
+        // none of these rays that end on the grid's faces, the constructed ties between axes
+        // included (their parameters are equal either way). The rays that `test_rays` ends
+        // halfway are left out: for a ray that enters and leaves through opposite faces of one
+        // axis, halfway is on a boundary of that axis, and the two may end a voxel apart.
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut voxels = 0;
+        test_rays(&mut rng, 80, 20_000, |_, case, r| {
+            if case % 5 == 0 {
+                return;
+            }
+            let sums = running_sums(r.origin, r.dir, r.t0, r.t1, 80);
+            let written = reference(r.origin, r.dir, r.t0, r.t1, 80);
+            assert_eq!(written, sums, "case {case}");
+            voxels += sums.len();
+        });
+        assert!(voxels > 400_000, "{voxels} voxels");
     }
 
     #[test]
