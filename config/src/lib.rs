@@ -402,6 +402,18 @@ config_section! {
     }
 }
 
+config_section! {
+    /// `[host]`: what the launcher asks of the machine while a run lasts.
+    HostConfig "host" (h) {
+        /// the CPUs' wake-up latency to hold through /dev/cpu_dma_latency (PM QoS) from the
+        /// start of a run to its end [µs]: 0 keeps every core out of deep idle states, whose
+        /// exit (and, on many CPUs, flushed caches) slows a stage woken by its input; -1 asks
+        /// for nothing. Needs root or write access to the device; the launcher warns and the
+        /// run goes on without it when refused
+        cpu_dma_latency_us: i32 = -1, [-1.0, 2_000_000_000.0];
+    }
+}
+
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -426,6 +438,8 @@ pub struct Config {
     pub physics: PhysicsConfig,
     /// Restarts of the stage processes.
     pub supervisor: SupervisorConfig,
+    /// What the launcher asks of the machine.
+    pub host: HostConfig,
 }
 
 /// A configuration that cannot be used, naming the key.
@@ -521,6 +535,7 @@ impl Config {
         self.robot.check_ranges()?;
         self.physics.check_ranges()?;
         self.supervisor.check_ranges()?;
+        self.host.check_ranges()?;
         let c = &self.clock;
 
         let ratio = c.camera_rate_hz / c.policy_rate_hz;
@@ -643,7 +658,7 @@ impl Config {
 
     /// Every declared `section.key` with its documentation.
     pub fn key_docs() -> Vec<(String, String)> {
-        let sections: [(&str, &[(&str, &str)]); 10] = [
+        let sections: [(&str, &[(&str, &str)]); 11] = [
             (ClockConfig::SECTION, ClockConfig::KEYS),
             (CameraConfig::SECTION, CameraConfig::KEYS),
             (SimConfig::SECTION, SimConfig::KEYS),
@@ -654,6 +669,7 @@ impl Config {
             (PhysicsConfig::SECTION, PhysicsConfig::KEYS),
             (RobotConfig::SECTION, RobotConfig::KEYS),
             (SupervisorConfig::SECTION, SupervisorConfig::KEYS),
+            (HostConfig::SECTION, HostConfig::KEYS),
         ];
         sections
             .iter()

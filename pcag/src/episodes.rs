@@ -338,6 +338,9 @@ fn run_with_prefix(
     prefix: &str,
 ) -> Result<i32, String> {
     let run_start = Instant::now();
+    // Held until the function returns: the stages are stopped by then.
+    let (_idle_latency, idle_latency_json) =
+        crate::idle_latency::hold_for_run(plan.config.host.cpu_dma_latency_us);
     let ipc = Ipc::open(prefix, "launcher").map_err(ipc_err)?;
     runtime::ipc::restrict_to_owner(prefix)
         .map_err(|e| format!("restricting the run's shared memory to its owner: {e}"))?;
@@ -467,6 +470,7 @@ fn run_with_prefix(
         "dead_node_cleanup_failures": failed,
         "nodes_alive_after_stop": alive,
         "leftover_shm_files": leftovers,
+        "cpu_dma_latency": idle_latency_json,
     });
     write_json(&out.join("run.json"), &run)?;
     for s in &stopped {

@@ -1,5 +1,6 @@
 //! The pcag command line as a library: argument parsing ([`cli`]), starting and supervising
-//! the stage processes ([`supervisor`]), driving episodes and watching their progress
+//! the stage processes ([`supervisor`]) with the CPUs kept out of deep idle states on request
+//! ([`idle_latency`]), driving episodes and watching their progress
 //! ([`episodes`], [`progress`]), the run folder's documents ([`report`], [`trace`]), and the
 //! run's report with its plots and tables ([`run_report`], [`plots`], [`stats`],
 //! [`update_spans`]), the benchmark of policies over many episodes ([`bench`]), and soak runs
@@ -8,6 +9,7 @@
 pub mod bench;
 pub mod cli;
 pub mod episodes;
+pub mod idle_latency;
 pub mod map_export;
 pub mod plots;
 pub mod policy_breakdown;

@@ -11,10 +11,12 @@
 //! - [`realtime`]: locked memory, SCHED_FIFO and CPU pinning, each degrading with a warning.
 //! - [`helper`]: a computation's items shared with a helper thread below the stages.
 //! - [`prefault`]: a shared-memory segment faulted in at start.
+//! - [`idle_latency`]: the CPUs kept out of deep idle states while a run lasts.
 
 pub mod clock;
 pub mod frame_spans;
 pub mod helper;
+pub mod idle_latency;
 pub mod ipc;
 pub mod latency;
 pub mod prefault;
