@@ -7,7 +7,9 @@
 //! `config.toml` (two folders up) configures the planner when it is there. `PCAG_PASSES` passes
 //! (3 unless set) give each step's fastest time. Printed: their spread and sum, the rays and
 //! steps, and a digest of every plan's chosen view and gains, so that two builds can be shown
-//! to plan alike as well as timed against each other.
+//! to plan alike as well as timed against each other. `PCAG_IDLE_MS` sleeps that long before
+//! each plan, as a stage idles between maps in the pipeline (a core woken from idle can be
+//! slower than one kept busy).
 
 use pcag_core::map_view::MapView;
 use planner::nbv::NextBestView;
@@ -32,6 +34,9 @@ fn main() {
         .ok()
         .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
         .unwrap_or(3);
+    let idle = std::env::var("PCAG_IDLE_MS").ok().map(|ms| {
+        std::time::Duration::from_millis(ms.parse().expect("PCAG_IDLE_MS: milliseconds"))
+    });
     let config = grasper::record::run_config(&dir).unwrap_or_else(|e| panic!("{e}"));
     let maps = grasper::record::read_dir(&dir).unwrap_or_else(|e| panic!("{e}"));
     assert!(!maps.is_empty(), "no .map files in {}", dir.display());
@@ -52,6 +57,9 @@ fn main() {
             }
             let camera = map.camera_pose.to_isometry();
             let joints = map.camera_joints.get();
+            if let Some(idle) = idle {
+                std::thread::sleep(idle);
+            }
             let start = Instant::now();
             let plan = nbv.plan(&view, &camera, joints.as_ref());
             fastest[k] = fastest[k].min(start.elapsed().as_secs_f64() * 1e3);
