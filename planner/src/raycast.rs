@@ -266,9 +266,10 @@ impl Ray {
                     k[a] = self.first_not(a, k[a], leave[a], out, before);
                 }
             }
-            k[e] = leave[e];
             let c = self.voxel[e] + self.step[e] * (leave[e] as i64 + 1);
             if c < 0 || c >= n {
+                // The crossing leaves the grid: it is not a step to a voxel.
+                k[e] = leave[e];
                 return Passed::Ended;
             }
             block[e] = c as usize / BLOCK_SIDE;
