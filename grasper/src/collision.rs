@@ -14,6 +14,7 @@
 //! part plus a multiple of the surface's standard deviation where the point lies, so that a
 //! gap seen with high variance is too narrow and the same gap seen clean is not.
 
+use crate::point_lanes::{Group, Locator, PointLanes, LANES};
 use crate::point_runs::{PointRuns, RUN};
 use crate::sample::{refine_at_grid, GridPose};
 use nalgebra::{Isometry3, Vector3};
@@ -34,6 +35,10 @@ pub struct HandPoints {
     points: Vec<Vector3<f64>>,
     /// Their runs' boxes.
     runs: PointRuns,
+    /// The points in lanes, for locating four at a time.
+    lanes: PointLanes,
+    /// Every [`PROBE_STRIDE`]-th point in lanes: the sparse probe's.
+    probe_lanes: PointLanes,
 }
 
 impl HandPoints {
@@ -56,7 +61,14 @@ impl HandPoints {
             |p: &Vector3<f64>| (0..3).all(|a| (p[a] - palm.centre[a]).abs() <= palm.half[a] + 1e-9);
         points.sort_by_key(|p| in_palm(p));
         let runs = PointRuns::new(&points);
-        Self { points, runs }
+        let lanes = PointLanes::new(&points);
+        let probe_lanes = PointLanes::new(points.iter().step_by(PROBE_STRIDE));
+        Self {
+            points,
+            runs,
+            lanes,
+            probe_lanes,
+        }
     }
 
     /// The points.
@@ -203,7 +215,9 @@ impl FreeSpace {
     }
 
     /// True when the point at grid coordinates `g` lies in a block that is free space as a
-    /// whole, or outside the grid (which the check counts as free).
+    /// whole, or outside the grid (which the check counts as free): the plain definition that
+    /// [`pose_nearest`]'s lanes are tested against.
+    #[cfg(test)]
     fn is_free_at_grid(&self, map: &MapView, g: [f64; 3]) -> bool {
         let n = map.side() as f64;
         if g.iter().any(|&c| !(0.0..n).contains(&c)) {
@@ -248,8 +262,10 @@ pub fn pose_nearest(
 ) -> Option<f64> {
     let truncation = map.geometry().truncation;
     let to_grid = GridPose::new(map, pose);
+    let locator = Locator::new(map, &to_grid);
     let mut nearest = truncation;
-    for (run, points) in hand.points().chunks(RUN).enumerate() {
+    let points = hand.points();
+    for run in 0..points.len().div_ceil(RUN) {
         // A run in free blocks has no point to read.
         if hand
             .runs()
@@ -257,10 +273,21 @@ pub fn pose_nearest(
         {
             continue;
         }
-        for p in points {
-            let g = to_grid.apply(p);
-            if !space.is_free_at_grid(map, g) {
-                nearest = nearest.min(point_mu(map, g, to_grid.world_z(p), clearance)?);
+        let end = ((run + 1) * RUN).min(points.len());
+        for start in (run * RUN..end).step_by(LANES) {
+            let group = locator.group(&hand.lanes, start / LANES);
+            for j in 0..LANES.min(end - start) {
+                let g = group.g[j];
+                // Outside the grid (NaN included) is free, as is a point in a free block.
+                if group.inside & (1 << j) == 0
+                    || g.iter().any(|c| c.is_nan())
+                    || space.is_free_block(group.voxel[j] / BLOCK_VOXELS)
+                {
+                    continue;
+                }
+                let voxel = &map.voxels()[group.voxel[j]];
+                let z = to_grid.world_z(&points[start + j]);
+                nearest = nearest.min(voxel_mu(map, g, voxel, z, clearance)?);
             }
         }
     }
@@ -327,6 +354,7 @@ impl PartialScore {
 /// The hand points at one pose on one map: what reads a point's μ̂ for eq. 21.
 pub struct HandAt<'a> {
     map: &'a MapView<'a>,
+    hand: &'a HandPoints,
     points: &'a [Vector3<f64>],
     runs: &'a PointRuns,
     to_grid: GridPose,
@@ -345,6 +373,7 @@ impl<'a> HandAt<'a> {
     ) -> Self {
         Self {
             map,
+            hand,
             points: hand.points(),
             runs: hand.runs(),
             to_grid: GridPose::new(map, pose),
@@ -368,9 +397,18 @@ impl<'a> HandAt<'a> {
         {
             return Some(k);
         }
-        (0..self.points.len())
-            .step_by(PROBE_STRIDE)
-            .find(|&k| self.mu_at(&self.points[k]).is_none())
+        let locator = Locator::new(self.map, &self.to_grid);
+        let lanes = &self.hand.probe_lanes;
+        for k in 0..lanes.groups() {
+            let group = locator.group(lanes, k);
+            for j in 0..LANES.min(lanes.len() - k * LANES) {
+                let point = (k * LANES + j) * PROBE_STRIDE;
+                if self.mu_in(&group, j, &self.points[point]).is_none() {
+                    return Some(point);
+                }
+            }
+        }
+        None
     }
 
     /// Carries `score` on over at most `count` more points, `None` when one of them collides
@@ -391,8 +429,13 @@ impl<'a> HandAt<'a> {
                     score.sum += truncation;
                 }
             } else {
-                for p in &self.points[k..stop] {
-                    score.sum += self.mu_at(p)?;
+                // Runs start at multiples of RUN, so at the start of a group.
+                let locator = Locator::new(self.map, &self.to_grid);
+                for group_start in (k..stop).step_by(LANES) {
+                    let group = locator.group(&self.hand.lanes, group_start / LANES);
+                    for j in 0..LANES.min(stop - group_start) {
+                        score.sum += self.mu_in(&group, j, &self.points[group_start + j])?;
+                    }
                 }
             }
             k = stop;
@@ -409,7 +452,7 @@ impl<'a> HandAt<'a> {
         })
     }
 
-    /// μ̂ at hand point `p` (see [`point_mu`]): the truncation outside the grid, and without a
+    /// μ̂ at hand point `p` (see [`voxel_mu`]): the truncation outside the grid, and without a
     /// read in a block that `blocks` knows to hold the truncation throughout (the value its
     /// voxel would give).
     #[inline]
@@ -427,6 +470,27 @@ impl<'a> HandAt<'a> {
         }
         let voxel = &map.voxels()[block * BLOCK_VOXELS + inner];
         voxel_mu(map, g, voxel, self.to_grid.world_z(p), self.clearance)
+    }
+
+    /// [`Self::mu_at`] of hand point `p`, lane `j` of `group`.
+    #[inline]
+    fn mu_in(&self, group: &Group, j: usize, p: &Vector3<f64>) -> Option<f64> {
+        let map = self.map;
+        if group.inside & (1 << j) == 0 {
+            return Some(map.geometry().truncation);
+        }
+        let voxel = group.voxel[j];
+        if self.blocks.at_truncation(map, voxel / BLOCK_VOXELS) {
+            return Some(map.geometry().truncation);
+        }
+        let voxel = &map.voxels()[voxel];
+        voxel_mu(
+            map,
+            group.g[j],
+            voxel,
+            self.to_grid.world_z(p),
+            self.clearance,
+        )
     }
 }
 
@@ -497,7 +561,10 @@ impl TruncatedBlocks {
 /// μ̂ at the hand point at grid coordinates `g` and world height `z` for eq. 21's sum (the
 /// truncation outside the grid), `None` when the point collides or lies in unknown space.
 /// μ̂ is capped at the truncation (a voxel's μ̂ can end a rounding above it), so that each
-/// point adds at most the truncation to the sum ([`PartialScore::bound`]).
+/// point adds at most the truncation to the sum ([`PartialScore::bound`]). The plain
+/// definition, one point at a time, that the checks' lanes ([`crate::point_lanes`]) are tested
+/// against.
+#[cfg(test)]
 fn point_mu(map: &MapView, g: [f64; 3], z: f64, clearance: &Clearance) -> Option<f64> {
     let voxel = map.voxel_checked(floor_index(g[0]), floor_index(g[1]), floor_index(g[2]));
     let Some(voxel) = voxel else {
@@ -506,8 +573,10 @@ fn point_mu(map: &MapView, g: [f64; 3], z: f64, clearance: &Clearance) -> Option
     voxel_mu(map, g, voxel, z, clearance)
 }
 
-/// [`point_mu`] at grid coordinates `g` inside the grid, from `voxel`, the voxel containing
-/// them.
+/// μ̂ at the hand point at grid coordinates `g` inside the grid and world height `z` for eq.
+/// 21's sum, from `voxel`, the voxel containing them; `None` when the point collides or lies
+/// in unknown space. μ̂ is capped at the truncation (a voxel's μ̂ can end a rounding above it),
+/// so that each point adds at most the truncation to the sum ([`PartialScore::bound`]).
 #[inline]
 fn voxel_mu(
     map: &MapView,

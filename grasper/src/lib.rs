@@ -10,6 +10,7 @@
 //!   ahead.
 //! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
+//! - [`point_lanes`]: hand points located four at a time (AVX2).
 //! - [`point_runs`]: runs of consecutive hand points, passed as a whole where they lie in free
 //!   blocks.
 //! - [`contact`]: where each finger pad first touches when it closes (ours).
@@ -25,6 +26,7 @@ pub mod collision;
 pub mod contact;
 pub mod evaluate;
 pub mod pair_scoring;
+pub mod point_lanes;
 pub mod point_runs;
 pub mod probability;
 pub mod probe_memory;

@@ -46,6 +46,17 @@ impl GridPose {
         )
     }
 
+    /// The map from the hand frame to grid coordinates as rows of the scaled rotation and the
+    /// origin: `apply` gives ((m₀·p₀ + m₁·p₁) + m₂·p₂) + o per row, without fused
+    /// multiply-adds ([`crate::point_lanes`] computes the same).
+    pub fn parts(&self) -> ([[f64; 3]; 3], [f64; 3]) {
+        let m = &self.scaled;
+        (
+            core::array::from_fn(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]]),
+            self.origin.into(),
+        )
+    }
+
     /// World height of hand point `p`, m.
     #[inline]
     pub fn world_z(&self, p: &Vector3<f64>) -> f64 {
