@@ -230,6 +230,7 @@ impl FreeSpace {
     }
 
     /// True when block `block` is free space as a whole.
+    #[inline]
     fn is_free_block(&self, block: usize) -> bool {
         self.free.get(block).copied().unwrap_or(false)
     }
@@ -263,6 +264,7 @@ pub fn pose_nearest(
     let truncation = map.geometry().truncation;
     let to_grid = GridPose::new(map, pose);
     let locator = Locator::new(map, &to_grid);
+    let mut group = Group::default();
     let mut nearest = truncation;
     let points = hand.points();
     for run in 0..points.len().div_ceil(RUN) {
@@ -275,14 +277,20 @@ pub fn pose_nearest(
         }
         let end = ((run + 1) * RUN).min(points.len());
         for start in (run * RUN..end).step_by(LANES) {
-            let group = locator.group(&hand.lanes, start / LANES);
-            for j in 0..LANES.min(end - start) {
-                let g = group.g[j];
-                // Outside the grid (NaN included) is free, as is a point in a free block.
-                if group.inside & (1 << j) == 0
-                    || g.iter().any(|c| c.is_nan())
-                    || space.is_free_block(group.voxel[j] / BLOCK_VOXELS)
-                {
+            locator.locate(&hand.lanes, start / LANES, &mut group);
+            // Outside the grid is free, as is a point in a free block: the other lanes, in
+            // order, without a branch per lane (a lane outside has an earlier group's index).
+            let mut read = 0u8;
+            for (j, &voxel) in group.voxel.iter().enumerate() {
+                read |= u8::from(!space.is_free_block(voxel / BLOCK_VOXELS)) << j;
+            }
+            read &= group.inside & ((1 << (end - start).min(LANES)) - 1);
+            while read != 0 {
+                let j = read.trailing_zeros() as usize;
+                read &= read - 1;
+                let g = group.coords(j);
+                // NaN lies outside the grid here, as the plain definition has it.
+                if g.iter().any(|c| c.is_nan()) {
                     continue;
                 }
                 let voxel = &map.voxels()[group.voxel[j]];
@@ -399,9 +407,14 @@ impl<'a> HandAt<'a> {
         }
         let locator = Locator::new(self.map, &self.to_grid);
         let lanes = &self.hand.probe_lanes;
+        let mut group = Group::default();
         for k in 0..lanes.groups() {
-            let group = locator.group(lanes, k);
-            for j in 0..LANES.min(lanes.len() - k * LANES) {
+            locator.locate(lanes, k, &mut group);
+            // Only a point whose voxel is read can collide; the lanes in order.
+            let mut read = self.to_read(&group, lanes.len() - k * LANES);
+            while read != 0 {
+                let j = read.trailing_zeros() as usize;
+                read &= read - 1;
                 let point = (k * LANES + j) * PROBE_STRIDE;
                 if self.mu_in(&group, j, &self.points[point]).is_none() {
                     return Some(point);
@@ -431,10 +444,19 @@ impl<'a> HandAt<'a> {
             } else {
                 // Runs start at multiples of RUN, so at the start of a group.
                 let locator = Locator::new(self.map, &self.to_grid);
+                let mut group = Group::default();
                 for group_start in (k..stop).step_by(LANES) {
-                    let group = locator.group(&self.hand.lanes, group_start / LANES);
-                    for j in 0..LANES.min(stop - group_start) {
-                        score.sum += self.mu_in(&group, j, &self.points[group_start + j])?;
+                    locator.locate(&self.hand.lanes, group_start / LANES, &mut group);
+                    let count = LANES.min(stop - group_start);
+                    let mut mu = [truncation; LANES];
+                    let mut read = self.to_read(&group, count);
+                    while read != 0 {
+                        let j = read.trailing_zeros() as usize;
+                        read &= read - 1;
+                        mu[j] = self.mu_in(&group, j, &self.points[group_start + j])?;
+                    }
+                    for mu in &mu[..count] {
+                        score.sum += mu;
                     }
                 }
             }
@@ -472,6 +494,19 @@ impl<'a> HandAt<'a> {
         voxel_mu(map, g, voxel, self.to_grid.world_z(p), self.clearance)
     }
 
+    /// The lanes among the first `count` of `group` whose μ̂ may need a read: inside the grid,
+    /// in a block not known to be at the truncation throughout (the others' is the truncation).
+    /// Without a branch per lane: which blocks are at the truncation follows no pattern.
+    #[inline]
+    fn to_read(&self, group: &Group, count: usize) -> u8 {
+        let mut read = 0;
+        for (j, &voxel) in group.voxel.iter().enumerate() {
+            // A lane outside the grid has an index of an earlier group's (or 0): masked below.
+            read |= u8::from(!self.blocks.known_at_truncation(voxel / BLOCK_VOXELS)) << j;
+        }
+        read & group.inside & ((1 << count.min(LANES)) - 1)
+    }
+
     /// [`Self::mu_at`] of hand point `p`, lane `j` of `group`.
     #[inline]
     fn mu_in(&self, group: &Group, j: usize, p: &Vector3<f64>) -> Option<f64> {
@@ -486,7 +521,7 @@ impl<'a> HandAt<'a> {
         let voxel = &map.voxels()[voxel];
         voxel_mu(
             map,
-            group.g[j],
+            group.coords(j),
             voxel,
             self.to_grid.world_z(p),
             self.clearance,
@@ -538,6 +573,7 @@ impl TruncatedBlocks {
     }
 
     /// Whether block `block` was classified already and found at the truncation throughout.
+    #[inline]
     pub fn known_at_truncation(&self, block: usize) -> bool {
         self.class[block].load(Ordering::Relaxed) == 1
     }

@@ -64,12 +64,20 @@ impl PointLanes {
 /// Where the four points of one group fall.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Group {
-    /// Grid coordinates per lane.
-    pub g: [[f64; 3]; LANES],
+    /// Grid coordinates, per axis the four lanes'.
+    pub g: [[f64; LANES]; 3],
     /// Bit j set: lane j lies inside the grid.
     pub inside: u8,
     /// Per lane inside the grid: the voxel's index in the flat slice of blocks' voxels.
     pub voxel: [usize; LANES],
+}
+
+impl Group {
+    /// Grid coordinates of lane `j`.
+    #[inline]
+    pub fn coords(&self, j: usize) -> [f64; 3] {
+        [self.g[0][j], self.g[1][j], self.g[2][j]]
+    }
 }
 
 /// Locates groups of points at one pose on one map.
@@ -98,36 +106,38 @@ impl<'a> Locator<'a> {
         self
     }
 
-    /// Group `k` of `lanes`.
+    /// Locates group `k` of `lanes` into `group` (written in place: a group returned by
+    /// value from the 256-bit path was copied through memory, a sixteenth of a slow step).
     #[inline]
-    pub fn group(&self, lanes: &PointLanes, k: usize) -> Group {
+    pub fn locate(&self, lanes: &PointLanes, k: usize, group: &mut Group) {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: the CPU has AVX2, and group `k` lies within the padded arrays.
-            if let Some(group) = unsafe { self.group_avx2(lanes, k) } {
-                return group;
+            if unsafe { self.locate_avx2(lanes, k, group) } {
+                return;
             }
         }
-        self.group_scalar(lanes, k)
+        self.locate_scalar(lanes, k, group)
     }
 
-    /// [`Self::group`] one point at a time, as [`GridPose::apply`] and the map's `locate` do.
-    fn group_scalar(&self, lanes: &PointLanes, k: usize) -> Group {
+    /// [`Self::locate`] one point at a time, as [`GridPose::apply`] and the map's `locate` do.
+    fn locate_scalar(&self, lanes: &PointLanes, k: usize, group: &mut Group) {
         let n = self.side as isize;
-        let mut group = Group::default();
+        group.inside = 0;
         for j in 0..LANES {
             let i = k * LANES + j;
             let g = self
                 .to_grid
                 .apply(&Vector3::new(lanes.x[i], lanes.y[i], lanes.z[i]));
-            group.g[j] = g;
+            for (axis, c) in group.g.iter_mut().zip(g) {
+                axis[j] = c;
+            }
             let [x, y, z] = g.map(pcag_core::map_view::floor_index);
             if x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n {
                 group.inside |= 1 << j;
                 group.voxel[j] = self.flat(x as usize, y as usize, z as usize);
             }
         }
-        group
     }
 
     /// The voxel index of `(x, y, z)`, as [`wire::grid::GridLayout::flat_index`] gives it.
@@ -138,14 +148,14 @@ impl<'a> Locator<'a> {
         block * b * b * b + inner
     }
 
-    /// [`Self::group`] in 256-bit lanes; `None` where a coordinate is NaN (whose floor the
-    /// scalar path takes as 0: it decides those).
+    /// [`Self::locate`] in 256-bit lanes; false, with `group` to be written again, where a
+    /// coordinate is NaN (whose floor the scalar path takes as 0: it decides those).
     ///
     /// # Safety
     /// The CPU must have AVX2, and `k` must be below `lanes.groups()`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn group_avx2(&self, lanes: &PointLanes, k: usize) -> Option<Group> {
+    unsafe fn locate_avx2(&self, lanes: &PointLanes, k: usize, group: &mut Group) -> bool {
         use std::arch::x86_64::*;
         let at = k * LANES;
         assert!(at + LANES <= lanes.x.len());
@@ -174,19 +184,12 @@ impl<'a> Locator<'a> {
             inside = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_LT_OQ>(*g, n));
         }
         if _mm256_movemask_pd(nan) != 0 {
-            return None;
+            return false;
         }
-        let mut group = Group {
-            inside: _mm256_movemask_pd(inside) as u8,
-            ..Group::default()
-        };
-        let mut coords = [[0.0; LANES]; 3];
-        for a in 0..3 {
+        group.inside = _mm256_movemask_pd(inside) as u8;
+        for (axis, g) in group.g.iter_mut().zip(g) {
             // SAFETY: four doubles into an array of four.
-            unsafe { _mm256_storeu_pd(coords[a].as_mut_ptr(), g[a]) };
-        }
-        for (j, g) in group.g.iter_mut().enumerate() {
-            *g = [coords[0][j], coords[1][j], coords[2][j]];
+            unsafe { _mm256_storeu_pd(axis.as_mut_ptr(), g) };
         }
         if group.inside != 0 {
             // Inside the grid every coordinate lies in [0, side): its floor is its truncation.
@@ -220,7 +223,7 @@ impl<'a> Locator<'a> {
                 }
             }
         }
-        Some(group)
+        true
     }
 }
 
@@ -271,14 +274,17 @@ mod tests {
             let to_grid = GridPose::new(&map, &Isometry3::from_parts(at.into(), rotation));
             let locator = Locator::new(&map, &to_grid);
             let scalar = Locator::new(&map, &to_grid).scalar();
+            let (mut group, mut expected) = (Group::default(), Group::default());
             for k in 0..lanes.groups() {
-                let group = locator.group(&lanes, k);
-                assert_eq!(group, scalar.group(&lanes, k));
+                locator.locate(&lanes, k, &mut group);
+                scalar.locate(&lanes, k, &mut expected);
+                // Lanes outside the grid keep whatever voxel index they had.
+                assert_eq!((group.g, group.inside), (expected.g, expected.inside));
                 for j in 0..LANES {
                     let i = (k * LANES + j).min(lanes.len() - 1);
                     let p = hand.points()[i];
                     let g = to_grid.apply(&p);
-                    assert_eq!(group.g[j].map(f64::to_bits), g.map(f64::to_bits));
+                    assert_eq!(group.coords(j).map(f64::to_bits), g.map(f64::to_bits));
                     let voxel = map.voxel_checked(
                         pcag_core::map_view::floor_index(g[0]),
                         pcag_core::map_view::floor_index(g[1]),
@@ -308,8 +314,11 @@ mod tests {
         ];
         let lanes = PointLanes::new(&points);
         let to_grid = GridPose::new(&map, &Isometry3::identity());
-        let group = Locator::new(&map, &to_grid).group(&lanes, 0);
-        let scalar = Locator::new(&map, &to_grid).scalar().group(&lanes, 0);
+        let (mut group, mut scalar) = (Group::default(), Group::default());
+        Locator::new(&map, &to_grid).locate(&lanes, 0, &mut group);
+        Locator::new(&map, &to_grid)
+            .scalar()
+            .locate(&lanes, 0, &mut scalar);
         // NaN is not equal to itself: the coordinates compared as bits.
         assert_eq!(
             group.g.map(|g| g.map(f64::to_bits)),
