@@ -7,8 +7,8 @@
 //! run's `config.toml` (two folders up) configures the evaluator when it is there. A pass runs a
 //! pair of fresh evaluators over the maps in turn, and they take turns on each map; the first
 //! runs as the pipeline's does, the second without one thing (`PCAG_AGAINST`):
-//! - `forgetting` (the default): it forgets what it learnt for the next maps
-//!   ([`grasper::probe_memory`]);
+//! - `forgetting` (the default): it forgets what it learnt for the next maps (the probes' points,
+//!   [`grasper::probe_memory`], and the quadratures, [`grasper::quadrature_memo`]);
 //! - `unclassified`: it reads each map without the blocks' classes the map carries
 //!   ([`wire::truncated`]), classifying the blocks itself as it meets them;
 //! - `point_by_point`: it reads every hand point of the collision checks one by one, without
@@ -61,6 +61,7 @@ fn main() {
         vec![f64::INFINITY; maps.len()],
     ];
     let mut found = [(0, 0, 0); 2];
+    let mut quadratures = [(0, 0); 2];
     for _ in 0..passes.max(1) {
         let mut evaluators = [0, 1].map(|e| {
             let mut grasper = config.grasper.clone();
@@ -93,6 +94,7 @@ fn main() {
                 found[e].2 += step.recalled;
             }
         }
+        quadratures = evaluators.each_ref().map(|e| e.quadratures());
     }
     let (first, second, versus) = match against {
         Against::Unclassified => (
@@ -112,9 +114,9 @@ fn main() {
         ),
         Against::OneThread => ("two threads", "one thread", "two threads against one"),
     };
-    for (fastest, (grasps, pairs_checked, recalled), how) in [
-        (&fastest[0], found[0], first),
-        (&fastest[1], found[1], second),
+    for (fastest, (grasps, pairs_checked, recalled), (answered, computed), how) in [
+        (&fastest[0], found[0], quadratures[0], first),
+        (&fastest[1], found[1], quadratures[1], second),
     ] {
         let mut sorted = fastest.clone();
         sorted.sort_by(f64::total_cmp);
@@ -123,12 +125,14 @@ fn main() {
         eprintln!(
             "{n} maps in sequence, {how}, each step's fastest of {passes} passes, ms: p50 {:.2}, \
              p90 {:.2}, p99 {:.2}, max {:.2}, sum {:.1}; {grasps} with a grasp, {pairs_checked} \
-             pairs' approaches checked, {recalled} poses collided where they had",
+             pairs' approaches checked, {recalled} poses collided where they had, {answered} of \
+             {} quadratures kept from the map before",
             at(0.5),
             at(0.9),
             at(0.99),
             sorted[n - 1],
             sorted.iter().sum::<f64>(),
+            answered + computed,
         );
     }
     let ratios: Vec<f64> = fastest[0]

@@ -140,10 +140,18 @@ impl GraspEvaluator {
         }
     }
 
-    /// Forgets what the probes found at earlier maps ([`crate::probe_memory`]): the next step
-    /// runs as the first of an episode would.
+    /// Forgets what the probes found at earlier maps ([`crate::probe_memory`]) and the
+    /// quadratures of the last map ([`crate::quadrature_memo`]): the next step runs as the
+    /// first of an episode would.
     pub fn forget_earlier_maps(&mut self) {
         self.memory = ProbeMemory::default();
+        self.sides.forget_quadratures();
+    }
+
+    /// Quadratures of eq. 20 answered from the last map's ([`crate::quadrature_memo`]) and
+    /// computed, over the steps so far.
+    pub fn quadratures(&self) -> (u64, u64) {
+        self.sides.quadratures()
     }
 
     /// From now on reads every hand point one by one, without passing runs of points in free
@@ -284,8 +292,9 @@ impl GraspEvaluator {
             .then(|| pcag_core::hand::hand_of_camera(&map.camera_pose.to_isometry()));
         let arm = map.camera_joints.get();
         self.memory.start(map.header.episode);
+        self.sides.start_map(map.header.episode);
         MapView::of_snapshot(map)
-            .map(|view| self.evaluate_from(&view, hand.as_ref(), arm.as_ref()))
+            .map(|view| self.step(&view, hand.as_ref(), arm.as_ref()))
             .unwrap_or_default()
     }
 
@@ -297,7 +306,22 @@ impl GraspEvaluator {
     /// One step on `map`; with `hand_start` (the hand's pose when the map's last frame was
     /// taken), the chosen grasp's transfer from there is checked too, and with `arm` (the
     /// arm's joints then) a grasp the arm cannot reach is skipped.
+    /// The quadratures of earlier maps are not used here: a map without its episode is taken
+    /// as unrelated to the one before, and a bench that steps on one map again and again
+    /// would find every quadrature kept. (The probes' hints of earlier maps are used: they
+    /// only change the order of the reads, see [`crate::probe_memory`].)
     pub fn evaluate_from(
+        &mut self,
+        map: &MapView,
+        hand_start: Option<&Isometry3<f64>>,
+        arm: Option<&Joints>,
+    ) -> GraspStep {
+        self.sides.forget_quadratures();
+        self.step(map, hand_start, arm)
+    }
+
+    /// [`Self::evaluate_from`] with the quadratures kept as they are.
+    fn step(
         &mut self,
         map: &MapView,
         hand_start: Option<&Isometry3<f64>>,

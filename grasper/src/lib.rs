@@ -9,6 +9,7 @@
 //! - [`approach_queue`]: the ranked pairs' approaches in order, with a helper thread checking
 //!   ahead.
 //! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
+//! - [`quadrature_memo`]: the sides' quadratures of the last map, by their exact inputs.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`point_lanes`]: hand points located four at a time (AVX2).
 //! - [`point_runs`]: runs of consecutive hand points, passed as a whole where they lie in free
@@ -31,6 +32,7 @@ pub mod point_runs;
 pub mod probability;
 pub mod probe_memory;
 pub mod process;
+pub mod quadrature_memo;
 pub mod ranking;
 pub mod record;
 pub mod sample;

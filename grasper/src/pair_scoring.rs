@@ -7,18 +7,20 @@
 
 use crate::antipodal::{march, Pair, PointIndex};
 use crate::probability::{ball_lower_bound, mean_in_cone, ConeProbability};
+use crate::quadrature_memo::QuadratureMemo;
 use crate::surface::SurfacePoint;
 use nalgebra::Vector3;
 use pcag_core::map_view::MapView;
 use runtime::helper::with_helper;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 
 /// Start points a thread takes at a time when two score them, and below twice which one thread
 /// scores them all (a thread's start costs more than it would save).
 const STARTS_PER_ITEM: usize = 32;
 
 /// P of one contact side and of a pair (eq. 20), with the bounds that rule most out cheaply.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct SideProbability {
     /// Friction-cone half-angle, rad.
     alpha: f64,
@@ -27,6 +29,8 @@ pub struct SideProbability {
     /// P_thr.
     threshold: f64,
     cone: ConeProbability,
+    /// The quadratures of this map and the last ([`QuadratureMemo`]).
+    memo: Mutex<QuadratureMemo>,
 }
 
 impl SideProbability {
@@ -38,7 +42,31 @@ impl SideProbability {
             cos_alpha: alpha.cos(),
             threshold,
             cone: ConeProbability::new(alpha, nodes.0, nodes.1),
+            memo: Mutex::default(),
         }
+    }
+
+    /// A new map of `episode`: the quadratures of the last map are kept for it, none when the
+    /// episode is another ([`QuadratureMemo::start_map`]).
+    pub fn start_map(&self, episode: u32) {
+        self.memo().start_map(episode);
+    }
+
+    /// Drops every quadrature kept: the next are computed as on an episode's first map.
+    pub fn forget_quadratures(&self) {
+        self.memo().forget();
+    }
+
+    /// Quadratures answered from the memo and computed so far.
+    pub fn quadratures(&self) -> (u64, u64) {
+        let memo = self.memo();
+        (memo.answered, memo.computed)
+    }
+
+    /// The memo, also after a thread panicked holding it (what it holds is whole at every
+    /// point a panic can leave it).
+    fn memo(&self) -> std::sync::MutexGuard<'_, QuadratureMemo> {
+        self.memo.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// P_thr.
@@ -62,7 +90,9 @@ impl SideProbability {
 
     /// P of one side by the quadrature: [`Self::side`] where [`Self::known_side`] is `None`.
     pub fn quadrature(&self, s: &SurfacePoint, axis: &Vector3<f64>) -> f64 {
-        self.cone.probability(&s.mean, &s.var, axis)
+        self.memo().get_or(&s.mean, &s.var, axis, || {
+            self.cone.probability(&s.mean, &s.var, axis)
+        })
     }
 
     /// What the cheap bounds say about one side.
