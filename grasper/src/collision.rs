@@ -284,7 +284,7 @@ pub fn pose_nearest(
             for (j, &voxel) in group.voxel.iter().enumerate() {
                 read |= u8::from(!space.is_free_block(voxel / BLOCK_VOXELS)) << j;
             }
-            read &= group.inside & ((1 << (end - start).min(LANES)) - 1);
+            read &= group.inside & lane_mask(0..(end - start).min(LANES));
             while read != 0 {
                 let j = read.trailing_zeros() as usize;
                 read &= read - 1;
@@ -301,6 +301,16 @@ pub fn pose_nearest(
     }
     Some(nearest)
 }
+
+/// The bits of lanes `lanes` (within 0..[`LANES`]).
+#[inline]
+fn lane_mask(lanes: std::ops::Range<usize>) -> u8 {
+    let below = |n: usize| ((1u16 << n.min(LANES)) - 1) as u8;
+    below(lanes.end) & !below(lanes.start)
+}
+
+// The transfer check's runs start at the start of a group of lanes.
+const _: () = assert!(RUN.is_multiple_of(LANES));
 
 /// Fraction of the truncation at and above which a voxel is free space for the clearance
 /// (μ̂ is clipped there, so it says "at least a band away", not where a surface is).
@@ -411,7 +421,7 @@ impl<'a> HandAt<'a> {
         for k in 0..lanes.groups() {
             locator.locate(lanes, k, &mut group);
             // Only a point whose voxel is read can collide; the lanes in order.
-            let mut read = self.to_read(&group, lanes.len() - k * LANES);
+            let mut read = self.to_read(&group, 0..LANES.min(lanes.len() - k * LANES));
             while read != 0 {
                 let j = read.trailing_zeros() as usize;
                 read &= read - 1;
@@ -442,22 +452,27 @@ impl<'a> HandAt<'a> {
                     score.sum += truncation;
                 }
             } else {
-                // Runs start at multiples of RUN, so at the start of a group.
+                // The groups of lanes that hold points k..stop (a piece may start or end
+                // inside one), each point's μ̂ added in order.
                 let locator = Locator::new(self.map, &self.to_grid);
                 let mut group = Group::default();
-                for group_start in (k..stop).step_by(LANES) {
-                    locator.locate(&self.hand.lanes, group_start / LANES, &mut group);
-                    let count = LANES.min(stop - group_start);
+                let mut i = k;
+                while i < stop {
+                    let first = i / LANES * LANES;
+                    let end = (first + LANES).min(stop);
+                    locator.locate(&self.hand.lanes, first / LANES, &mut group);
+                    let lanes = (i - first)..(end - first);
                     let mut mu = [truncation; LANES];
-                    let mut read = self.to_read(&group, count);
+                    let mut read = self.to_read(&group, lanes.clone());
                     while read != 0 {
                         let j = read.trailing_zeros() as usize;
                         read &= read - 1;
-                        mu[j] = self.mu_in(&group, j, &self.points[group_start + j])?;
+                        mu[j] = self.mu_in(&group, j, &self.points[first + j])?;
                     }
-                    for mu in &mu[..count] {
+                    for mu in &mu[lanes] {
                         score.sum += mu;
                     }
+                    i = end;
                 }
             }
             k = stop;
@@ -494,17 +509,17 @@ impl<'a> HandAt<'a> {
         voxel_mu(map, g, voxel, self.to_grid.world_z(p), self.clearance)
     }
 
-    /// The lanes among the first `count` of `group` whose μ̂ may need a read: inside the grid,
-    /// in a block not known to be at the truncation throughout (the others' is the truncation).
-    /// Without a branch per lane: which blocks are at the truncation follows no pattern.
+    /// The lanes among `lanes` of `group` whose μ̂ may need a read: inside the grid, in a block
+    /// not known to be at the truncation throughout (the others' is the truncation). Without a
+    /// branch per lane: which blocks are at the truncation follows no pattern.
     #[inline]
-    fn to_read(&self, group: &Group, count: usize) -> u8 {
+    fn to_read(&self, group: &Group, lanes: std::ops::Range<usize>) -> u8 {
         let mut read = 0;
         for (j, &voxel) in group.voxel.iter().enumerate() {
             // A lane outside the grid has an index of an earlier group's (or 0): masked below.
             read |= u8::from(!self.blocks.known_at_truncation(voxel / BLOCK_VOXELS)) << j;
         }
-        read & group.inside & ((1 << count.min(LANES)) - 1)
+        read & group.inside & lane_mask(lanes)
     }
 
     /// [`Self::mu_at`] of hand point `p`, lane `j` of `group`.
@@ -722,10 +737,10 @@ mod tests {
                         let expected = score_in_order(&map, &hand, &pose, &clearance);
                         let got = pose_score(&map, &hand, &pose, &clearance, &blocks);
                         assert_eq!(got.map(f64::to_bits), expected.map(f64::to_bits));
-                        // Summed in pieces that keep to the runs and in pieces that cut them:
-                        // the same sum.
+                        // Summed in pieces that keep to the runs and in pieces that cut them
+                        // (and the groups of lanes): the same sum.
                         let at = HandAt::new(&map, &hand, &pose, &clearance, &blocks);
-                        for piece in [8 * RUN, 100] {
+                        for piece in [8 * RUN, 100, 7] {
                             let mut score = PartialScore::default();
                             let whole = loop {
                                 if at.sum(&mut score, piece).is_none() {
