@@ -14,7 +14,7 @@
 //! part plus a multiple of the surface's standard deviation where the point lies, so that a
 //! gap seen with high variance is too narrow and the same gap seen clean is not.
 
-use crate::point_lanes::{Group, Locator, PointLanes, LANES};
+use crate::point_lanes::{lanes_of, Group, Locator, PointLanes, LANES};
 use crate::point_runs::{PointRuns, RUN};
 use crate::sample::{refine_at_grid, GridPose};
 use nalgebra::{Isometry3, Vector3};
@@ -279,15 +279,9 @@ pub fn pose_nearest(
         for start in (run * RUN..end).step_by(LANES) {
             locator.locate(&hand.lanes, start / LANES, &mut group);
             // Outside the grid is free, as is a point in a free block: the other lanes, in
-            // order, without a branch per lane (a lane outside has an earlier group's index).
-            let mut read = 0u8;
-            for (j, &voxel) in group.voxel.iter().enumerate() {
-                read |= u8::from(!space.is_free_block(voxel / BLOCK_VOXELS)) << j;
-            }
-            read &= group.inside & lane_mask(0..(end - start).min(LANES));
-            while read != 0 {
-                let j = read.trailing_zeros() as usize;
-                read &= read - 1;
+            // order.
+            let read = group.lanes_in_blocks(0..end - start, |b| !space.is_free_block(b));
+            for j in lanes_of(read) {
                 let g = group.coords(j);
                 // NaN lies outside the grid here, as the plain definition has it.
                 if g.iter().any(|c| c.is_nan()) {
@@ -300,13 +294,6 @@ pub fn pose_nearest(
         }
     }
     Some(nearest)
-}
-
-/// The bits of lanes `lanes` (within 0..[`LANES`]).
-#[inline]
-fn lane_mask(lanes: std::ops::Range<usize>) -> u8 {
-    let below = |n: usize| ((1u16 << n.min(LANES)) - 1) as u8;
-    below(lanes.end) & !below(lanes.start)
 }
 
 // The transfer check's runs start at the start of a group of lanes.
@@ -421,10 +408,7 @@ impl<'a> HandAt<'a> {
         for k in 0..lanes.groups() {
             locator.locate(lanes, k, &mut group);
             // Only a point whose voxel is read can collide; the lanes in order.
-            let mut read = self.to_read(&group, 0..LANES.min(lanes.len() - k * LANES));
-            while read != 0 {
-                let j = read.trailing_zeros() as usize;
-                read &= read - 1;
+            for j in lanes_of(self.to_read(&group, 0..lanes.len() - k * LANES)) {
                 let point = (k * LANES + j) * PROBE_STRIDE;
                 if self.mu_in(&group, j, &self.points[point]).is_none() {
                     return Some(point);
@@ -463,10 +447,7 @@ impl<'a> HandAt<'a> {
                     locator.locate(&self.hand.lanes, first / LANES, &mut group);
                     let lanes = (i - first)..(end - first);
                     let mut mu = [truncation; LANES];
-                    let mut read = self.to_read(&group, lanes.clone());
-                    while read != 0 {
-                        let j = read.trailing_zeros() as usize;
-                        read &= read - 1;
+                    for j in lanes_of(self.to_read(&group, lanes.clone())) {
                         mu[j] = self.mu_in(&group, j, &self.points[first + j])?;
                     }
                     for mu in &mu[lanes] {
@@ -502,45 +483,33 @@ impl<'a> HandAt<'a> {
             return Some(map.geometry().truncation);
         }
         let (block, inner) = map.layout().locate(x as usize, y as usize, z as usize);
-        if self.blocks.at_truncation(map, block) {
-            return Some(map.geometry().truncation);
-        }
-        let voxel = &map.voxels()[block * BLOCK_VOXELS + inner];
-        voxel_mu(map, g, voxel, self.to_grid.world_z(p), self.clearance)
+        self.mu_in_voxel(g, block * BLOCK_VOXELS + inner, p)
     }
 
-    /// The lanes among `lanes` of `group` whose μ̂ may need a read: inside the grid, in a block
-    /// not known to be at the truncation throughout (the others' is the truncation). Without a
-    /// branch per lane: which blocks are at the truncation follows no pattern.
+    /// μ̂ at hand point `p`, at grid coordinates `g` inside the grid, in voxel `voxel` (its
+    /// index in the flat slice): without a read where its block is at the truncation
+    /// throughout (the value its voxel would give).
     #[inline]
-    fn to_read(&self, group: &Group, lanes: std::ops::Range<usize>) -> u8 {
-        let mut read = 0;
-        for (j, &voxel) in group.voxel.iter().enumerate() {
-            // A lane outside the grid has an index of an earlier group's (or 0): masked below.
-            read |= u8::from(!self.blocks.known_at_truncation(voxel / BLOCK_VOXELS)) << j;
-        }
-        read & group.inside & lane_mask(lanes)
-    }
-
-    /// [`Self::mu_at`] of hand point `p`, lane `j` of `group`.
-    #[inline]
-    fn mu_in(&self, group: &Group, j: usize, p: &Vector3<f64>) -> Option<f64> {
+    fn mu_in_voxel(&self, g: [f64; 3], voxel: usize, p: &Vector3<f64>) -> Option<f64> {
         let map = self.map;
-        if group.inside & (1 << j) == 0 {
-            return Some(map.geometry().truncation);
-        }
-        let voxel = group.voxel[j];
         if self.blocks.at_truncation(map, voxel / BLOCK_VOXELS) {
             return Some(map.geometry().truncation);
         }
-        let voxel = &map.voxels()[voxel];
-        voxel_mu(
-            map,
-            group.coords(j),
-            voxel,
-            self.to_grid.world_z(p),
-            self.clearance,
-        )
+        let z = self.to_grid.world_z(p);
+        voxel_mu(map, g, &map.voxels()[voxel], z, self.clearance)
+    }
+
+    /// The lanes among `lanes` of `group` whose μ̂ may need a read: inside the grid, in a block
+    /// not known to be at the truncation throughout (the others' is the truncation).
+    #[inline]
+    fn to_read(&self, group: &Group, lanes: std::ops::Range<usize>) -> u8 {
+        group.lanes_in_blocks(lanes, |b| !self.blocks.known_at_truncation(b))
+    }
+
+    /// [`Self::mu_at`] of hand point `p`, lane `j` of `group`, a lane inside the grid.
+    #[inline]
+    fn mu_in(&self, group: &Group, j: usize, p: &Vector3<f64>) -> Option<f64> {
+        self.mu_in_voxel(group.coords(j), group.voxel[j], p)
     }
 }
 

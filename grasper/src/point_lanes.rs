@@ -8,7 +8,8 @@
 use crate::sample::GridPose;
 use nalgebra::Vector3;
 use pcag_core::map_view::MapView;
-use wire::grid::BLOCK_SIDE;
+use std::ops::Range;
+use wire::grid::{GridLayout, BLOCK_SIDE, BLOCK_VOXELS};
 
 // The 256-bit path divides and multiplies by the block's side with shifts of 3, 6 and 9.
 const _: () = assert!(BLOCK_SIDE == 8);
@@ -78,13 +79,43 @@ impl Group {
     pub fn coords(&self, j: usize) -> [f64; 3] {
         [self.g[0][j], self.g[1][j], self.g[2][j]]
     }
+
+    /// The lanes among `lanes` that lie inside the grid in a block for which `read` holds, as
+    /// bits: without a branch per lane, since which blocks hold follows no pattern. (A lane
+    /// outside the grid keeps an earlier group's voxel index, or 0: in range, masked out.)
+    #[inline]
+    pub fn lanes_in_blocks(&self, lanes: Range<usize>, read: impl Fn(usize) -> bool) -> u8 {
+        let mut bits = 0;
+        for (j, &voxel) in self.voxel.iter().enumerate() {
+            bits |= u8::from(read(voxel / BLOCK_VOXELS)) << j;
+        }
+        bits & self.inside & lane_mask(lanes)
+    }
+}
+
+/// The bits of lanes `lanes` (within 0..[`LANES`]).
+#[inline]
+fn lane_mask(lanes: Range<usize>) -> u8 {
+    let below = |n: usize| ((1u16 << n.min(LANES)) - 1) as u8;
+    below(lanes.end) & !below(lanes.start)
+}
+
+/// The lanes whose bits `bits` holds, in order.
+#[inline]
+pub fn lanes_of(mut bits: u8) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let j = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            j
+        })
+    })
 }
 
 /// Locates groups of points at one pose on one map.
 pub struct Locator<'a> {
     to_grid: &'a GridPose,
-    side: usize,
-    blocks_per_side: usize,
+    layout: GridLayout,
     avx2: bool,
 }
 
@@ -93,8 +124,7 @@ impl<'a> Locator<'a> {
     pub fn new(map: &MapView, to_grid: &'a GridPose) -> Self {
         Self {
             to_grid,
-            side: map.side(),
-            blocks_per_side: map.layout().blocks_per_side(),
+            layout: map.layout(),
             avx2: avx2(),
         }
     }
@@ -122,7 +152,7 @@ impl<'a> Locator<'a> {
 
     /// [`Self::locate`] one point at a time, as [`GridPose::apply`] and the map's `locate` do.
     fn locate_scalar(&self, lanes: &PointLanes, k: usize, group: &mut Group) {
-        let n = self.side as isize;
+        let n = self.layout.side() as isize;
         group.inside = 0;
         for j in 0..LANES {
             let i = k * LANES + j;
@@ -135,17 +165,9 @@ impl<'a> Locator<'a> {
             let [x, y, z] = g.map(pcag_core::map_view::floor_index);
             if x >= 0 && y >= 0 && z >= 0 && x < n && y < n && z < n {
                 group.inside |= 1 << j;
-                group.voxel[j] = self.flat(x as usize, y as usize, z as usize);
+                group.voxel[j] = self.layout.flat_index(x as usize, y as usize, z as usize);
             }
         }
-    }
-
-    /// The voxel index of `(x, y, z)`, as [`wire::grid::GridLayout::flat_index`] gives it.
-    fn flat(&self, x: usize, y: usize, z: usize) -> usize {
-        let b = BLOCK_SIDE;
-        let block = ((z / b) * self.blocks_per_side + y / b) * self.blocks_per_side + x / b;
-        let inner = ((z % b) * b + y % b) * b + x % b;
-        block * b * b * b + inner
     }
 
     /// [`Self::locate`] in 256-bit lanes; false, with `group` to be written again, where a
@@ -168,7 +190,7 @@ impl<'a> Locator<'a> {
             ]
         };
         let (m, o) = self.to_grid.parts();
-        let n = _mm256_set1_pd(self.side as f64);
+        let n = _mm256_set1_pd(self.layout.side() as f64);
         let zero = _mm256_setzero_pd();
         let mut g = [zero; 3];
         let mut inside = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
@@ -195,7 +217,7 @@ impl<'a> Locator<'a> {
             // Inside the grid every coordinate lies in [0, side): its floor is its truncation.
             let v = g.map(|c| _mm256_cvttpd_epi32(c));
             let mask = _mm_set1_epi32(BLOCK_SIDE as i32 - 1);
-            let per_side = _mm_set1_epi32(self.blocks_per_side as i32);
+            let per_side = _mm_set1_epi32(self.layout.blocks_per_side() as i32);
             let block = _mm_add_epi32(
                 _mm_mullo_epi32(
                     _mm_add_epi32(
