@@ -22,10 +22,10 @@
 //! unobserved voxel has the prior variance `unobserved_std_m`² (**ours**: the paper does not say
 //! how unknown space counts; with a prior as wide as the truncation band it attracts views).
 
-use crate::raycast::{intersect_box, traverse};
+use crate::view_rays::ViewRays;
 use core::ops::ControlFlow;
 use core::sync::atomic::{AtomicBool, Ordering};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::Isometry3;
 use pcag_core::map_view::{MapView, VoxelRange};
 use wire::grid::{GridLayout, Voxel, BLOCK_SIDE, BLOCK_VOXELS};
 
@@ -80,6 +80,8 @@ pub struct GainEvaluator {
     view: u32,
     /// The classes of [`FreeBlocks`] for [`GainEvaluator::evaluate`].
     block_classes: Vec<u8>,
+    /// The rays of the last view evaluated without rays of its own.
+    rays: ViewRays,
 }
 
 /// A voxel's entropy in nats, with `unit2` the squared length unit.
@@ -258,6 +260,26 @@ impl GainEvaluator {
         params: &GainParams,
         stop: &AtomicBool,
     ) -> Option<ViewGain> {
+        let mut rays = core::mem::take(&mut self.rays);
+        let gain = self.evaluate_view(map, blocks, &mut rays, pose, kind, params, stop);
+        self.rays = rays;
+        gain
+    }
+
+    /// [`GainEvaluator::evaluate_until`] with the rays of `pose` kept in `rays` (from an
+    /// earlier map of the same geometry, if `rays` holds that pose's; found again otherwise):
+    /// the same gain bit for bit.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_view(
+        &mut self,
+        map: &MapView,
+        blocks: &mut FreeBlocks,
+        rays: &mut ViewRays,
+        pose: &Isometry3<f64>,
+        kind: GainKind,
+        params: &GainParams,
+        stop: &AtomicBool,
+    ) -> Option<ViewGain> {
         assert!(
             core::ptr::eq(blocks.voxels, map.voxels()),
             "the free blocks of another map"
@@ -266,70 +288,46 @@ impl GainEvaluator {
         self.next_view(layout.voxel_count());
         let view = self.view;
         let g = map.geometry();
-        let side = map.side();
-        let box_range = map.target_range();
-        let box_lo = map.to_grid(g.target_min);
-        let box_hi = map.to_grid(g.target_max);
-        let grid_hi = [side as f64; 3];
         let rule = VoxelEntropy::new(params, g.truncation);
-        let origin = map.to_grid(pose.translation.vector.into());
-
-        let (w, h) = (params.ray_width, params.ray_height);
-        let f = 0.5 * h as f64 / (0.5 * params.vertical_fov_rad).tan();
-        let (cx, cy) = (0.5 * w as f64, 0.5 * h as f64);
-        let (u_range, v_range) = projected_box(pose, g.target_min, g.target_max, f, cx, cy, w, h);
-
+        rays.prepare(map, pose, params);
         let mut out = ViewGain::default();
         let mut sum = 0.0;
         let voxels = map.voxels();
-        for v in v_range.0..v_range.1 {
-            for u in u_range.0..u_range.1 {
-                if stop.load(Ordering::Relaxed) {
-                    return None;
-                }
-                let cam = Vector3::new((u as f64 + 0.5 - cx) / f, (v as f64 + 0.5 - cy) / f, 1.0);
-                let d = pose.rotation * cam.normalize();
-                let dir = [d.x, d.y, d.z];
-                let Some((_, t_box_exit)) = intersect_box(origin, dir, box_lo, box_hi) else {
-                    continue;
-                };
-                let Some((t0, t1)) = intersect_box(origin, dir, [0.0; 3], grid_hi) else {
-                    continue;
-                };
-                out.rays += 1;
-                let mut behind = false;
-                let passes = |b: [usize; 3]| blocks.passes(layout.block_index(b));
-                out.steps += traverse(origin, dir, t0, t1.min(t_box_exit), side, passes, |p| {
-                    let i = layout.flat_index(p[0], p[1], p[2]);
-                    let voxel: &Voxel = &voxels[i];
-                    let observed = voxel.is_observed();
-                    let surface = observed && voxel.mu <= 0.0;
-                    let in_box = box_range.contains(p);
-                    match kind {
-                        GainKind::AverageEntropy | GainKind::SummedEntropy => {
-                            if in_box && self.stamps[i] != view {
-                                if let Some(h) = rule.of(voxel) {
-                                    self.stamps[i] = view;
-                                    out.voxels += 1;
-                                    sum += h;
-                                }
-                            }
-                            if surface || (in_box && !observed) {
-                                return ControlFlow::Break(());
-                            }
-                        }
-                        GainKind::RearSide => {
-                            if surface {
-                                behind = true;
-                            } else if behind && !observed && in_box && self.stamps[i] != view {
+        for r in 0..rays.len() {
+            if stop.load(Ordering::Relaxed) {
+                return None;
+            }
+            out.rays += 1;
+            let mut behind = false;
+            let passes = |b: usize| blocks.passes(b);
+            out.steps += rays.walk(r, passes, |i, in_box| {
+                let voxel: &Voxel = &voxels[i];
+                let observed = voxel.is_observed();
+                let surface = observed && voxel.mu <= 0.0;
+                match kind {
+                    GainKind::AverageEntropy | GainKind::SummedEntropy => {
+                        if in_box && self.stamps[i] != view {
+                            if let Some(h) = rule.of(voxel) {
                                 self.stamps[i] = view;
                                 out.voxels += 1;
+                                sum += h;
                             }
                         }
+                        if surface || (in_box && !observed) {
+                            return ControlFlow::Break(());
+                        }
                     }
-                    ControlFlow::Continue(())
-                });
-            }
+                    GainKind::RearSide => {
+                        if surface {
+                            behind = true;
+                        } else if behind && !observed && in_box && self.stamps[i] != view {
+                            self.stamps[i] = view;
+                            out.voxels += 1;
+                        }
+                    }
+                }
+                ControlFlow::Continue(())
+            });
         }
         out.gain = match kind {
             GainKind::AverageEntropy if out.voxels > 0 => sum / out.voxels as f64,
@@ -339,47 +337,4 @@ impl GainEvaluator {
         };
         Some(out)
     }
-}
-
-/// Pixel ranges `(u0, u1), (v0, v1)` (half-open) covering the target box's projection; the whole
-/// image when a corner lies behind the camera.
-#[allow(clippy::too_many_arguments)]
-fn projected_box(
-    pose: &Isometry3<f64>,
-    min: [f64; 3],
-    max: [f64; 3],
-    f: f64,
-    cx: f64,
-    cy: f64,
-    w: usize,
-    h: usize,
-) -> ((usize, usize), (usize, usize)) {
-    let inverse = pose.inverse();
-    let (mut u0, mut u1, mut v0, mut v1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for k in 0..8 {
-        let corner = Point3::new(
-            if k & 1 == 0 { min[0] } else { max[0] },
-            if k & 2 == 0 { min[1] } else { max[1] },
-            if k & 4 == 0 { min[2] } else { max[2] },
-        );
-        let c = inverse * corner;
-        if c.z <= 1e-6 {
-            return ((0, w), (0, h));
-        }
-        let (u, v) = (f * c.x / c.z + cx, f * c.y / c.z + cy);
-        u0 = u0.min(u);
-        u1 = u1.max(u);
-        v0 = v0.min(v);
-        v1 = v1.max(v);
-    }
-    let clip = |a: f64, n: usize| a.clamp(0.0, n as f64);
-    (
-        (clip(u0.floor(), w) as usize, clip(u1.ceil(), w) as usize),
-        (clip(v0.floor(), h) as usize, clip(v1.ceil(), h) as usize),
-    )
 }

@@ -54,63 +54,13 @@ pub fn traverse(
     t1: f64,
     side: usize,
     mut passes: impl FnMut([usize; 3]) -> bool,
-    mut visit: impl FnMut([usize; 3]) -> ControlFlow<()>,
+    visit: impl FnMut([usize; 3]) -> ControlFlow<()>,
 ) -> u64 {
-    if t0.is_nan() || t1.is_nan() || t0 > t1 || side == 0 {
+    let Some(ray) = Ray::cast(origin, dir, t0, t1, side) else {
         return 0;
-    }
-    let n = side as i64;
-    let ray = Ray::of(origin, dir, t0, n);
-    // Steps taken along each axis; the voxel is `ray.voxel + ray.step·k` and every voxel
-    // step moves one axis, so the voxels crossed are `1 + Σ k`.
-    let mut k = [0usize; 3];
-    let crossed = |k: &[usize; 3]| 1 + k.iter().sum::<usize>() as u64;
-    let mut voxel = ray.voxel;
-    let mut t_max = ray.boundary;
-    let b = |c: i64| c as usize / BLOCK_SIDE;
-    let mut block = voxel.map(b);
-    let mut pass = passes(block);
-    // A NaN parameter (from a NaN origin) would break the order the passes rely on; such a
-    // ray takes the voxel path, which ends it at its first voxel.
-    let skip = !ray.boundary.iter().any(|t| t.is_nan());
-    loop {
-        if pass && skip {
-            match ray.pass_blocks(&mut k, &mut block, t1, n, &mut passes) {
-                Passed::Ended => return crossed(&k),
-                Passed::Entered => {
-                    voxel = ray.voxel_after(&k);
-                    t_max = core::array::from_fn(|a| ray.at(a, k[a]));
-                    pass = false;
-                }
-            }
-        }
-        if !pass && visit(voxel.map(|c| c as usize)).is_break() {
-            return crossed(&k);
-        }
-        // The axis of the nearest boundary, ties to the later axis. Branches, not masks: the
-        // steps near a surface read voxels, and a predicted branch lets the CPU run ahead to
-        // the next voxels' reads while the last ones miss the cache (masks were faster on
-        // maps replayed from the heap and slower in the pipeline).
-        let axis = nearest(&t_max);
-        // Not only `t_max > t1`: a ray without a direction (every t infinite) or with a NaN
-        // parameter ends here instead of stepping in place for ever.
-        let next = t_max[axis];
-        if next > t1 || next.is_nan() || next == f64::INFINITY {
-            return crossed(&k);
-        }
-        voxel[axis] += ray.step[axis];
-        if voxel[axis] < 0 || voxel[axis] >= n {
-            return crossed(&k);
-        }
-        k[axis] += 1;
-        t_max[axis] = ray.at(axis, k[axis]);
-        // Only the stepped axis can have entered another block.
-        let entered = b(voxel[axis]);
-        if entered != block[axis] {
-            block[axis] = entered;
-            pass = passes(block);
-        }
-    }
+    };
+    let pass = passes(ray.first_block());
+    ray.run([0; 3], pass, t1, side as i64, |b, _| passes(b), visit)
 }
 
 /// The axis of the smallest parameter, ties to the later axis.
@@ -140,7 +90,8 @@ enum Passed {
 /// A ray in grid coordinates: the voxel at `t0`, the step along each axis (−1, 0, 1), the
 /// parameter of the first boundary on each axis and the parameter between two boundaries (0
 /// on an axis the ray does not move along, whose boundaries are all at infinity).
-struct Ray {
+#[derive(Debug, Clone)]
+pub(crate) struct Ray {
     voxel: [i64; 3],
     step: [i64; 3],
     boundary: [f64; 3],
@@ -150,6 +101,75 @@ struct Ray {
 }
 
 impl Ray {
+    /// The ray `origin + t·dir` over `[t0, t1]` in a `side³` grid, if it crosses a voxel
+    /// there (`None` for an empty or NaN interval, or an empty grid).
+    pub(crate) fn cast(
+        origin: [f64; 3],
+        dir: [f64; 3],
+        t0: f64,
+        t1: f64,
+        side: usize,
+    ) -> Option<Self> {
+        if t0.is_nan() || t1.is_nan() || t0 > t1 || side == 0 {
+            return None;
+        }
+        Some(Self::of(origin, dir, t0, side as i64))
+    }
+
+    /// The block of the ray's first voxel, in blocks.
+    pub(crate) fn first_block(&self) -> [usize; 3] {
+        self.voxel.map(|c| c as usize / BLOCK_SIDE)
+    }
+
+    /// The traversal of [`traverse`] from the voxel `k` steps from the first, which lies in a
+    /// block that passes if `pass` (its voxels are then not visited), in a grid of `n` a side;
+    /// every block entered after it is asked of `passes` with the steps to its first voxel.
+    /// Returns how many voxels the ray crossed from its first, passed ones included.
+    pub(crate) fn run(
+        &self,
+        mut k: [usize; 3],
+        mut pass: bool,
+        t1: f64,
+        n: i64,
+        mut passes: impl FnMut([usize; 3], &[usize; 3]) -> bool,
+        mut visit: impl FnMut([usize; 3]) -> ControlFlow<()>,
+    ) -> u64 {
+        // Steps taken along each axis; the voxel is `self.voxel + self.step·k` and every voxel
+        // step moves one axis, so the voxels crossed are `1 + Σ k`.
+        let crossed = |k: &[usize; 3]| 1 + k.iter().sum::<usize>() as u64;
+        let mut voxel = self.voxel_after(&k);
+        let mut t_max = core::array::from_fn(|a| self.at(a, k[a]));
+        let b = |c: i64| c as usize / BLOCK_SIDE;
+        let mut block = voxel.map(b);
+        // A NaN parameter (from a NaN origin) would break the order the passes rely on; such a
+        // ray takes the voxel path, which ends it at its first voxel.
+        let skip = !self.boundary.iter().any(|t| t.is_nan());
+        loop {
+            if pass && skip {
+                match self.pass_blocks(&mut k, &mut block, t1, n, &mut passes) {
+                    Passed::Ended => return crossed(&k),
+                    Passed::Entered => {
+                        voxel = self.voxel_after(&k);
+                        t_max = core::array::from_fn(|a| self.at(a, k[a]));
+                        pass = false;
+                    }
+                }
+            }
+            if !pass && visit(voxel.map(|c| c as usize)).is_break() {
+                return crossed(&k);
+            }
+            let Some(axis) = self.advance(&mut voxel, &mut k, &mut t_max, t1, n) else {
+                return crossed(&k);
+            };
+            // Only the stepped axis can have entered another block.
+            let entered = b(voxel[axis]);
+            if entered != block[axis] {
+                block[axis] = entered;
+                pass = passes(block, &k);
+            }
+        }
+    }
+
     /// The ray `origin + t·dir` from `t0` in a grid of `n` voxels a side.
     fn of(origin: [f64; 3], dir: [f64; 3], t0: f64, n: i64) -> Self {
         let start: [f64; 3] = core::array::from_fn(|a| origin[a] + dir[a] * t0);
@@ -180,6 +200,61 @@ impl Ray {
     #[inline]
     fn at(&self, a: usize, j: usize) -> f64 {
         self.boundary[a] + j as f64 * self.delta[a]
+    }
+
+    /// One step from `voxel`, `k` steps from the first, with `t_max` the parameters of the
+    /// next boundaries: through the nearest boundary (ties to the later axis), the axis
+    /// stepped; `None` where the ray ends first (at `t1` or the grid's side `n`).
+    #[inline(always)]
+    fn advance(
+        &self,
+        voxel: &mut [i64; 3],
+        k: &mut [usize; 3],
+        t_max: &mut [f64; 3],
+        t1: f64,
+        n: i64,
+    ) -> Option<usize> {
+        // Branches, not masks: the steps near a surface read voxels, and a predicted branch
+        // lets the CPU run ahead to the next voxels' reads while the last ones miss the cache
+        // (masks were faster on maps replayed from the heap and slower in the pipeline).
+        let axis = nearest(t_max);
+        // Not only `t_max > t1`: a ray without a direction (every t infinite) or with a NaN
+        // parameter ends here instead of stepping in place for ever.
+        let next = t_max[axis];
+        if next > t1 || next.is_nan() || next == f64::INFINITY {
+            return None;
+        }
+        voxel[axis] += self.step[axis];
+        if voxel[axis] < 0 || voxel[axis] >= n {
+            return None;
+        }
+        k[axis] += 1;
+        t_max[axis] = self.at(axis, k[axis]);
+        Some(axis)
+    }
+
+    /// Visits, in order, the voxels the ray crosses in one block, from its voxel `k` steps
+    /// from the first (up to `t1`, in a grid of `n` a side) until it leaves that block or ends:
+    /// the voxels [`traverse`] visits there when the block is not passed.
+    pub(crate) fn walk_block(
+        &self,
+        mut k: [usize; 3],
+        t1: f64,
+        n: i64,
+        mut visit: impl FnMut([usize; 3]),
+    ) {
+        let mut voxel = self.voxel_after(&k);
+        let mut t_max = core::array::from_fn(|a| self.at(a, k[a]));
+        let block = voxel.map(|c| c as usize / BLOCK_SIDE);
+        loop {
+            visit(voxel.map(|c| c as usize));
+            let Some(axis) = self.advance(&mut voxel, &mut k, &mut t_max, t1, n) else {
+                return;
+            };
+            if voxel[axis] as usize / BLOCK_SIDE != block[axis] {
+                return;
+            }
+        }
     }
 
     /// The voxel after `k` steps along each axis.
@@ -225,7 +300,7 @@ impl Ray {
         block: &mut [usize; 3],
         t1: f64,
         n: i64,
-        passes: &mut impl FnMut([usize; 3]) -> bool,
+        passes: &mut impl FnMut([usize; 3], &[usize; 3]) -> bool,
     ) -> Passed {
         let side = BLOCK_SIDE as i64;
         let voxel = self.voxel_after(k);
@@ -274,7 +349,7 @@ impl Ray {
             }
             block[e] = c as usize / BLOCK_SIDE;
             k[e] = leave[e] + 1;
-            if !passes(*block) {
+            if !passes(*block, k) {
                 return Passed::Entered;
             }
             leave[e] += BLOCK_SIDE;
