@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 #[macro_use]
 mod section;
+mod map_geometry;
 mod physics;
 mod robot;
 pub use physics::{FrictionCombine, PhysicsConfig, PhysicsPreset};

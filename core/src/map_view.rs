@@ -121,7 +121,7 @@ impl<'a> MapView<'a> {
     /// Continuous grid coordinates of a world point: voxel `i` spans `[i, i + 1)` on each axis.
     #[inline]
     pub fn to_grid(&self, world: [f64; 3]) -> [f64; 3] {
-        core::array::from_fn(|a| (world[a] - self.geometry.origin[a]) / self.geometry.voxel_size)
+        grid_coords(self.geometry, world)
     }
 
     /// World point of continuous grid coordinates.
@@ -132,8 +132,23 @@ impl<'a> MapView<'a> {
 
     /// The voxels whose centres lie inside the target box (clipped to the grid).
     pub fn target_range(&self) -> VoxelRange {
-        let n = self.side() as f64;
-        let g = self.geometry;
+        VoxelRange::target_of(self.geometry)
+    }
+}
+
+/// Continuous grid coordinates of a world point under `geometry` (voxel `i` spans `[i, i + 1)`
+/// on each axis): [`MapView::to_grid`] without a map's voxels.
+#[inline]
+pub fn grid_coords(geometry: &MapGeometry, world: [f64; 3]) -> [f64; 3] {
+    core::array::from_fn(|a| (world[a] - geometry.origin[a]) / geometry.voxel_size)
+}
+
+impl VoxelRange {
+    /// The voxels whose centres lie inside `geometry`'s target box, clipped to its grid
+    /// ([`MapView::target_range`] without a map's voxels).
+    pub fn target_of(geometry: &MapGeometry) -> Self {
+        let n = geometry.side as f64;
+        let g = geometry;
         let lo = core::array::from_fn(|a| {
             ((g.target_min[a] - g.origin[a]) / g.voxel_size - 0.5)
                 .ceil()
@@ -143,7 +158,7 @@ impl<'a> MapView<'a> {
             (((g.target_max[a] - g.origin[a]) / g.voxel_size - 0.5).floor() + 1.0).clamp(0.0, n)
                 as usize
         });
-        VoxelRange { lo, hi }
+        Self { lo, hi }
     }
 }
 

@@ -76,21 +76,11 @@ impl TsdfVolume {
 
     /// Empties the volume and places it on a new target box (no allocation).
     pub fn reset(&mut self, config: &IntegratorConfig, target_min: [f64; 3], target_max: [f64; 3]) {
-        let side = config.volume_side_m;
-        let cx = 0.5 * (target_min[0] + target_max[0]);
-        let cy = 0.5 * (target_min[1] + target_max[1]);
+        // The truncation the fusion works with (its parameters may be set apart from the
+        // configuration's).
         self.geometry = MapGeometry {
-            origin: [
-                cx - 0.5 * side,
-                cy - 0.5 * side,
-                target_min[2] - config.below_base_m,
-            ],
-            voxel_size: side / config.resolution as f64,
             truncation: self.params.truncation as f64,
-            side: config.resolution,
-            reserved: 0,
-            target_min,
-            target_max,
+            ..config.map_geometry(target_min, target_max)
         };
         let empty = self.params.unobserved();
         for b in &mut self.blocks {
@@ -673,6 +663,28 @@ mod tests {
     use super::*;
     use pcag_core::geometry::look_at;
     use rand::{Rng, SeedableRng};
+
+    /// The map is placed where `[integrator]` says a consumer will find it before it comes
+    /// (the planner learns its rays there), for several configurations and boxes, after a
+    /// reset too.
+    #[test]
+    fn the_map_lies_where_the_configuration_places_it() {
+        let mut config = IntegratorConfig::default();
+        let boxes = [
+            ([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]),
+            ([0.31, -0.12, 0.02], [0.37, -0.02, 0.19]),
+        ];
+        for (side, resolution, truncation) in [(0.3, 80, 4.0), (0.4, 64, 3.0), (0.25, 40, 5.5)] {
+            config.volume_side_m = side;
+            config.resolution = resolution;
+            config.truncation_voxels = truncation;
+            let mut volume = TsdfVolume::new(&config, boxes[0].0, boxes[0].1);
+            assert_eq!(volume.geometry, config.map_geometry(boxes[0].0, boxes[0].1));
+            volume.reset(&config, boxes[1].0, boxes[1].1);
+            assert_eq!(volume.geometry, config.map_geometry(boxes[1].0, boxes[1].1));
+            assert!(volume.geometry.truncation > 0.0);
+        }
+    }
 
     /// The portable kernels fuse the map of the AVX2 ones (where the CPU has AVX2), bit for bit,
     /// over views of a tilted plane with noise and holes, from afar and from so close that

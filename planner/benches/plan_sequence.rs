@@ -7,7 +7,8 @@
 //! `config.toml` (two folders up) configures the planner when it is there. `PCAG_PASSES` passes
 //! (3 unless set) give each step's fastest time. Printed: their spread and sum, the rays and
 //! steps, and a digest of every plan's chosen view and gains, so that two builds can be shown
-//! to plan alike as well as timed against each other. `PCAG_IDLE_MS` sleeps that long before
+//! to plan alike as well as timed against each other, and the time of each episode's start,
+//! where the planner learns its candidates' rays, apart. `PCAG_IDLE_MS` sleeps that long before
 //! each plan, as a stage idles between maps in the pipeline (a core woken from idle can be
 //! slower than one kept busy).
 
@@ -43,6 +44,8 @@ fn main() {
     let mut fastest = vec![f64::INFINITY; maps.len()];
     let (mut rays, mut steps) = (0u64, 0u64);
     let mut digest = std::collections::hash_map::DefaultHasher::new();
+    // Each episode start's time (the candidates' rays learnt before the first map), every pass.
+    let mut starts = Vec::new();
     for _ in 0..passes.max(1) {
         let mut nbv = NextBestView::new(&config);
         let mut episode = None;
@@ -52,7 +55,9 @@ fn main() {
             let view = MapView::of_snapshot(map).unwrap_or_else(|| panic!("{name}: no map"));
             if episode != Some(map.header.episode) {
                 let g = view.geometry();
+                let start = Instant::now();
                 nbv.start_episode(g.target_min, g.target_max);
+                starts.push(start.elapsed().as_secs_f64() * 1e3);
                 episode = Some(map.header.episode);
             }
             let camera = map.camera_pose.to_isometry();
@@ -86,4 +91,13 @@ fn main() {
         sorted.iter().sum::<f64>(),
         digest.finish(),
     );
+    starts.sort_by(f64::total_cmp);
+    if let (Some(first), Some(last)) = (starts.first(), starts.last()) {
+        eprintln!(
+            "{} episode starts (rays learnt before the first map), ms: fastest {first:.3}, \
+             median {:.3}, slowest {last:.3}",
+            starts.len(),
+            starts[starts.len() / 2],
+        );
+    }
 }

@@ -289,7 +289,7 @@ impl GainEvaluator {
         let view = self.view;
         let g = map.geometry();
         let rule = VoxelEntropy::new(params, g.truncation);
-        rays.prepare(map, pose, params);
+        rays.prepare(map.geometry(), pose, params);
         let mut out = ViewGain::default();
         let mut sum = 0.0;
         let voxels = map.voxels();

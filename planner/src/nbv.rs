@@ -11,7 +11,7 @@ use crate::circular::Circular;
 use crate::gain::{GainKind, GainParams, ViewGain};
 use crate::raycasts::Raycasts;
 use crate::utility::{argmax, argmax_where, utilities};
-use config::{Config, PlannerConfig, PlannerPolicy};
+use config::{Config, IntegratorConfig, PlannerConfig, PlannerPolicy};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use pcag_core::arm::reach::ArmReach;
 use pcag_core::arm::Joints;
@@ -60,6 +60,8 @@ struct EpisodeViews {
 #[derive(Debug)]
 pub struct NextBestView {
     config: PlannerConfig,
+    /// Where the integrator places an episode's map.
+    integrator: IntegratorConfig,
     params: GainParams,
     raycasts: Raycasts,
     circular: Circular,
@@ -87,6 +89,7 @@ impl NextBestView {
                 free_space_margin: p.free_space_margin,
             },
             config: p.clone(),
+            integrator: config.integrator.clone(),
             raycasts: Raycasts::new(p.threads as usize),
             circular: Circular::default(),
             episode: None,
@@ -105,14 +108,21 @@ impl NextBestView {
         &self.params
     }
 
-    /// Starts an episode with its target box; the first map then fixes the initial view.
+    /// Starts an episode with its target box; the first map then fixes the initial view. The
+    /// gain policies learn their candidates' rays on the map the integrator will place around
+    /// the box ([`IntegratorConfig::map_geometry`]), before the first map comes.
     pub fn start_episode(&mut self, target_min: [f64; 3], target_max: [f64; 3]) {
         self.circular.reset();
         let sphere = ViewSphere::around_box(target_min, target_max, self.config.radius_margin_m);
         let poses = match self.config.policy {
             PlannerPolicy::AverageEntropy
             | PlannerPolicy::SummedEntropy
-            | PlannerPolicy::RearSide => sphere.candidates(&self.config),
+            | PlannerPolicy::RearSide => {
+                let poses = sphere.candidates(&self.config);
+                let geometry = self.integrator.map_geometry(target_min, target_max);
+                self.raycasts.learn(&geometry, &poses, &self.params);
+                poses
+            }
             PlannerPolicy::TopView => vec![sphere.pose_at(0.0, 0.0)],
             PlannerPolicy::Circular => {
                 sphere.ring(self.config.circular_polar_deg, self.config.azimuth_count)

@@ -9,6 +9,7 @@ use core::sync::atomic::AtomicBool;
 use nalgebra::Isometry3;
 use pcag_core::map_view::MapView;
 use std::sync::{Mutex, PoisonError};
+use wire::MapGeometry;
 
 /// One thread's scratch: its stamps and the map's block classes as its rays learn them.
 #[derive(Debug, Default)]
@@ -33,6 +34,17 @@ impl Raycasts {
         Self {
             helper: (threads > 1).then(Scratch::default),
             ..Self::default()
+        }
+    }
+
+    /// Finds and learns ([`ViewRays::learn`]) the rays of each of `poses` on a map of
+    /// geometry `geometry`, for the casts of the maps to come.
+    pub fn learn(&mut self, geometry: &MapGeometry, poses: &[Isometry3<f64>], params: &GainParams) {
+        self.views.resize_with(poses.len(), Mutex::default);
+        for (pose, view) in poses.iter().zip(&mut self.views) {
+            let rays = view.get_mut().unwrap_or_else(PoisonError::into_inner);
+            rays.prepare(geometry, pose, params);
+            rays.learn();
         }
     }
 

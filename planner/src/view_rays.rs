@@ -19,8 +19,9 @@ use crate::gain::GainParams;
 use crate::raycast::{intersect_box, Ray};
 use core::ops::ControlFlow;
 use nalgebra::{Isometry3, Point3, Vector3};
-use pcag_core::map_view::{MapView, VoxelRange};
+use pcag_core::map_view::{grid_coords, VoxelRange};
 use wire::grid::GridLayout;
+use wire::MapGeometry;
 
 /// Marks a kept voxel that lies in the target box (flat indices stay below 2³¹: ≤ 80³ voxels).
 const IN_BOX: u32 = 1 << 31;
@@ -34,8 +35,7 @@ const NOT_WALKED: u8 = u8::MAX;
 struct ViewKey([u64; 21]);
 
 impl ViewKey {
-    fn of(map: &MapView, pose: &Isometry3<f64>, params: &GainParams) -> Self {
-        let g = map.geometry();
+    fn of(g: &MapGeometry, pose: &Isometry3<f64>, params: &GainParams) -> Self {
         let t = pose.translation.vector;
         let q = pose.rotation.coords;
         let f = [
@@ -130,23 +130,27 @@ pub struct ViewRays {
 
 impl ViewRays {
     /// Makes these the rays of a camera at `pose` (optical frame: z forward, x right, y down)
-    /// on `map`'s geometry: kept if they already are, found again otherwise.
-    pub fn prepare(&mut self, map: &MapView, pose: &Isometry3<f64>, params: &GainParams) {
-        let key = ViewKey::of(map, pose, params);
+    /// on a map of geometry `g`: kept if they already are, found again otherwise (none for a
+    /// geometry without a valid grid).
+    pub fn prepare(&mut self, g: &MapGeometry, pose: &Isometry3<f64>, params: &GainParams) {
+        let key = ViewKey::of(g, pose, params);
         if self.key == Some(key) {
             return;
         }
         self.key = None;
         self.count = 0;
         self.voxels.clear();
-        let layout = map.layout();
-        self.grid = Some((layout, map.target_range()));
-        let g = map.geometry();
-        let side = map.side();
-        let box_lo = map.to_grid(g.target_min);
-        let box_hi = map.to_grid(g.target_max);
+        self.grid = None;
+        let Some(layout) = g.layout() else {
+            self.key = Some(key);
+            return;
+        };
+        self.grid = Some((layout, VoxelRange::target_of(g)));
+        let side = layout.side();
+        let box_lo = grid_coords(g, g.target_min);
+        let box_hi = grid_coords(g, g.target_max);
         let grid_hi = [side as f64; 3];
-        let origin = map.to_grid(pose.translation.vector.into());
+        let origin = grid_coords(g, pose.translation.vector.into());
         let (w, h) = (params.ray_width, params.ray_height);
         let f = 0.5 * h as f64 / (0.5 * params.vertical_fov_rad).tan();
         let (cx, cy) = (0.5 * w as f64, 0.5 * h as f64);
@@ -190,6 +194,15 @@ impl ViewRays {
             }
         }
         self.key = Some(key);
+    }
+
+    /// Steps every ray through every block to its end and keeps what it crosses, without a
+    /// map (as if no block passed and no voxel stopped a ray), so that maps read what they
+    /// cross instead of stepping: work for before the first map, at an episode's start.
+    pub fn learn(&mut self) {
+        for r in 0..self.count {
+            self.walk(r, |_| false, |_, _| ControlFlow::Continue(()));
+        }
     }
 
     /// How many rays the view casts (those that meet the target box in the grid).
@@ -255,11 +268,25 @@ impl ViewRays {
             return crossed;
         }
         // Beyond the blocks known: on from the last (its voxels are visited above, so it is
-        // left as if passed), learning the blocks met.
+        // left as if passed), learning the blocks met and keeping the voxels of each block
+        // visited to its end.
         let Some(from) = cast.entries.last().map(BlockEntry::steps) else {
             return 0;
         };
         let entries = &mut cast.entries;
+        let base = voxels.len();
+        let pushed = core::cell::Cell::new(0usize);
+        // The entry being visited and where its voxels start.
+        let mut open: Option<(usize, usize)> = None;
+        let close = |entries: &mut Vec<BlockEntry>, (e, start): (usize, usize), end: usize| {
+            let len = end - start;
+            assert!(
+                len < NOT_WALKED as usize,
+                "a ray crosses {len} voxels of a block"
+            );
+            entries[e].start = start as u32;
+            entries[e].len = len as u8;
+        };
         let mut broke = false;
         let crossed = ray.run(
             from,
@@ -267,17 +294,33 @@ impl ViewRays {
             cast.t1,
             n,
             |b, k| {
+                let end = base + pushed.get();
+                if let Some(visited) = open.take() {
+                    close(entries, visited, end);
+                }
                 let block = layout.block_index(b);
                 entries.push(BlockEntry::new(block, k));
-                passes(block)
+                let pass = passes(block);
+                if !pass {
+                    open = Some((entries.len() - 1, end));
+                }
+                pass
             },
             |p| {
                 let c = code(p);
+                voxels.push(c);
+                pushed.set(pushed.get() + 1);
                 let flow = visit((c & !IN_BOX) as usize, c & IN_BOX != 0);
                 broke = flow.is_break();
                 flow
             },
         );
+        match open {
+            // Stopped inside the block: its voxels are not all known.
+            Some((_, start)) if broke => voxels.truncate(start),
+            Some(visited) => close(entries, visited, voxels.len()),
+            None => {}
+        }
         if !broke {
             cast.crossed = Some(crossed);
         }
@@ -332,9 +375,9 @@ fn projected_box(
 mod tests {
     use super::*;
     use crate::raycast::traverse;
+    use pcag_core::map_view::MapView;
     use rand::{Rng, SeedableRng};
     use wire::grid::Voxel;
-    use wire::MapGeometry;
 
     const SIDE: usize = 32;
 
@@ -347,6 +390,17 @@ mod tests {
             reserved: 0,
             target_min: [-0.03, -0.025, 0.0],
             target_max: [0.035, 0.03, 0.07],
+        }
+    }
+
+    fn test_params() -> GainParams {
+        GainParams {
+            ray_width: 40,
+            ray_height: 30,
+            vertical_fov_rad: 0.8,
+            entropy_unit_m: 0.001,
+            unobserved_std_m: 0.01,
+            free_space_margin: 0.9,
         }
     }
 
@@ -401,14 +455,7 @@ mod tests {
         let voxels = vec![Voxel::default(); SIDE.pow(3)];
         let map = MapView::new(&g, &voxels).expect("a valid map");
         let layout = map.layout();
-        let params = GainParams {
-            ray_width: 40,
-            ray_height: 30,
-            vertical_fov_rad: 0.8,
-            entropy_unit_m: 0.001,
-            unobserved_std_m: 0.01,
-            free_space_margin: 0.9,
-        };
+        let params = test_params();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let centre = [0.0, 0.0, 0.035];
         let eyes = [
@@ -422,13 +469,14 @@ mod tests {
         for eye in eyes {
             let pose = looking(eye, centre);
             let mut rays = ViewRays::default();
-            rays.prepare(&map, &pose, &params);
+            rays.prepare(&g, &pose, &params);
             assert!(rays.len() > 50, "{} rays from {eye:?}", rays.len());
             for round in 0..12 {
                 // Prepared again for the same pose and geometry: kept, not found again.
-                rays.prepare(&map, &pose, &params);
+                rays.prepare(&g, &pose, &params);
                 let p_pass = [0.0, 0.3, 0.6, 0.9][round % 4];
-                let p_break = [0.0, 0.002, 0.02, 0.1][round / 3 % 4];
+                // Many stopped rays first, so that later maps go beyond where they stopped.
+                let p_break = [0.1, 0.02, 0.002, 0.0][round / 3 % 4];
                 let passes: Vec<bool> = (0..layout.block_count())
                     .map(|_| rng.random_bool(p_pass))
                     .collect();
@@ -463,7 +511,9 @@ mod tests {
                     .iter()
                     .map(|c| c.entries.len())
                     .sum();
-                learnt += after - before;
+                if round > 0 {
+                    learnt += after - before;
+                }
             }
         }
         assert!(
@@ -472,31 +522,69 @@ mod tests {
         );
     }
 
+    /// Learnt without a map, a view knows every block and voxel its rays cross, and its walks
+    /// on maps are still `traverse`'s.
+    #[test]
+    fn learnt_rays_know_every_block_and_walk_as_traverse() {
+        let g = geometry();
+        let layout = g.layout().expect("a valid grid");
+        let params = test_params();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut rays = ViewRays::default();
+        rays.prepare(&g, &looking([-0.1, 0.2, 0.2], [0.0, 0.0, 0.035]), &params);
+        rays.learn();
+        let cast = &rays.rays[..rays.len()];
+        assert!(cast.len() > 50);
+        assert!(cast.iter().all(|c| c.crossed.is_some()));
+        assert!(cast
+            .iter()
+            .all(|c| c.entries.iter().all(|e| e.len != NOT_WALKED)));
+        let kept = rays.voxels.len();
+        for _ in 0..4 {
+            let passes: Vec<bool> = (0..layout.block_count())
+                .map(|_| rng.random_bool(0.5))
+                .collect();
+            let breaks: Vec<bool> = (0..layout.voxel_count())
+                .map(|_| rng.random_bool(0.01))
+                .collect();
+            for r in 0..rays.len() {
+                let expected = reference(&rays, r, &passes, &breaks);
+                let mut seen = Vec::new();
+                let crossed = rays.walk(
+                    r,
+                    |b| passes[b],
+                    |i, in_box| {
+                        seen.push((i, in_box));
+                        if breaks[i] {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    },
+                );
+                assert_eq!((seen, crossed), expected, "ray {r}");
+            }
+        }
+        assert_eq!(rays.voxels.len(), kept, "nothing more to learn");
+    }
+
     #[test]
     fn another_pose_or_geometry_finds_the_rays_again() {
         let mut g = geometry();
-        let voxels = vec![Voxel::default(); SIDE.pow(3)];
-        let params = GainParams {
-            ray_width: 40,
-            ray_height: 30,
-            vertical_fov_rad: 0.8,
-            entropy_unit_m: 0.001,
-            unobserved_std_m: 0.01,
-            free_space_margin: 0.9,
-        };
+        let params = test_params();
         let pose = looking([0.2, 0.05, 0.25], [0.0, 0.0, 0.035]);
         let mut rays = ViewRays::default();
-        rays.prepare(&MapView::new(&g, &voxels).expect("valid"), &pose, &params);
+        rays.prepare(&g, &pose, &params);
         let key = rays.key;
         let moved = looking([0.2, 0.05, 0.25 + 1e-12], [0.0, 0.0, 0.035]);
-        rays.prepare(&MapView::new(&g, &voxels).expect("valid"), &moved, &params);
+        rays.prepare(&g, &moved, &params);
         assert_ne!(rays.key, key, "a pose a picometre higher");
         g.target_max[2] += 0.01;
         let key = rays.key;
-        rays.prepare(&MapView::new(&g, &voxels).expect("valid"), &moved, &params);
+        rays.prepare(&g, &moved, &params);
         assert_ne!(rays.key, key, "a taller box");
         let key = rays.key;
-        rays.prepare(&MapView::new(&g, &voxels).expect("valid"), &moved, &params);
+        rays.prepare(&g, &moved, &params);
         assert_eq!(rays.key, key, "the same pose and geometry");
     }
 }
