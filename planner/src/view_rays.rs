@@ -10,7 +10,9 @@
 //! through the first time that block is not passed, and kept (flat index, and whether they lie
 //! in the target box), so later maps read the list instead of stepping again. Beyond the last
 //! block a ray has reached (where an earlier map stopped it), it is traversed as
-//! [`crate::raycast::traverse`] does, from that block, and learns the blocks it meets.
+//! [`crate::raycast::traverse`] does, from that block, and learns the blocks it meets and the
+//! voxels of those it crosses to their end. [`ViewRays::learn`] learns all of it without a map,
+//! so that the planner can do it at an episode's start, before the first map.
 //!
 //! The voxels visited, their order and the counts are those of [`crate::raycast::traverse`]
 //! from the same ray, bit for bit: the same steps, only remembered.
@@ -20,11 +22,17 @@ use crate::raycast::{intersect_box, Ray};
 use core::ops::ControlFlow;
 use nalgebra::{Isometry3, Point3, Vector3};
 use pcag_core::map_view::{grid_coords, VoxelRange};
-use wire::grid::GridLayout;
+use wire::grid::{GridLayout, MAX_GRID_SIDE};
 use wire::MapGeometry;
 
 /// Marks a kept voxel that lies in the target box (flat indices stay below 2³¹: ≤ 80³ voxels).
 const IN_BOX: u32 = 1 << 31;
+
+// Flat indices below the in-box bit, steps per axis in a `u16`.
+const _: () = assert!(
+    MAX_GRID_SIDE * MAX_GRID_SIDE * MAX_GRID_SIDE < IN_BOX as usize
+        && MAX_GRID_SIDE < u16::MAX as usize
+);
 
 /// A block entry whose voxels have not been stepped through yet.
 const NOT_WALKED: u8 = u8::MAX;
