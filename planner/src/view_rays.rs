@@ -453,6 +453,30 @@ mod tests {
         (seen, crossed)
     }
 
+    /// What the kept ray `r` visits (flat index, in the box) and counts, with `passes` and
+    /// the voxels to break at.
+    fn walked(
+        rays: &mut ViewRays,
+        r: usize,
+        passes: &[bool],
+        breaks: &[bool],
+    ) -> (Vec<(usize, bool)>, u64) {
+        let mut seen = Vec::new();
+        let crossed = rays.walk(
+            r,
+            |b| passes[b],
+            |i, in_box| {
+                seen.push((i, in_box));
+                if breaks[i] {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        );
+        (seen, crossed)
+    }
+
     /// Maps one after another, each with its own blocks passed and voxels that stop a ray:
     /// the kept rays visit, in order, what `traverse` visits, and count what it counts, as
     /// they learn blocks beyond where an earlier map stopped them and voxels of blocks not
@@ -497,19 +521,7 @@ mod tests {
                     .sum();
                 for r in 0..rays.len() {
                     let (expected, expected_crossed) = reference(&rays, r, &passes, &breaks);
-                    let mut seen = Vec::new();
-                    let crossed = rays.walk(
-                        r,
-                        |b| passes[b],
-                        |i, in_box| {
-                            seen.push((i, in_box));
-                            if breaks[i] {
-                                ControlFlow::Break(())
-                            } else {
-                                ControlFlow::Continue(())
-                            }
-                        },
-                    );
+                    let (seen, crossed) = walked(&mut rays, r, &passes, &breaks);
                     assert_eq!(seen, expected, "{eye:?} round {round} ray {r}");
                     assert_eq!(crossed, expected_crossed, "{eye:?} round {round} ray {r}");
                     visited += seen.len();
@@ -557,19 +569,7 @@ mod tests {
                 .collect();
             for r in 0..rays.len() {
                 let expected = reference(&rays, r, &passes, &breaks);
-                let mut seen = Vec::new();
-                let crossed = rays.walk(
-                    r,
-                    |b| passes[b],
-                    |i, in_box| {
-                        seen.push((i, in_box));
-                        if breaks[i] {
-                            ControlFlow::Break(())
-                        } else {
-                            ControlFlow::Continue(())
-                        }
-                    },
-                );
+                let (seen, crossed) = walked(&mut rays, r, &passes, &breaks);
                 assert_eq!((seen, crossed), expected, "ray {r}");
             }
         }
