@@ -17,7 +17,9 @@
 //!   checking approaches ahead, [`grasper::approach_queue`]), the second with one thread.
 //!
 //! `PCAG_PASSES` passes (3 unless set) give each step's fastest time. Printed: the spread of
-//! both, and the ratios of their sums.
+//! both, and the ratios of their sums. `PCAG_IDLE_MS` sleeps that long before each step, as a
+//! stage idles between maps in the pipeline (a core woken from idle can be slower than one kept
+//! busy).
 
 use grasper::evaluate::GraspEvaluator;
 use std::path::PathBuf;
@@ -40,6 +42,9 @@ fn main() {
         .ok()
         .map(|p| p.parse().expect("PCAG_PASSES: a number of passes"))
         .unwrap_or(3);
+    let idle = std::env::var("PCAG_IDLE_MS").ok().map(|ms| {
+        std::time::Duration::from_millis(ms.parse().expect("PCAG_IDLE_MS: milliseconds"))
+    });
     let against = match std::env::var("PCAG_AGAINST").as_deref() {
         Err(_) | Ok("forgetting") => Against::Forgetting,
         Ok("unclassified") => Against::Unclassified,
@@ -84,6 +89,9 @@ fn main() {
                     Against::Forgetting => evaluator.forget_earlier_maps(),
                     Against::Unclassified => map.truncated.complete = 0,
                     Against::PointByPoint | Against::OneThread => {}
+                }
+                if let Some(idle) = idle {
+                    std::thread::sleep(idle);
                 }
                 let start = Instant::now();
                 let step = evaluator.evaluate_snapshot(map);
