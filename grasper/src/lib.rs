@@ -10,6 +10,8 @@
 //!   ahead.
 //! - [`probe_memory`]: where each pair's poses collided at the last maps, read first at the next.
 //! - [`quadrature_memo`]: the sides' quadratures of the last map, by their exact inputs.
+//! - [`quadrature_lanes`]: the cone probability's loops over nodes in SIMD lanes, with
+//!   [`lane_math`]'s exp, sin/cos and Φ.
 //! - [`collision`]: the TSDF collision check of the Panda hand and the pose choice (eq. 21).
 //! - [`point_lanes`]: hand points located four at a time (AVX2).
 //! - [`point_runs`]: runs of consecutive hand points, passed as a whole where they lie in free
@@ -26,12 +28,14 @@ pub mod approach_queue;
 pub mod collision;
 pub mod contact;
 pub mod evaluate;
+pub mod lane_math;
 pub mod pair_scoring;
 pub mod point_lanes;
 pub mod point_runs;
 pub mod probability;
 pub mod probe_memory;
 pub mod process;
+pub mod quadrature_lanes;
 pub mod quadrature_memo;
 pub mod ranking;
 pub mod record;

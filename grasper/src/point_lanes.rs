@@ -250,7 +250,7 @@ impl<'a> Locator<'a> {
 }
 
 /// Whether the CPU has AVX2 (asked once).
-fn avx2() -> bool {
+pub(crate) fn avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();

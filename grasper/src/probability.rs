@@ -7,17 +7,13 @@
 //! t₁ = r·sin θ (which removes the square-root end points of the chord), on the part of the disk
 //! within 8σ of t₁'s conditional mean, and the normal CDF for t₂ given t₁ and u in closed form.
 
+use crate::lane_math::density;
+use crate::quadrature_lanes::{DiskRule, Strip, StripRule};
 use nalgebra::{Matrix3, Vector3};
 
-/// From this argument up, Φ is 1.0 in f64 and Φ of its negative lies below half an ulp of
-/// 1.0 (erfc(6) ≈ 2e-17): there the quadratures need no erfc, which costs two exp.
-const PHI_SATURATED: f64 = 8.5;
-
 /// The complementary error function of the C library (C99 `erfc`, in the libm that the
-/// standard library links on every Unix): accurate to about an ulp, and 1.6 times as fast here
-/// as the pure-Rust port of the same algorithm (whose `exp` is slower), which matters as the
-/// quadratures are a third of a slow grasp step (`cargo bench -p grasper --bench
-/// grasp_replay`).
+/// standard library links on every Unix), accurate to about an ulp: for the ball bound and the
+/// closed form; the quadratures take Φ from [`crate::lane_math`], whose loops vectorize.
 pub fn erfc(x: f64) -> f64 {
     unsafe extern "C" {
         #[link_name = "erfc"]
@@ -27,44 +23,9 @@ pub fn erfc(x: f64) -> f64 {
     unsafe { c_erfc(x) }
 }
 
-/// Standard normal CDF.
+/// Standard normal CDF, by [`erfc`].
 pub fn phi(x: f64) -> f64 {
-    if x >= PHI_SATURATED {
-        // erfc(−x/√2) is 2 − erfc(x/√2) < 2 by less than half an ulp: exactly 2.
-        return 1.0;
-    }
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
-}
-
-/// Below this, Φ is less than a quarter of an ulp of [`PHI_ABSORBS_TAIL`]: Φ(−8.5) ≈ 9.5e-18,
-/// and a quarter ulp of 0.25 is 2⁻⁵⁶ ≈ 1.4e-17.
-const PHI_TAIL: f64 = -PHI_SATURATED;
-
-/// From this value up, x − Φ(a) rounds to x for every a ≤ [`PHI_TAIL`] (also where x is a
-/// power of two and the spacing below it is half the spacing above).
-const PHI_ABSORBS_TAIL: f64 = 0.25;
-
-/// Φ(b) − Φ(a) for a ≤ b, bit for bit as the two calls give it, without them where both ends
-/// are saturated, and without Φ(a) where it is too small to change the difference.
-fn phi_between(a: f64, b: f64) -> f64 {
-    if b >= PHI_SATURATED {
-        if a <= -PHI_SATURATED {
-            // 1.0 − Φ(a) rounds to 1.0.
-            return 1.0;
-        }
-        if a >= PHI_SATURATED {
-            return 0.0;
-        }
-    }
-    if a <= PHI_TAIL {
-        // The interval reaches into one tail: common where a Gaussian straddles a chord's end.
-        let upper = phi(b);
-        if upper >= PHI_ABSORBS_TAIL {
-            return upper;
-        }
-        return upper - phi(a);
-    }
-    phi(b) - phi(a)
 }
 
 /// Quadrature nodes (of u, and of t₁ given u) this many standard deviations or more from their
@@ -75,11 +36,6 @@ fn phi_between(a: f64, b: f64) -> f64 {
 /// same nodes of u, so each stays a bound of P node by node; over every map of a lockstep run
 /// that made the steps' sum 0.945 of keeping them in the bounds (the slowest tenth 0.905).
 const NEGLIGIBLE_Z: f64 = 6.0;
-
-/// Standard normal density.
-fn density(x: f64) -> f64 {
-    (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt()
-}
 
 /// Closed form for isotropic Σ = σ²I with the axis along the mean, κ = |μ|/σ:
 /// P = Φ(κ) − cos α · exp(−½κ² sin²α) · Φ(κ cos α).
@@ -179,7 +135,6 @@ impl ConeProbability {
             let pu = density(zu) / q.su;
             let radius = u * self.tan_alpha;
             let m1 = q.m.x + q.k1 * (u - q.mu);
-            let m2 = q.m.y + q.k2 * (u - q.mu);
             // t₁ = r·sin θ over the part of the chord range where t₁'s density is not negligible.
             let t_lo = ((m1 - 8.0 * q.s1) / radius).clamp(-1.0, 1.0);
             let t_hi = ((m1 + 8.0 * q.s1) / radius).clamp(-1.0, 1.0);
@@ -187,23 +142,18 @@ impl ConeProbability {
                 continue;
             }
             let (th_lo, th_hi) = (t_lo.asin(), t_hi.asin());
-            let (half_th, mid_th) = (0.5 * (th_hi - th_lo), 0.5 * (th_hi + th_lo));
-            let mut disk = 0.0;
-            for (xt, wt) in self.inner.x.iter().zip(&self.inner.w) {
-                let (sin, cos) = (mid_th + half_th * xt).sin_cos();
-                let t1 = radius * sin;
-                let z1 = (t1 - m1) / q.s1;
-                if z1.abs() >= self.negligible_z {
-                    continue;
-                }
-                let half_chord = radius * cos;
-                let p1 = density(z1) / q.s1;
-                let centre = m2 + q.c21 * (t1 - m1);
-                let p2 = phi_between((-half_chord - centre) / q.s2, (half_chord - centre) / q.s2);
-                // dt₁ = r·cos θ dθ.
-                disk += wt * p1 * p2 * half_chord * half_th;
-            }
-            total += wu * pu * disk;
+            let disk = DiskRule {
+                radius,
+                m1,
+                m2: q.m.y + q.k2 * (u - q.mu),
+                s1: q.s1,
+                s2: q.s2,
+                c21: q.c21,
+                mid: 0.5 * (th_hi + th_lo),
+                half: 0.5 * (th_hi - th_lo),
+                negligible_z: self.negligible_z,
+            };
+            total += wu * pu * disk.sum(&self.inner.x, &self.inner.w);
         }
         (total * half_u).clamp(0.0, 1.0)
     }
@@ -215,22 +165,8 @@ impl ConeProbability {
         let Some(q) = Conditionals::new(mean, var, axis) else {
             return 0.0;
         };
-        let (half_u, mid_u) = (0.5 * (q.hi - q.lo), 0.5 * (q.hi + q.lo));
-        let (mut first, mut second) = (0.0, 0.0);
-        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
-            let u = mid_u + half_u * xu;
-            let zu = (u - q.mu) / q.su;
-            if zu.abs() >= self.negligible_z {
-                continue;
-            }
-            let pu = wu * density(zu) / q.su;
-            let radius = u * self.tan_alpha;
-            let m1 = q.m.x + q.k1 * (u - q.mu);
-            let m2 = q.m.y + q.k2 * (u - q.mu);
-            first += pu * phi_between((-radius - m1) / q.s1, (radius - m1) / q.s1);
-            second += pu * phi_between((-radius - m2) / q.s2u, (radius - m2) / q.s2u);
-        }
-        (first.min(second) * half_u).clamp(0.0, 1.0)
+        let [first, second] = self.strips(&q, [(q.m.x, q.k1, q.s1), (q.m.y, q.k2, q.s2u)]);
+        (first.min(second) * 0.5 * (q.hi - q.lo)).clamp(0.0, 1.0)
     }
 
     /// An upper bound on [`Self::probability`] from one strip across the disk, the one
@@ -260,20 +196,23 @@ impl ConeProbability {
             .max(MIN_VARIANCE)
             .sqrt();
         let (mw, kw) = (w1 * q.m.x + w2 * q.m.y, w1 * q.k1 + w2 * q.k2);
-        let (half_u, mid_u) = (0.5 * (q.hi - q.lo), 0.5 * (q.hi + q.lo));
-        let mut strip = 0.0;
-        for (xu, wu) in self.outer.x.iter().zip(&self.outer.w) {
-            let u = mid_u + half_u * xu;
-            let zu = (u - q.mu) / q.su;
-            if zu.abs() >= self.negligible_z {
-                continue;
-            }
-            let pu = wu * density(zu) / q.su;
-            let radius = u * self.tan_alpha;
-            let m = mw + kw * (u - q.mu);
-            strip += pu * phi_between((-radius - m) / sw, (radius - m) / sw);
+        let [strip] = self.strips(&q, [(mw, kw, sw)]);
+        (strip * 0.5 * (q.hi - q.lo)).clamp(0.0, 1.0)
+    }
+
+    /// Per strip (E[t | u] at u = μ_u, its slope in u, σ of t | u), ∫ p(u)·P(|t| ≤ u·tan α | u)
+    /// du over u's rule, before the factor of half u's range.
+    fn strips<const N: usize>(&self, q: &Conditionals, strips: [(f64, f64, f64); N]) -> [f64; N] {
+        StripRule {
+            mid: 0.5 * (q.hi + q.lo),
+            half: 0.5 * (q.hi - q.lo),
+            mu: q.mu,
+            su: q.su,
+            tan_alpha: self.tan_alpha,
+            negligible_z: self.negligible_z,
+            strips: strips.map(|(m0, k, s)| Strip { m0, k, s }),
         }
-        (strip * half_u).clamp(0.0, 1.0)
+        .sums(&self.outer.x, &self.outer.w)
     }
 }
 
@@ -381,47 +320,6 @@ mod tests {
 
     fn alpha() -> f64 {
         20f64.to_radians()
-    }
-
-    /// Φ as the plain erfc gives it.
-    fn phi_plain(x: f64) -> f64 {
-        0.5 * erfc(-x / std::f64::consts::SQRT_2)
-    }
-
-    #[test]
-    fn the_saturated_shortcuts_give_the_plain_values_bit_for_bit() {
-        let mut xs: Vec<f64> = (0..200_000)
-            .map(|i| -40.0 + 80.0 * i as f64 / 2e5)
-            .collect();
-        xs.extend([
-            PHI_SATURATED,
-            -PHI_SATURATED,
-            f64::MAX,
-            -f64::MAX,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ]);
-        for &x in &xs {
-            assert_eq!(phi(x).to_bits(), phi_plain(x).to_bits(), "Φ({x})");
-        }
-        // Upper ends where Φ is near the value from which it absorbs the tail (0.25 at
-        // −0.6745) and near 0.5, a power of two, from either side.
-        let mut uppers: Vec<f64> = xs.iter().copied().step_by(389).collect();
-        for centre in [-0.674_489_750_196_081_7, 0.0] {
-            uppers.extend((-2000..=2000).map(|i| centre + i as f64 * 1e-15));
-            uppers.extend((-2000..=2000).map(|i| centre + i as f64 * 1e-6));
-        }
-        for &a in xs.iter().step_by(397).chain(&[-PHI_SATURATED, -8.6, -12.0]) {
-            for &b in uppers.iter().filter(|&&b| b >= a) {
-                let plain = phi_plain(b) - phi_plain(a);
-                assert_eq!(
-                    phi_between(a, b).to_bits(),
-                    plain.to_bits(),
-                    "Φ({b}) − Φ({a})"
-                );
-            }
-        }
-        assert!(phi(f64::NAN).is_nan() && phi_between(0.0, f64::NAN).is_nan());
     }
 
     #[test]
