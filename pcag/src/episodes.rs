@@ -338,6 +338,7 @@ fn run_with_prefix(
     prefix: &str,
 ) -> Result<i32, String> {
     let run_start = Instant::now();
+    let cpu_at_start = crate::host_cpu::CpuTimes::now();
     // Held until the function returns: the stages are stopped by then.
     let (_idle_latency, idle_latency_json) =
         crate::idle_latency::hold_for_run(plan.config.host.cpu_dma_latency_us);
@@ -457,6 +458,7 @@ fn run_with_prefix(
     if !plan.single_result {
         write_json(&out.join("results.json"), &Value::Array(documents))?;
     }
+    let host_cpu = crate::host_cpu::over_run(&cpu_at_start, &crate::host_cpu::CpuTimes::now());
     let run = json!({
         "ipc_prefix": prefix,
         "wall_time_s": run_start.elapsed().as_secs_f64(),
@@ -471,6 +473,7 @@ fn run_with_prefix(
         "nodes_alive_after_stop": alive,
         "leftover_shm_files": leftovers,
         "cpu_dma_latency": idle_latency_json,
+        "host_cpu": host_cpu,
     });
     write_json(&out.join("run.json"), &run)?;
     for s in &stopped {
@@ -485,6 +488,9 @@ fn run_with_prefix(
         print!("{}", latency_table(&rows));
         if !state.restarts.is_empty() {
             println!("restarts: {}", state.restarts.len());
+        }
+        if let Some(steal) = crate::host_cpu::steal_sentence(&host_cpu) {
+            println!("{steal}");
         }
         println!("wrote {}", out.display());
     }

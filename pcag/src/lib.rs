@@ -9,6 +9,7 @@
 pub mod bench;
 pub mod cli;
 pub mod episodes;
+pub mod host_cpu;
 pub mod idle_latency;
 pub mod map_export;
 pub mod plots;

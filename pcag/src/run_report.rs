@@ -370,6 +370,9 @@ pub fn write_report(dir: &Path) -> Result<PathBuf, String> {
             run["restarts"].as_array().map_or(0, Vec::len),
             run["leftover_shm_files"].as_array().map_or(0, Vec::len),
         );
+        if let Some(steal) = crate::host_cpu::steal_sentence(&run["host_cpu"]) {
+            let _ = writeln!(md, "\n{steal}\n");
+        }
     }
     let path = dir.join("report.md");
     std::fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
