@@ -66,24 +66,7 @@ impl DiskRule {
     /// Σ over the nodes (`x`, `w`) of their terms, in node order: the mass of t ∈ disk given u,
     /// as a sum over θ (times dt₁ = r·cos θ dθ).
     pub fn sum(&self, x: &[f64], w: &[f64]) -> f64 {
-        #[cfg(target_arch = "x86_64")]
-        if crate::point_lanes::avx2() {
-            // SAFETY: the CPU has AVX2 (detected above).
-            return unsafe { self.sum_avx2(x, w) };
-        }
-        self.sum_portable(x, w)
-    }
-
-    /// [`Self::sum`] compiled for AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn sum_avx2(&self, x: &[f64], w: &[f64]) -> f64 {
-        self.sum_portable(x, w)
-    }
-
-    #[inline(always)]
-    fn sum_portable(&self, x: &[f64], w: &[f64]) -> f64 {
-        sum_terms(self, x, w)
+        sum_in_lanes(self, x, w)
     }
 }
 
@@ -147,29 +130,26 @@ impl<const N: usize> NodeTerm for OneStrip<'_, N> {
 impl<const N: usize> StripRule<N> {
     /// Per strip, Σ over the nodes (`x`, `w`) of their terms, in node order.
     pub fn sums(&self, x: &[f64], w: &[f64]) -> [f64; N] {
-        #[cfg(target_arch = "x86_64")]
-        if crate::point_lanes::avx2() {
-            // SAFETY: the CPU has AVX2 (detected above).
-            return unsafe { self.sums_avx2(x, w) };
-        }
-        self.sums_portable(x, w)
+        std::array::from_fn(|j| sum_in_lanes(&OneStrip { rule: self, j }, x, w))
     }
+}
 
-    /// [`Self::sums`] compiled for AVX2.
+/// [`sum_terms`] compiled for AVX2 where the CPU has it (detected at run time), else for the
+/// baseline: the same bits either way.
+fn sum_in_lanes(rule: &impl NodeTerm, x: &[f64], w: &[f64]) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn sums_avx2(&self, x: &[f64], w: &[f64]) -> [f64; N] {
-        self.sums_portable(x, w)
+    if crate::point_lanes::avx2() {
+        // SAFETY: the CPU has AVX2 (detected above).
+        return unsafe { sum_terms_avx2(rule, x, w) };
     }
+    sum_terms(rule, x, w)
+}
 
-    #[inline(always)]
-    fn sums_portable(&self, x: &[f64], w: &[f64]) -> [f64; N] {
-        let mut sums = [0.0; N];
-        for (j, sum) in sums.iter_mut().enumerate() {
-            *sum = sum_terms(&OneStrip { rule: self, j }, x, w);
-        }
-        sums
-    }
+/// [`sum_terms`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_terms_avx2(rule: &impl NodeTerm, x: &[f64], w: &[f64]) -> f64 {
+    sum_terms(rule, x, w)
 }
 
 /// Σ of `rule`'s terms at the nodes (xᵢ, wᵢ) in node order; the terms computed CHUNK at a time
@@ -260,7 +240,7 @@ mod tests {
             );
             assert_eq!(
                 got.to_bits(),
-                d.sum_portable(&x, &w).to_bits(),
+                sum_terms(&d, &x, &w).to_bits(),
                 "case {case}"
             );
             kept += usize::from(plain > 0.0);
@@ -311,9 +291,11 @@ mod tests {
                     got[j]
                 );
             }
+            let portable: [f64; 2] =
+                std::array::from_fn(|j| sum_terms(&OneStrip { rule: &rule, j }, &x, &w));
             assert_eq!(
                 got.map(f64::to_bits),
-                rule.sums_portable(&x, &w).map(f64::to_bits),
+                portable.map(f64::to_bits),
                 "case {case}"
             );
         }
